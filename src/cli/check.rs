@@ -1,0 +1,141 @@
+//! `bondsim check MODEL.json [--json]`: validate a model and summarize it in the analogy's terms.
+
+use bondsim::validate::{Checked, DomainSource};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The model file.
+    model: PathBuf,
+    /// Print the diagnostics as JSON on stdout instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(args: Args) -> ExitCode {
+    let source = match super::read_model_file(&args.model) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let file = args.model.display().to_string();
+    let outcome = bondsim::check_source(&source);
+    let report = &outcome.report;
+    if args.json {
+        let items: Vec<_> = report.items.iter().map(|d| d.to_json(&source)).collect();
+        let v = serde_json::json!({ "file": file, "valid": !report.has_errors(), "diagnostics": items });
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        if !report.items.is_empty() {
+            eprint!("{}", report.render(&file, &source));
+            eprintln!();
+        }
+        if let (false, Some(base)) = (report.has_errors(), &outcome.base) {
+            print!("{}", summary(base, &outcome.variants));
+        }
+        let (e, w) = (report.errors(), report.warnings());
+        if e > 0 {
+            eprintln!("{file}: {e} error{}, {w} warning{}", s(e), s(w));
+        } else {
+            println!("{file}: valid ({w} warning{})", s(w));
+        }
+    }
+    if report.has_errors() {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+fn s(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
+}
+
+/// The model in the analogy's words: each component's meaning and analog element, the nodes by
+/// domain, variants and analyses.
+pub fn summary(m: &Checked, variants: &[Checked]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "model `{}`{}",
+        m.name,
+        m.description
+            .as_ref()
+            .map(|d| format!(": {d}"))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(out, "\ncomponents ({}):", m.components.len());
+    let w = m.components.iter().map(|c| c.name.len()).max().unwrap_or(0);
+    for c in &m.components {
+        let ports: Vec<String> = c
+            .ports
+            .iter()
+            .map(|p| format!("{}={}", p.port, m.node_name(p.node)))
+            .collect();
+        let _ = writeln!(
+            out,
+            "  {:w$}  {}  [{}]",
+            c.name,
+            c.describe(),
+            ports.join(" ")
+        );
+    }
+    let _ = writeln!(out, "\nnodes:");
+    for d in bondsim::components::Domain::ALL {
+        let names: Vec<String> = m
+            .nodes
+            .iter()
+            .filter(|n| n.domain == d)
+            .map(|n| match n.domain_source {
+                DomainSource::Default => format!(
+                    "{} (electrical by default: only generic elements meet here)",
+                    n.name
+                ),
+                _ => n.name.clone(),
+            })
+            .collect();
+        if !names.is_empty() {
+            let _ = writeln!(
+                out,
+                "  {:14} {}",
+                format!("{}:", d.name()),
+                names.join(", ")
+            );
+        }
+    }
+    let _ = writeln!(out, "  {:14} the reference of every domain (electrical ground, the inertial frame, the housing)", "ground:");
+    if !variants.is_empty() {
+        let names: Vec<&str> = variants
+            .iter()
+            .filter_map(|v| v.variant.as_deref())
+            .collect();
+        let _ = writeln!(out, "\nvariants (checked): {}", names.join(", "));
+    }
+    if !m.analyses.is_empty() {
+        let _ = writeln!(out, "\nanalyses:");
+        for a in &m.analyses {
+            let outs: Vec<&str> = a.outputs.iter().map(|o| o.0.as_str()).collect();
+            let _ = writeln!(
+                out,
+                "  {}: {} from {} to {}, output every {}{}",
+                a.name,
+                a.kind,
+                bondsim::output::format_si(a.start, "s"),
+                bondsim::output::format_si(a.stop, "s"),
+                bondsim::output::format_si(a.step, "s"),
+                if outs.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", outs.join(", "))
+                }
+            );
+        }
+    }
+    out.push('\n');
+    out
+}

@@ -1,0 +1,77 @@
+//! The command line: one file per subcommand, each a thin call into the library.
+//!
+//! Exit codes: 0 success, 1 the model is invalid (or the run failed), 2 a usage error (bad
+//! flags, a file that cannot be opened).
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+mod check;
+
+#[derive(Parser)]
+#[command(
+    name = "bondsim",
+    version,
+    about = "Electro-mechanical networks as analog circuits: check, compile and simulate JSON models"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse and validate a model; print a summary, or every problem found.
+    Check(check::Args),
+    /// Print the JSON Schema of the model format, for editors.
+    Schema,
+    /// Print the component reference (docs/components.md), generated from the registry.
+    Docs,
+}
+
+pub fn run() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli.command {
+        Command::Check(args) => check::run(args),
+        Command::Schema => {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&bondsim::schema::schema()).unwrap_or_default()
+            );
+            ExitCode::SUCCESS
+        }
+        Command::Docs => {
+            print!("{}", bondsim::docs::components_md());
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+/// Reads a model file as UTF-8 text; a usage error (exit 2) when it cannot be opened.
+pub fn read_model_file(path: &std::path::Path) -> Result<String, ExitCode> {
+    match std::fs::read(path) {
+        Ok(bytes) => match String::from_utf8(bytes) {
+            Ok(s) => Ok(s),
+            Err(e) => {
+                let off = e.utf8_error().valid_up_to();
+                eprintln!(
+                    "error[E001]: {} is not a text file: the byte at offset {off} is not UTF-8",
+                    path.display()
+                );
+                eprintln!("  = help: a model is a JSON text file (UTF-8)");
+                Err(ExitCode::from(1))
+            }
+        },
+        Err(e) => {
+            eprintln!("error[E001]: cannot read {}: {e}", path.display());
+            Err(ExitCode::from(2))
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! `dc_motor`: a permanent-magnet DC motor, winding (R, L), converter (K) and rotor (J, B, Tc) in one.
+
+use super::*;
+
+const SPEED: DimSpec = DimSpec::fixed(Dim::FREQUENCY);
+const TORQUE: DimSpec = DimSpec::fixed(Dim::TORQUE);
+
+pub static KIND: ComponentKind = ComponentKind {
+    type_name: "dc_motor",
+    family: Family::Coupling,
+    summary: "Permanent-magnet DC motor (thesis section 4.1.2): v = R*i + L*der(i) + K*w and tau = K*i - J*der(w) - B*w - Tc*tanh(w/w_th), where tau is the torque delivered to the shaft node.",
+    ports: &[
+        PortDef { name: "p", domain: PortDomain::Fixed(Domain::Electrical), optional: None, doc: "positive electrical terminal" },
+        PortDef { name: "n", domain: PortDomain::Fixed(Domain::Electrical), optional: Some(Absent::Ground), doc: "negative electrical terminal (ground when left out)" },
+        PortDef { name: "shaft", domain: PortDomain::Fixed(Domain::Rotational), optional: None, doc: "the rotor's node; the stator is the fixed housing" },
+    ],
+    params: &[
+        ParamDef::new("R", DimSpec::fixed(Dim([1, 2, -3, -2])), "winding resistance").non_negative(),
+        ParamDef::new("L", DimSpec::fixed(Dim([1, 2, -2, -2])), "winding inductance").non_negative(),
+        ParamDef::new("K", DimSpec::fixed(Dim([1, 2, -2, -1])), "motor constant (back-emf V*s/rad = torque N*m/A)").positive(),
+        ParamDef::new("J", DimSpec::fixed(Dim([1, 2, 0, 0])), "rotor inertia").non_negative(),
+        ParamDef::new("B", DimSpec::fixed(Dim([1, 2, -1, 0])), "viscous friction of the rotor").default("0").non_negative(),
+        ParamDef::new("Tc", TORQUE, "Coulomb friction torque of the rotor").default("0").non_negative(),
+        ParamDef::new("w_th", SPEED, "smoothing angular velocity of the Coulomb term").default_matters("0.01 rad/s").positive(),
+        ParamDef::new("i0", DimSpec::fixed(Dim::CURRENT), "initial current").optional(),
+        ParamDef::new("w0", SPEED, "initial speed").optional(),
+    ],
+    one_of: &[],
+    variables: &[
+        VarDef { name: "v", dim: DimSpec::fixed(Dim::VOLTAGE), doc: "terminal voltage p - n" },
+        VarDef { name: "i", dim: DimSpec::fixed(Dim::CURRENT), doc: "winding current, into p" },
+        VarDef { name: "w", dim: SPEED, doc: "rotor speed" },
+        VarDef { name: "tau", dim: TORQUE, doc: "torque delivered to the shaft node" },
+        VarDef { name: "power", dim: POWER, doc: "power taken from the network (electrical in minus mechanical out): the motor's losses and stored energy rate" },
+    ],
+    analogy: Analogy {
+        bond_graph: "GY (with R, I on the electrical side and I, R on the mechanical side)",
+        mobility: "R and L in series, a gyrator K, then capacitor C = J and resistor 1/B to ground",
+        impedance: "R and L in series, a transformer K, then inductor L = J and resistor B",
+    },
+    describe: |inst| {
+        format!(
+            "DC motor R = {}, L = {}, K = {}, J = {} (analog capacitor C = {} on the shaft), B = {}, Tc = {}",
+            inst.text("R"),
+            inst.text("L"),
+            inst.text("K"),
+            inst.text("J"),
+            with_unit(inst.value("J"), "F"),
+            inst.text("B"),
+            inst.text("Tc")
+        )
+    },
+    build: |b| {
+        use crate::expr::Func;
+        let i = b.unknown("i", DimSpec::fixed(Dim::CURRENT));
+        let tau = b.unknown("tau", TORQUE);
+        let v = across_pn(b, "p", "n");
+        let w = b.across("shaft");
+        b.through("p", i.clone());
+        b.through("n", neg(i.clone()));
+        b.through("shaft", neg(tau.clone()));
+        let di = b.der(&i);
+        let dw = b.der(&w);
+        let (r, l, k, j) = (b.param("R"), b.param("L"), b.param("K"), b.param("J"));
+        b.equation(v.clone(), add(add(mul(r, i.clone()), mul(l, di)), mul(k.clone(), w.clone())), "winding: v = R*i + L*der(i) + K*w");
+        let friction = add(mul(b.param("B"), w.clone()), mul(b.param("Tc"), call(Func::Tanh, vec![div(w.clone(), b.param("w_th"))])));
+        b.equation(tau.clone(), sub(sub(mul(k, i.clone()), mul(j, dw)), friction), "rotor: tau = K*i - J*der(w) - B*w - Tc*tanh(w/w_th)");
+        b.observe("v", v.clone());
+        b.observe("w", w.clone());
+        b.observe("power", sub(mul(v, i.clone()), mul(w.clone(), tau)));
+        if b.has_param("i0") {
+            let i0 = b.param("i0");
+            b.initial(i, i0);
+        }
+        if b.has_param("w0") {
+            let w0 = b.param("w0");
+            b.initial(w, w0);
+        }
+    },
+};

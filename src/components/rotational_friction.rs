@@ -1,0 +1,36 @@
+//! `rotational_friction`: Coulomb torque Tc, smoothed, with optional breakaway and viscous parts.
+
+use super::*;
+
+const TORQUE: DimSpec = DimSpec::fixed(Dim::TORQUE);
+const SPEED: DimSpec = DimSpec::fixed(Dim::FREQUENCY);
+
+pub static KIND: ComponentKind = ComponentKind {
+    type_name: "rotational_friction",
+    family: Family::Rotational,
+    summary: "Rotational friction as Simscape's Rotational Friction: tau = (Tc + (Tbrk - Tc)*exp(-(w/(sqrt(2)*w_brk))^2))*tanh(w/w_th) + b*w.",
+    ports: PN_ROTATIONAL,
+    params: &[
+        ParamDef::new("Tc", TORQUE, "Coulomb friction torque; may depend on model variables").non_negative().accepts(Accepts::Variables),
+        ParamDef::new("b", DimSpec::fixed(Dim([1, 2, -1, 0])), "viscous coefficient").optional().non_negative(),
+        ParamDef::new("Tbrk", TORQUE, "breakaway torque; none when left out").optional().non_negative(),
+        ParamDef::new("w_brk", SPEED, "breakaway angular velocity (with Tbrk)").default_matters("0.1 rad/s").positive(),
+        ParamDef::new("w_th", SPEED, "smoothing angular velocity: tanh(w/w_th) stands for sgn(w)").default_matters("0.01 rad/s").positive(),
+    ],
+    one_of: &[],
+    variables: &[
+        VarDef { name: "w", dim: SPEED, doc: "relative angular velocity p - n" },
+        VarDef { name: "tau", dim: TORQUE, doc: "friction torque" },
+        VarDef { name: "power", dim: POWER, doc: "power dissipated" },
+    ],
+    analogy: Analogy { bond_graph: "R", mobility: "nonlinear resistor", impedance: "nonlinear resistor" },
+    describe: |inst| format!("rotational Coulomb friction {}, analog nonlinear resistor", show(inst, "Tc")),
+    build: |b| {
+        let tc = b.param("Tc");
+        build_friction(
+            b,
+            tc,
+            FrictionNames { through: "tau", across: "w", v_th: "w_th", brk: "Tbrk", v_brk: "w_brk", viscous: "b" },
+        );
+    },
+};

@@ -1,0 +1,324 @@
+//! Diagnostics: what went wrong, where in the model file, and how to fix it.
+//!
+//! Contract: a [`Diagnostic`] carries a stable [`Code`], a message in the model's own terms, the
+//! JSON path and byte range of the offending item (rendered as line and column), and an optional
+//! help line. Early stages collect every diagnostic they find; nothing here decides whether to
+//! stop. Rendering is deterministic: diagnostics print in the order they were found, which
+//! follows the file.
+
+use std::fmt::Write as _;
+use std::ops::Range;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    Error,
+    Warning,
+    Note,
+}
+
+macro_rules! codes {
+    ($($variant:ident = $id:literal, $title:literal;)*) => {
+        /// Every kind of mistake the engine reports, with a stable identifier.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        pub enum Code { $($variant,)* }
+        impl Code {
+            pub const ALL: &'static [Code] = &[$(Code::$variant,)*];
+            pub fn id(self) -> &'static str { match self { $(Code::$variant => $id,)* } }
+            pub fn title(self) -> &'static str { match self { $(Code::$variant => $title,)* } }
+        }
+    };
+}
+
+codes! {
+    FileUnreadable = "E001", "the model file cannot be read";
+    JsonSyntax = "E002", "the file is not valid JSON";
+    WrongType = "E101", "a value has the wrong JSON type";
+    UnknownKey = "E102", "a key that the format does not know";
+    MissingKey = "E103", "a required key is missing";
+    DuplicateKey = "E104", "a key appears twice in one object";
+    BadFormatVersion = "E105", "the `format` is not `bondsim/1`";
+    DuplicateName = "E106", "two components, parameters or analyses share a name";
+    UnknownType = "E107", "an unknown component type";
+    UnknownPort = "E108", "a port that the component type does not have";
+    MissingPort = "E109", "a required port is not connected";
+    UnknownParameter = "E110", "a parameter that the component type does not have";
+    MissingParameter = "E111", "a required parameter is missing";
+    BadExpression = "E201", "a value that does not parse";
+    UnknownName = "E202", "a name that is neither a parameter nor a constant";
+    DimensionMismatch = "E203", "a value with the wrong physical dimension";
+    ParameterCycle = "E204", "parameters defined in terms of each other";
+    OutOfBounds = "E205", "a value outside its allowed range";
+    NotFinite = "E206", "a value that evaluates to infinity or NaN";
+    VariableNotAllowed = "E207", "a model variable or time where only constants are allowed";
+    UnknownVariable = "E208", "a reference to a variable the model does not have";
+    BadWaveform = "E209", "a waveform that is malformed";
+    UnknownDomain = "E301", "an unknown domain name";
+    DomainConflict = "E302", "a node whose ports belong to different domains";
+    NoReference = "E303", "a connected part with no reference (ground)";
+    AcrossSourceLoop = "E304", "across sources in a loop";
+    ThroughSourceCutset = "E305", "through sources in a cut-set";
+    UnknownComponentRef = "E306", "a variant or output names a component that does not exist";
+    UnknownDomainOfNode = "E307", "a node whose domain cannot be told";
+    BadAnalysis = "E401", "an analysis setting that is invalid";
+    CapacitorBetweenMovingNodes = "W301", "a capacitor between two moving mechanical nodes";
+    DanglingNode = "W302", "a node that only one port touches";
+    UnusedNode = "W303", "a node declared in `nodes` that no port uses";
+    DefaultUsed = "N001", "a default that changes results was used";
+}
+
+/// Where a diagnostic points: a JSON path and the byte range in the file.
+#[derive(Clone, Debug, PartialEq, Eq, Default)]
+pub struct Location {
+    pub path: String,
+    pub span: Range<usize>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    pub code: Code,
+    pub message: String,
+    pub location: Option<Location>,
+    pub help: Option<String>,
+    pub notes: Vec<String>,
+}
+
+impl Diagnostic {
+    pub fn error(code: Code, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Error,
+            code,
+            message: message.into(),
+            location: None,
+            help: None,
+            notes: Vec::new(),
+        }
+    }
+    pub fn warning(code: Code, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(code, message)
+        }
+    }
+    pub fn note(code: Code, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Note,
+            ..Diagnostic::error(code, message)
+        }
+    }
+    pub fn at(mut self, path: impl Into<String>, span: Range<usize>) -> Diagnostic {
+        self.location = Some(Location {
+            path: path.into(),
+            span,
+        });
+        self
+    }
+    pub fn at_loc(mut self, loc: &Location) -> Diagnostic {
+        self.location = Some(loc.clone());
+        self
+    }
+    pub fn help(mut self, h: impl Into<String>) -> Diagnostic {
+        self.help = Some(h.into());
+        self
+    }
+    pub fn with_note(mut self, n: impl Into<String>) -> Diagnostic {
+        self.notes.push(n.into());
+        self
+    }
+    pub fn is_error(&self) -> bool {
+        self.severity == Severity::Error
+    }
+
+    /// Renders as
+    /// ```text
+    /// error[E110]: unknown parameter `Rr` for component `R1` (resistor)
+    ///  --> models/rc.json:7:44 (components[0].Rr)
+    ///   |
+    /// 7 |     { "name": "R1", "type": "resistor", "Rr": 5 }
+    ///   |                                         ^^^^
+    ///   = help: resistor parameters: `R` [ohm]; did you mean `R`?
+    /// ```
+    pub fn render(&self, file: &str, source: &str) -> String {
+        let mut out = String::new();
+        let sev = match self.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+            Severity::Note => "note",
+        };
+        let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), self.message);
+        if let Some(loc) = &self.location {
+            let (line, col) = line_col(source, loc.span.start);
+            let path = if loc.path.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", loc.path)
+            };
+            let _ = writeln!(out, " --> {file}:{line}:{col}{path}");
+            if let Some(text) = source.lines().nth(line - 1) {
+                let shown: String = text.chars().take(160).collect();
+                let gutter = " ".repeat(line.to_string().len());
+                let width = loc.span.end.saturating_sub(loc.span.start).max(1);
+                let line_start = source[..loc.span.start.min(source.len())]
+                    .rfind('\n')
+                    .map(|i| i + 1)
+                    .unwrap_or(0);
+                let line_len = text.len();
+                let marker_width = width
+                    .min(line_len.saturating_sub(loc.span.start - line_start))
+                    .max(1);
+                let pad: String = source[line_start..loc.span.start.min(source.len())]
+                    .chars()
+                    .map(|c| if c == '\t' { '\t' } else { ' ' })
+                    .collect();
+                if col <= 160 {
+                    let _ = writeln!(out, "{gutter} |");
+                    let _ = writeln!(out, "{line} | {shown}");
+                    let _ = writeln!(out, "{gutter} | {pad}{}", "^".repeat(marker_width.min(80)));
+                }
+            }
+        }
+        for n in &self.notes {
+            let _ = writeln!(out, "  = note: {n}");
+        }
+        if let Some(h) = &self.help {
+            let _ = writeln!(out, "  = help: {h}");
+        }
+        out
+    }
+
+    pub fn to_json(&self, source: &str) -> serde_json::Value {
+        let mut v = serde_json::json!({
+            "severity": self.severity,
+            "code": self.code.id(),
+            "message": self.message,
+        });
+        if let Some(loc) = &self.location {
+            let (line, col) = line_col(source, loc.span.start);
+            v["path"] = loc.path.clone().into();
+            v["line"] = line.into();
+            v["column"] = col.into();
+        }
+        if let Some(h) = &self.help {
+            v["help"] = h.clone().into();
+        }
+        if !self.notes.is_empty() {
+            v["notes"] = self.notes.clone().into();
+        }
+        v
+    }
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+pub fn line_col(source: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(source.len());
+    while !source.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &source[..offset];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let col = source[line_start..offset].chars().count() + 1;
+    (line, col)
+}
+
+/// "did you mean `R`?" when a candidate is close enough to the typo.
+pub fn did_you_mean<'a>(
+    typo: &str,
+    candidates: impl IntoIterator<Item = &'a str>,
+) -> Option<String> {
+    let mut best: Option<(usize, &str)> = None;
+    for c in candidates {
+        let d = edit_distance(&typo.to_lowercase(), &c.to_lowercase());
+        let limit = (typo.chars().count().max(c.chars().count()) / 3).max(1);
+        if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, c));
+        }
+    }
+    best.map(|(_, c)| format!("did you mean `{c}`?"))
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for i in 1..=a.len() {
+        let mut cur = vec![i; b.len() + 1];
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The diagnostics of one file, in the order they were found.
+#[derive(Default, Debug)]
+pub struct Report {
+    pub items: Vec<Diagnostic>,
+}
+
+impl Report {
+    pub fn push(&mut self, d: Diagnostic) {
+        // The same finding reached along two routes (a variant repeating the base) prints once.
+        if !self.items.contains(&d) {
+            self.items.push(d);
+        }
+    }
+    pub fn has_errors(&self) -> bool {
+        self.items.iter().any(Diagnostic::is_error)
+    }
+    pub fn errors(&self) -> usize {
+        self.items.iter().filter(|d| d.is_error()).count()
+    }
+    pub fn warnings(&self) -> usize {
+        self.items
+            .iter()
+            .filter(|d| d.severity == Severity::Warning)
+            .count()
+    }
+    pub fn render(&self, file: &str, source: &str) -> String {
+        self.items
+            .iter()
+            .map(|d| d.render(file, source))
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_are_unique() {
+        let mut ids: Vec<&str> = Code::ALL.iter().map(|c| c.id()).collect();
+        ids.sort();
+        let n = ids.len();
+        ids.dedup();
+        assert_eq!(ids.len(), n);
+    }
+
+    #[test]
+    fn suggestions_find_close_names() {
+        assert_eq!(
+            did_you_mean("Rr", ["R", "L"]).as_deref(),
+            Some("did you mean `R`?")
+        );
+        assert_eq!(
+            did_you_mean("capacitr", ["capacitor", "inductor"]).as_deref(),
+            Some("did you mean `capacitor`?")
+        );
+        assert_eq!(did_you_mean("zzzz", ["R", "L"]), None);
+    }
+
+    #[test]
+    fn line_and_column_count_characters() {
+        let src = "ab\ncdé f";
+        assert_eq!(line_col(src, 0), (1, 1));
+        assert_eq!(line_col(src, 3), (2, 1));
+        assert_eq!(line_col(src, src.find('f').unwrap()), (2, 5));
+        assert_eq!(line_col(src, 1000), (2, 6));
+    }
+}

@@ -1,0 +1,134 @@
+//! Reference documentation generated from the registry: `docs/components.md`.
+//!
+//! Contract: the text is a pure function of the registry and the waveform table, so a test can
+//! keep the committed file current (`bondsim docs > docs/components.md`).
+
+use crate::components::{Absent, Family, PortDomain, REGISTRY};
+use crate::waveform::WAVEFORMS;
+use std::fmt::Write as _;
+
+pub fn components_md() -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Components\n");
+    let _ = writeln!(
+        out,
+        "Generated from the component registry by `bondsim docs`; do not edit by hand (a test compares).\n\n\
+         Conventions (the mobility analogy): a port's across variable is its node's potential relative to \
+         `ground` (voltage, velocity, angular velocity); its through variable is what flows from the node into \
+         the component (current, force, torque). A component's `power` is the power it takes from the network, \
+         except for sources, whose `power` is what they deliver. Generic elements (`resistor`, `capacitor`, \
+         `inductor`, sources, `transformer`, `gyrator`) take the domain of their nodes, and their parameters' \
+         units follow it: `across` and `through` below stand for the domain's units \
+         (electrical V and A, translational m/s and N, rotational rad/s and N*m). A negative terminal \
+         (`n`, `n1`, `n2`) left out of `ports` is tied to `ground`.\n"
+    );
+    for (family, title) in [
+        (Family::Generic, "Generic analog elements (any domain)"),
+        (Family::Translational, "Translational"),
+        (Family::Rotational, "Rotational"),
+        (Family::Coupling, "Couplings between domains"),
+    ] {
+        let _ = writeln!(out, "## {title}\n");
+        for k in REGISTRY.iter().filter(|k| k.family == family) {
+            let _ = writeln!(out, "### `{}`\n\n{}\n", k.type_name, k.summary);
+            let _ = writeln!(
+                out,
+                "Analogs: bond graph **{}**; mobility analogy: {}; impedance analogy: {}.\n",
+                k.analogy.bond_graph, k.analogy.mobility, k.analogy.impedance
+            );
+            let _ = writeln!(out, "| port | domain | |\n| --- | --- | --- |");
+            for p in k.ports {
+                let dom = match p.domain {
+                    PortDomain::Fixed(d) => d.name().to_string(),
+                    PortDomain::Group(0) => "any (shared with the other terminal)".to_string(),
+                    PortDomain::Group(g) => format!("any (side {})", g + 1),
+                };
+                let opt = match p.optional {
+                    None => "",
+                    Some(Absent::Ground) => " (optional: ground)",
+                    Some(Absent::Unconnected) => " (optional)",
+                };
+                let _ = writeln!(out, "| `{}`{} | {} | {} |", p.name, opt, dom, p.doc);
+            }
+            let _ = writeln!(
+                out,
+                "\n| parameter | unit | default | accepts | |\n| --- | --- | --- | --- | --- |"
+            );
+            for p in k.params {
+                let default = match p.default {
+                    None => "required".to_string(),
+                    Some("") => "none".to_string(),
+                    Some(d) if p.default_matters => format!("`{d}` (said when used)"),
+                    Some(d) => format!("`{d}`"),
+                };
+                let mut bounds = String::new();
+                if let Some(m) = p.min {
+                    bounds = if p.min_inclusive && m == 0.0 {
+                        ", >= 0".into()
+                    } else if m == 0.0 {
+                        ", > 0".into()
+                    } else {
+                        format!(", >= {m}")
+                    };
+                }
+                let accepts = match p.accepts {
+                    crate::components::Accepts::Constant => "constants",
+                    crate::components::Accepts::Time => "constants, `t`, waveforms",
+                    crate::components::Accepts::Variables => "constants, `t`, model variables",
+                };
+                let _ = writeln!(
+                    out,
+                    "| `{}` | {}{} | {} | {} | {} |",
+                    p.name,
+                    p.dim.describe_generic(),
+                    bounds,
+                    default,
+                    accepts,
+                    p.doc
+                );
+            }
+            if !k.one_of.is_empty() {
+                let groups: Vec<String> = k
+                    .one_of
+                    .iter()
+                    .map(|g| {
+                        g.iter()
+                            .map(|n| format!("`{n}`"))
+                            .collect::<Vec<_>>()
+                            .join(" with ")
+                    })
+                    .collect();
+                let _ = writeln!(out, "\nGive exactly one of: {}.", groups.join("; or "));
+            }
+            let _ = writeln!(out, "\n| variable | unit | |\n| --- | --- | --- |");
+            for v in k.variables {
+                let _ = writeln!(
+                    out,
+                    "| `{}` | {} | {} |",
+                    v.name,
+                    v.dim.describe_generic(),
+                    v.doc
+                );
+            }
+            let _ = writeln!(out);
+        }
+    }
+    let _ = writeln!(out, "## Waveforms (source values)\n");
+    let _ = writeln!(out, "A source's value may be a constant, an expression of `t`, or an object `{{ \"waveform\": NAME, ... }}`. The solver stops at each breakpoint, so steps are not smeared.\n");
+    let _ = writeln!(out, "| waveform | fields | meaning |\n| --- | --- | --- |");
+    for w in WAVEFORMS {
+        let mut fields: Vec<String> = w
+            .fields
+            .iter()
+            .map(|f| match f.default {
+                Some(d) => format!("`{}` (default {})", f.name, crate::expr::format_number(d)),
+                None => format!("`{}`", f.name),
+            })
+            .collect();
+        if w.takes_points {
+            fields.push("`points`".into());
+        }
+        let _ = writeln!(out, "| `{}` | {} | {} |", w.name, fields.join(", "), w.doc);
+    }
+    out
+}

@@ -1,0 +1,963 @@
+//! The expression language of model values, and the expression IR the later stages build on.
+//!
+//! Contract: [`parse`] turns a value string (`"m*(2*pi*f_res)^2"`, `"45 uH"`, `"abs(yoke.fx)"`)
+//! into an [`Expr`] tree, or an [`ExprError`] with the byte range of the mistake inside the
+//! string. A unit binds to the number it follows (`1/(1184 N/m)` is `1/(1184*(N/m))`), and the
+//! literal is converted to SI at parse time. [`infer_dim`] checks dimensions; a bare number has no
+//! dimension of its own and adopts the one its context needs ("a number in SI units").
+//! [`Expr::eval`] evaluates a constant expression by walking the tree: it is for parameters, not
+//! for the solver's hot path. Names are not resolved here: the caller says what a name means.
+
+use crate::units::{lookup_unit, Dim};
+use std::fmt;
+use std::ops::Range;
+
+/// A function an expression may call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Func {
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Exp,
+    Log,
+    Sqrt,
+    Abs,
+    Floor,
+    /// Heaviside step: 0 for x < 0, 1 for x >= 0.
+    Step,
+    Min,
+    Max,
+}
+
+impl Func {
+    pub const ALL: &'static [Func] = &[
+        Func::Sin,
+        Func::Cos,
+        Func::Tan,
+        Func::Asin,
+        Func::Acos,
+        Func::Atan,
+        Func::Sinh,
+        Func::Cosh,
+        Func::Tanh,
+        Func::Exp,
+        Func::Log,
+        Func::Sqrt,
+        Func::Abs,
+        Func::Floor,
+        Func::Step,
+        Func::Min,
+        Func::Max,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Tan => "tan",
+            Func::Asin => "asin",
+            Func::Acos => "acos",
+            Func::Atan => "atan",
+            Func::Sinh => "sinh",
+            Func::Cosh => "cosh",
+            Func::Tanh => "tanh",
+            Func::Exp => "exp",
+            Func::Log => "log",
+            Func::Sqrt => "sqrt",
+            Func::Abs => "abs",
+            Func::Floor => "floor",
+            Func::Step => "step",
+            Func::Min => "min",
+            Func::Max => "max",
+        }
+    }
+    pub fn arity(self) -> usize {
+        match self {
+            Func::Min | Func::Max => 2,
+            _ => 1,
+        }
+    }
+    pub fn from_name(s: &str) -> Option<Func> {
+        Func::ALL.iter().copied().find(|f| f.name() == s)
+    }
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            Func::Sin => a.sin(),
+            Func::Cos => a.cos(),
+            Func::Tan => a.tan(),
+            Func::Asin => a.asin(),
+            Func::Acos => a.acos(),
+            Func::Atan => a.atan(),
+            Func::Sinh => a.sinh(),
+            Func::Cosh => a.cosh(),
+            Func::Tanh => a.tanh(),
+            Func::Exp => a.exp(),
+            Func::Log => a.ln(),
+            Func::Sqrt => a.sqrt(),
+            Func::Abs => a.abs(),
+            Func::Floor => a.floor(),
+            Func::Step => {
+                if a >= 0.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Func::Min => a.min(b),
+            Func::Max => a.max(b),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BinOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+}
+
+impl BinOp {
+    fn symbol(self) -> &'static str {
+        match self {
+            BinOp::Add => "+",
+            BinOp::Sub => "-",
+            BinOp::Mul => "*",
+            BinOp::Div => "/",
+            BinOp::Pow => "^",
+        }
+    }
+    fn precedence(self) -> u8 {
+        match self {
+            BinOp::Add | BinOp::Sub => 1,
+            BinOp::Mul | BinOp::Div => 2,
+            BinOp::Pow => 4,
+        }
+    }
+}
+
+/// An expression. Leaves are numbers (already in SI), names, and the unknowns of a DAE.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Expr {
+    /// A number; `dim` is set when the text gave it a unit (`"3 g"`), None for a bare number.
+    Num {
+        value: f64,
+        dim: Option<Dim>,
+    },
+    /// A plain name: a parameter, `t`, or a constant such as `pi` until resolved.
+    Name(String),
+    /// A dotted reference to a variable of the running model (`yoke.fx`).
+    Ref(String),
+    /// Unknown number `i` of a DAE, and its time derivative (used by the equations stage).
+    Var(usize),
+    Der(usize),
+    /// Simulation time.
+    Time,
+    Neg(Box<Expr>),
+    Bin(BinOp, Box<Expr>, Box<Expr>),
+    Call(Func, Vec<Expr>),
+}
+
+impl Expr {
+    pub fn num(v: f64) -> Expr {
+        Expr::Num {
+            value: v,
+            dim: None,
+        }
+    }
+
+    /// Calls `f` on every name and reference in the tree.
+    pub fn visit_names<'a>(&'a self, f: &mut impl FnMut(&'a Expr)) {
+        match self {
+            Expr::Name(_) | Expr::Ref(_) => f(self),
+            Expr::Neg(a) => a.visit_names(f),
+            Expr::Bin(_, a, b) => {
+                a.visit_names(f);
+                b.visit_names(f);
+            }
+            Expr::Call(_, args) => args.iter().for_each(|a| a.visit_names(f)),
+            Expr::Num { .. } | Expr::Var(_) | Expr::Der(_) | Expr::Time => {}
+        }
+    }
+
+    /// True when the tree mentions a variable of the running model (a reference, `t`, or an unknown).
+    pub fn is_time_varying(&self) -> bool {
+        match self {
+            Expr::Ref(_) | Expr::Var(_) | Expr::Der(_) | Expr::Time => true,
+            Expr::Name(n) => n == "t",
+            Expr::Num { .. } => false,
+            Expr::Neg(a) => a.is_time_varying(),
+            Expr::Bin(_, a, b) => a.is_time_varying() || b.is_time_varying(),
+            Expr::Call(_, args) => args.iter().any(Expr::is_time_varying),
+        }
+    }
+
+    /// Replaces every name and reference by what `f` returns for it (None keeps it).
+    pub fn substitute(&self, f: &mut impl FnMut(&Expr) -> Option<Expr>) -> Expr {
+        match self {
+            Expr::Name(_) | Expr::Ref(_) => f(self).unwrap_or_else(|| self.clone()),
+            Expr::Neg(a) => Expr::Neg(Box::new(a.substitute(f))),
+            Expr::Bin(op, a, b) => {
+                Expr::Bin(*op, Box::new(a.substitute(f)), Box::new(b.substitute(f)))
+            }
+            Expr::Call(func, args) => {
+                Expr::Call(*func, args.iter().map(|a| a.substitute(f)).collect())
+            }
+            other => other.clone(),
+        }
+    }
+
+    /// Evaluates the expression; `lookup` gives the value of a name or reference.
+    pub fn eval(&self, lookup: &mut impl FnMut(&Expr) -> Option<f64>) -> Option<f64> {
+        Some(match self {
+            Expr::Num { value, .. } => *value,
+            Expr::Name(_) | Expr::Ref(_) | Expr::Var(_) | Expr::Der(_) | Expr::Time => {
+                lookup(self)?
+            }
+            Expr::Neg(a) => -a.eval(lookup)?,
+            Expr::Bin(op, a, b) => {
+                let (x, y) = (a.eval(lookup)?, b.eval(lookup)?);
+                match op {
+                    BinOp::Add => x + y,
+                    BinOp::Sub => x - y,
+                    BinOp::Mul => x * y,
+                    BinOp::Div => x / y,
+                    BinOp::Pow => x.powf(y),
+                }
+            }
+            Expr::Call(func, args) => {
+                let a = args.first()?.eval(lookup)?;
+                let b = match args.get(1) {
+                    Some(e) => e.eval(lookup)?,
+                    None => 0.0,
+                };
+                func.apply(a, b)
+            }
+        })
+    }
+
+    fn precedence(&self) -> u8 {
+        match self {
+            Expr::Bin(op, ..) => op.precedence(),
+            Expr::Neg(_) => 3,
+            Expr::Num { value, .. } if *value < 0.0 => 3,
+            _ => 5,
+        }
+    }
+}
+
+impl fmt::Display for Expr {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Expr::Num { value, .. } => write!(f, "{}", format_number(*value)),
+            Expr::Name(n) | Expr::Ref(n) => f.write_str(n),
+            Expr::Var(i) => write!(f, "x{i}"),
+            Expr::Der(i) => write!(f, "der(x{i})"),
+            Expr::Time => f.write_str("t"),
+            Expr::Neg(a) => {
+                if a.precedence() <= 3 {
+                    write!(f, "-({a})")
+                } else {
+                    write!(f, "-{a}")
+                }
+            }
+            Expr::Bin(op, a, b) => {
+                let p = op.precedence();
+                // `^` is right-associative; the others are left-associative.
+                let (left_paren, right_paren) = match op {
+                    BinOp::Pow => (a.precedence() <= p, b.precedence() < p),
+                    _ => (a.precedence() < p, b.precedence() <= p),
+                };
+                let wrap = |e: &Expr, paren: bool| {
+                    if paren {
+                        format!("({e})")
+                    } else {
+                        e.to_string()
+                    }
+                };
+                let sep = if p == 1 {
+                    format!(" {} ", op.symbol())
+                } else {
+                    op.symbol().to_string()
+                };
+                write!(f, "{}{}{}", wrap(a, left_paren), sep, wrap(b, right_paren))
+            }
+            Expr::Call(func, args) => {
+                let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+                write!(f, "{}({})", func.name(), args.join(", "))
+            }
+        }
+    }
+}
+
+/// Shortest round-trip form, with exponents for very large or small magnitudes.
+pub fn format_number(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if (1e-4..1e6).contains(&a) {
+        let s = format!("{v}");
+        if s.len() <= 12 {
+            return s;
+        }
+        return format!("{}", (v * 1e9).round() / 1e9);
+    }
+    format!("{v:e}")
+}
+
+/// A parse error: what was wrong and where inside the value string (byte range).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExprError {
+    pub message: String,
+    pub span: Range<usize>,
+    pub help: Option<String>,
+}
+
+/// Parses a value string into an expression.
+pub fn parse(text: &str) -> Result<Expr, ExprError> {
+    let tokens = lex(text)?;
+    let mut p = Parser {
+        tokens,
+        pos: 0,
+        text_len: text.len(),
+    };
+    if p.tokens.is_empty() {
+        return Err(ExprError {
+            message: "empty value".into(),
+            span: 0..text.len(),
+            help: None,
+        });
+    }
+    let e = p.expr(0)?;
+    if let Some(tok) = p.tokens.get(p.pos) {
+        let help = match tok.kind {
+            Tok::Ident(ref s) if lookup_unit(s).is_some() => Some(format!(
+                "a unit binds only to the number right before it; write the number and unit together, as in `2 {s}`"
+            )),
+            _ => None,
+        };
+        return Err(ExprError {
+            message: format!("unexpected {}", tok.kind.describe()),
+            span: tok.span.clone(),
+            help,
+        });
+    }
+    Ok(e)
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Tok {
+    Number(f64),
+    Ident(String),
+    Op(char),
+    LParen,
+    RParen,
+    Comma,
+}
+
+impl Tok {
+    fn describe(&self) -> String {
+        match self {
+            Tok::Number(v) => format!("number `{v}`"),
+            Tok::Ident(s) => format!("name `{s}`"),
+            Tok::Op(c) => format!("`{c}`"),
+            Tok::LParen => "`(`".into(),
+            Tok::RParen => "`)`".into(),
+            Tok::Comma => "`,`".into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Token {
+    kind: Tok,
+    span: Range<usize>,
+    /// Whitespace came right before this token (a unit after a number needs it).
+    spaced: bool,
+}
+
+fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
+    let mut out = Vec::new();
+    let chars: Vec<(usize, char)> = text.char_indices().collect();
+    let mut i = 0;
+    let mut spaced = false;
+    while i < chars.len() {
+        let (start, c) = chars[i];
+        if c.is_whitespace() {
+            spaced = true;
+            i += 1;
+            continue;
+        }
+        let end_of = |j: usize| chars.get(j).map(|x| x.0).unwrap_or(text.len());
+        let kind;
+        if c.is_ascii_digit()
+            || (c == '.' && chars.get(i + 1).is_some_and(|x| x.1.is_ascii_digit()))
+        {
+            let mut j = i;
+            while j < chars.len() && (chars[j].1.is_ascii_digit() || chars[j].1 == '.') {
+                j += 1;
+            }
+            // An exponent only when digits follow: `2e-3` is a number, `2 e` is not.
+            if j < chars.len() && (chars[j].1 == 'e' || chars[j].1 == 'E') {
+                let mut k = j + 1;
+                if k < chars.len() && (chars[k].1 == '+' || chars[k].1 == '-') {
+                    k += 1;
+                }
+                if k < chars.len() && chars[k].1.is_ascii_digit() {
+                    while k < chars.len() && chars[k].1.is_ascii_digit() {
+                        k += 1;
+                    }
+                    j = k;
+                }
+            }
+            let s = &text[start..end_of(j)];
+            let v: f64 = s.parse().map_err(|_| ExprError {
+                message: format!("`{s}` is not a number"),
+                span: start..end_of(j),
+                help: None,
+            })?;
+            kind = Tok::Number(v);
+            i = j;
+        } else if c.is_alphabetic() || c == '_' {
+            let mut j = i;
+            while j < chars.len()
+                && (chars[j].1.is_alphanumeric() || chars[j].1 == '_' || chars[j].1 == '.')
+            {
+                j += 1;
+            }
+            let s = &text[start..end_of(j)];
+            if s.ends_with('.') || s.contains("..") {
+                return Err(ExprError {
+                    message: format!("`{s}` is not a valid name"),
+                    span: start..end_of(j),
+                    help: Some(
+                        "a reference to a model variable is written `component.variable`".into(),
+                    ),
+                });
+            }
+            kind = Tok::Ident(s.to_string());
+            i = j;
+        } else {
+            kind = match c {
+                '+' | '-' | '*' | '/' | '^' => Tok::Op(c),
+                '·' => Tok::Op('*'),
+                '(' => Tok::LParen,
+                ')' => Tok::RParen,
+                ',' => Tok::Comma,
+                _ => {
+                    return Err(ExprError {
+                        message: format!("unexpected character `{}`", c.escape_default()),
+                        span: start..end_of(i + 1),
+                        help: None,
+                    })
+                }
+            };
+            i += 1;
+        }
+        out.push(Token {
+            kind,
+            span: start..end_of(i),
+            spaced,
+        });
+        spaced = false;
+    }
+    Ok(out)
+}
+
+struct Parser {
+    tokens: Vec<Token>,
+    pos: usize,
+    text_len: usize,
+}
+
+impl Parser {
+    fn peek(&self) -> Option<&Tok> {
+        self.tokens.get(self.pos).map(|t| &t.kind)
+    }
+    fn span_here(&self) -> Range<usize> {
+        self.tokens
+            .get(self.pos)
+            .map(|t| t.span.clone())
+            .unwrap_or(self.text_len..self.text_len)
+    }
+    fn end_error(&self, what: &str) -> ExprError {
+        match self.tokens.get(self.pos) {
+            Some(t) => ExprError {
+                message: format!("expected {what}, found {}", t.kind.describe()),
+                span: t.span.clone(),
+                help: None,
+            },
+            None => ExprError {
+                message: format!("expected {what} at the end of the value"),
+                span: self.text_len..self.text_len,
+                help: None,
+            },
+        }
+    }
+
+    /// Precedence climbing: `min_prec` is the weakest operator this call may consume.
+    fn expr(&mut self, min_prec: u8) -> Result<Expr, ExprError> {
+        let mut lhs = self.unary()?;
+        loop {
+            let op = match self.peek() {
+                Some(Tok::Op('+')) => BinOp::Add,
+                Some(Tok::Op('-')) => BinOp::Sub,
+                Some(Tok::Op('*')) => BinOp::Mul,
+                Some(Tok::Op('/')) => BinOp::Div,
+                Some(Tok::Op('^')) => BinOp::Pow,
+                _ => break,
+            };
+            let prec = op.precedence();
+            if prec < min_prec {
+                break;
+            }
+            self.pos += 1;
+            // `^` is right-associative, and binds tighter than unary minus on its left (-2^2 = -4).
+            let rhs = if op == BinOp::Pow {
+                self.expr_pow_rhs()?
+            } else {
+                self.expr(prec + 1)?
+            };
+            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs));
+        }
+        Ok(lhs)
+    }
+
+    fn expr_pow_rhs(&mut self) -> Result<Expr, ExprError> {
+        if let Some(Tok::Op('-')) = self.peek() {
+            self.pos += 1;
+            let inner = self.expr_pow_rhs()?;
+            return Ok(Expr::Neg(Box::new(inner)));
+        }
+        let base = self.primary()?;
+        if let Some(Tok::Op('^')) = self.peek() {
+            self.pos += 1;
+            let exp = self.expr_pow_rhs()?;
+            return Ok(Expr::Bin(BinOp::Pow, Box::new(base), Box::new(exp)));
+        }
+        Ok(base)
+    }
+
+    fn unary(&mut self) -> Result<Expr, ExprError> {
+        match self.peek() {
+            Some(Tok::Op('-')) => {
+                self.pos += 1;
+                let inner = self.expr(BinOp::Mul.precedence())?;
+                Ok(match inner {
+                    Expr::Num { value, dim } => Expr::Num { value: -value, dim },
+                    other => Expr::Neg(Box::new(other)),
+                })
+            }
+            Some(Tok::Op('+')) => {
+                self.pos += 1;
+                self.expr(BinOp::Mul.precedence())
+            }
+            _ => self.primary(),
+        }
+    }
+
+    fn primary(&mut self) -> Result<Expr, ExprError> {
+        let Some(tok) = self.tokens.get(self.pos).cloned() else {
+            return Err(self.end_error("a number, a name or `(`"));
+        };
+        self.pos += 1;
+        match tok.kind {
+            Tok::Number(v) => self.maybe_unit(v),
+            Tok::Ident(name) => {
+                if let Some(Tok::LParen) = self.peek() {
+                    let Some(func) = Func::from_name(&name) else {
+                        return Err(ExprError {
+                            message: format!("unknown function `{name}`"),
+                            span: tok.span,
+                            help: Some(format!(
+                                "functions: {}",
+                                Func::ALL
+                                    .iter()
+                                    .map(|f| f.name())
+                                    .collect::<Vec<_>>()
+                                    .join(" ")
+                            )),
+                        });
+                    };
+                    self.pos += 1;
+                    let mut args = Vec::new();
+                    if let Some(Tok::RParen) = self.peek() {
+                    } else {
+                        loop {
+                            args.push(self.expr(0)?);
+                            match self.peek() {
+                                Some(Tok::Comma) => self.pos += 1,
+                                _ => break,
+                            }
+                        }
+                    }
+                    match self.peek() {
+                        Some(Tok::RParen) => self.pos += 1,
+                        _ => return Err(self.end_error("`)` to close the call")),
+                    }
+                    if args.len() != func.arity() {
+                        return Err(ExprError {
+                            message: format!(
+                                "`{}` takes {} argument{}, found {}",
+                                func.name(),
+                                func.arity(),
+                                if func.arity() == 1 { "" } else { "s" },
+                                args.len()
+                            ),
+                            span: tok.span,
+                            help: None,
+                        });
+                    }
+                    return Ok(Expr::Call(func, args));
+                }
+                if name.contains('.') {
+                    Ok(Expr::Ref(name))
+                } else {
+                    Ok(Expr::Name(name))
+                }
+            }
+            Tok::LParen => {
+                let e = self.expr(0)?;
+                match self.peek() {
+                    Some(Tok::RParen) => {
+                        self.pos += 1;
+                        Ok(e)
+                    }
+                    _ => Err(self.end_error("`)`")),
+                }
+            }
+            other => {
+                self.pos -= 1;
+                Err(ExprError {
+                    message: format!(
+                        "expected a number, a name or `(`, found {}",
+                        other.describe()
+                    ),
+                    span: self.span_here(),
+                    help: None,
+                })
+            }
+        }
+    }
+
+    /// After a number: a unit term `sym ([*/] sym)*` with optional integer powers, when the next
+    /// name is a unit symbol written after a space.
+    fn maybe_unit(&mut self, value: f64) -> Result<Expr, ExprError> {
+        let is_unit_at = |p: &Parser, k: usize| -> bool {
+            matches!(p.tokens.get(k), Some(Token { kind: Tok::Ident(s), .. }) if lookup_unit(s).is_some())
+        };
+        let Some(first) = self.tokens.get(self.pos) else {
+            return Ok(Expr::num(value));
+        };
+        if !first.spaced || !is_unit_at(self, self.pos) {
+            if let Tok::Ident(s) = &first.kind {
+                if !first.spaced && !s.contains('.') {
+                    return Err(ExprError {
+                        message: format!("`{s}` right after a number"),
+                        span: first.span.clone(),
+                        help: Some("put a space between a number and its unit (`45 uH`), or `*` before a name".into()),
+                    });
+                }
+            }
+            return Ok(Expr::num(value));
+        }
+        let mut factor = 1.0;
+        let mut dim = Dim::NONE;
+        let mut dividing = false;
+        loop {
+            let Some(Token {
+                kind: Tok::Ident(sym),
+                ..
+            }) = self.tokens.get(self.pos).cloned()
+            else {
+                break;
+            };
+            let unit = lookup_unit(&sym).expect("checked by is_unit_at");
+            self.pos += 1;
+            let mut power = 1i32;
+            if let Some(Tok::Op('^')) = self.peek() {
+                let neg = matches!(
+                    self.tokens.get(self.pos + 1).map(|t| &t.kind),
+                    Some(Tok::Op('-'))
+                );
+                let k = self.pos + 1 + neg as usize;
+                if let Some(Tok::Number(n)) = self.tokens.get(k).map(|t| &t.kind) {
+                    if n.fract() == 0.0 && n.abs() <= 12.0 {
+                        power = if neg { -(*n as i32) } else { *n as i32 };
+                        self.pos = k + 1;
+                    }
+                }
+            }
+            if dividing {
+                power = -power;
+            }
+            factor *= unit.factor.powi(power);
+            dim = dim.mul(unit.dim.powi(power));
+            // Continue the unit term only when `*` or `/` is followed by another unit symbol.
+            match self.peek() {
+                Some(Tok::Op('*')) if is_unit_at(self, self.pos + 1) => {
+                    dividing = false;
+                    self.pos += 1;
+                }
+                Some(Tok::Op('/')) if is_unit_at(self, self.pos + 1) => {
+                    dividing = true;
+                    self.pos += 1;
+                }
+                _ => break,
+            }
+        }
+        Ok(Expr::Num {
+            value: value * factor,
+            dim: Some(dim),
+        })
+    }
+}
+
+/// The dimension of an expression: known, or free (a bare number that adopts its context's).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DimOf {
+    Known(Dim),
+    Free,
+}
+
+impl DimOf {
+    pub fn known(self) -> Option<Dim> {
+        match self {
+            DimOf::Known(d) => Some(d),
+            DimOf::Free => None,
+        }
+    }
+}
+
+/// A dimension mismatch inside an expression, described for the user.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DimError {
+    pub message: String,
+}
+
+/// Infers the dimension of `e`; `dim_of_name` gives the dimension of each name and reference.
+pub fn infer_dim(
+    e: &Expr,
+    dim_of_name: &mut impl FnMut(&Expr) -> Option<DimOf>,
+) -> Result<DimOf, DimError> {
+    use DimOf::*;
+    let err = |message: String| Err(DimError { message });
+    Ok(match e {
+        Expr::Num { dim: Some(d), .. } => Known(*d),
+        Expr::Num { dim: None, .. } => Free,
+        Expr::Time => Known(Dim::TIME),
+        Expr::Name(_) | Expr::Ref(_) | Expr::Var(_) | Expr::Der(_) => {
+            dim_of_name(e).unwrap_or(Free)
+        }
+        Expr::Neg(a) => infer_dim(a, dim_of_name)?,
+        Expr::Bin(op, a, b) => {
+            let da = infer_dim(a, dim_of_name)?;
+            match op {
+                BinOp::Add | BinOp::Sub => {
+                    let db = infer_dim(b, dim_of_name)?;
+                    match (da, db) {
+                        (Known(x), Known(y)) if x != y => {
+                            return err(format!(
+                                "cannot {} {} (`{a}`) and {} (`{b}`)",
+                                if *op == BinOp::Add { "add" } else { "subtract" },
+                                x.describe(),
+                                y.describe()
+                            ))
+                        }
+                        (Known(x), _) | (_, Known(x)) => Known(x),
+                        _ => Free,
+                    }
+                }
+                BinOp::Mul | BinOp::Div => {
+                    let db = infer_dim(b, dim_of_name)?;
+                    match (da, db) {
+                        (Free, Free) => Free,
+                        _ => {
+                            let x = da.known().unwrap_or(Dim::NONE);
+                            let y = db.known().unwrap_or(Dim::NONE);
+                            Known(if *op == BinOp::Mul {
+                                x.mul(y)
+                            } else {
+                                x.div(y)
+                            })
+                        }
+                    }
+                }
+                BinOp::Pow => {
+                    let db = infer_dim(b, dim_of_name)?;
+                    if let Known(y) = db {
+                        if !y.is_none() {
+                            return err(format!(
+                                "an exponent must be a number, but `{b}` is {}",
+                                y.describe()
+                            ));
+                        }
+                    }
+                    match da {
+                        Free => Free,
+                        Known(x) if x.is_none() => Known(x),
+                        Known(x) => {
+                            let Some(n) = b.eval(&mut |_| None) else {
+                                return err(format!(
+                                    "`{a}` has dimension {}, so its exponent must be a constant number, not `{b}`",
+                                    x.describe()
+                                ));
+                            };
+                            if n.fract() == 0.0 && n.abs() <= 12.0 {
+                                Known(x.powi(n as i32))
+                            } else if (n * 2.0).fract() == 0.0 {
+                                match x.powi((n * 2.0) as i32).root(2) {
+                                    Some(r) => Known(r),
+                                    None => {
+                                        return err(format!(
+                                            "{} to the power {n} has no dimension",
+                                            x.describe()
+                                        ))
+                                    }
+                                }
+                            } else {
+                                return err(format!(
+                                    "{} to the power {n} has no dimension",
+                                    x.describe()
+                                ));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        Expr::Call(func, args) => {
+            let dims: Vec<DimOf> = args
+                .iter()
+                .map(|a| infer_dim(a, dim_of_name))
+                .collect::<Result<_, _>>()?;
+            match func {
+                Func::Abs | Func::Floor => dims[0],
+                Func::Sqrt => match dims[0] {
+                    Known(x) => match x.root(2) {
+                        Some(r) => Known(r),
+                        None => return err(format!("sqrt of {} has no dimension", x.describe())),
+                    },
+                    Free => Free,
+                },
+                Func::Min | Func::Max => match (dims[0], dims[1]) {
+                    (Known(x), Known(y)) if x != y => {
+                        return err(format!(
+                            "`{}` compares {} with {}",
+                            func.name(),
+                            x.describe(),
+                            y.describe()
+                        ))
+                    }
+                    (Known(x), _) | (_, Known(x)) => Known(x),
+                    _ => Free,
+                },
+                _ => {
+                    if let Known(x) = dims[0] {
+                        if !x.is_none() {
+                            return err(format!(
+                                "`{}` needs a dimensionless argument, but `{}` is {}",
+                                func.name(),
+                                args[0],
+                                x.describe()
+                            ));
+                        }
+                    }
+                    Free
+                }
+            }
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn value(s: &str) -> f64 {
+        parse(s)
+            .unwrap()
+            .eval(&mut |e| match e {
+                Expr::Name(n) if n == "pi" => Some(std::f64::consts::PI),
+                _ => None,
+            })
+            .unwrap()
+    }
+
+    fn dim(s: &str) -> DimOf {
+        infer_dim(&parse(s).unwrap(), &mut |e| match e {
+            Expr::Name(n) if n == "m" => Some(DimOf::Known(Dim::MASS)),
+            Expr::Name(n) if n == "f" => Some(DimOf::Known(Dim::FREQUENCY)),
+            _ => None,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn numbers_with_units_are_converted_to_si() {
+        assert!((value("45 uH") - 45e-6).abs() < 1e-18);
+        assert!((value("0.2 mN*m") - 2e-4).abs() < 1e-15);
+        assert!((value("1/(1184 N/m)") - 1.0 / 1184.0).abs() < 1e-15);
+        assert!((value("2.7e-7 kg*m^2") - 2.7e-7).abs() < 1e-20);
+        assert!((value("6000 rpm") - 200.0 * std::f64::consts::PI).abs() < 1e-9);
+        assert!((value("-2^2") + 4.0).abs() < 1e-15);
+        assert!((value("2^-1") - 0.5).abs() < 1e-15);
+        assert!((value("2^3^2") - 512.0).abs() < 1e-12);
+        assert!((value("10 - 4 - 3") - 3.0).abs() < 1e-15);
+        assert!((value("max(1, 2*pi)") - 2.0 * std::f64::consts::PI).abs() < 1e-15);
+    }
+
+    #[test]
+    fn dimensions_follow_the_algebra() {
+        assert_eq!(
+            dim("m*(2*pi*f)^2"),
+            DimOf::Known(Dim::FORCE.div(Dim::LENGTH))
+        );
+        assert_eq!(dim("0.0072 V*s/rad"), DimOf::Known(Dim([1, 2, -2, -1])));
+        assert_eq!(dim("2*pi"), DimOf::Free);
+        assert_eq!(dim("m + 5"), DimOf::Known(Dim::MASS));
+        assert_eq!(dim("sqrt(m^2)"), DimOf::Known(Dim::MASS));
+        let bad = infer_dim(&parse("m + 3 s").unwrap(), &mut |_| {
+            Some(DimOf::Known(Dim::MASS))
+        });
+        assert!(bad.unwrap_err().message.contains("cannot add mass [kg]"));
+    }
+
+    #[test]
+    fn parse_errors_point_into_the_string() {
+        let e = parse("3 *").unwrap_err();
+        assert_eq!(e.span, 3..3);
+        let e = parse("foo(2)").unwrap_err();
+        assert!(e.message.contains("unknown function `foo`"));
+        let e = parse("3g").unwrap_err();
+        assert!(e.help.unwrap().contains("space"));
+        assert!(parse("").is_err());
+        assert!(parse("(1").is_err());
+        assert!(parse("min(1)").is_err());
+        assert!(parse("2 $").is_err());
+    }
+
+    #[test]
+    fn printing_round_trips_through_the_parser() {
+        for s in [
+            "a - (b - c)",
+            "a/(b*c)",
+            "-(a + b)*c",
+            "a^b^c",
+            "(a^b)^c",
+            "abs(yoke.fx)*mu",
+            "-a^2",
+        ] {
+            let e = parse(s).unwrap();
+            let printed = e.to_string();
+            assert_eq!(parse(&printed).unwrap(), e, "{s} printed as {printed}");
+        }
+    }
+}

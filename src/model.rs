@@ -1,0 +1,723 @@
+//! The model file format, version `bondsim/1`: reading a JSON file into [`Model`].
+//!
+//! Contract: [`read`] never panics and never stops at the first mistake in the file's shape. It
+//! returns every item it could read, each with its JSON path and byte range, and a diagnostic for
+//! each syntax error, wrong type, unknown, duplicate or missing key. It checks shape only: names,
+//! units, expressions and the network are the business of `validate` and `network`. The text is
+//! strict JSON, except that `//` and `/* */` comments are allowed (model files are edited by hand).
+
+use crate::diagnostics::{did_you_mean, Code, Diagnostic, Location, Report};
+use jsonc_parser::ast::{Object, ObjectProp, Value};
+use std::ops::Range;
+
+pub const FORMAT: &str = "bondsim/1";
+
+/// A value with where it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spanned<T> {
+    pub value: T,
+    pub loc: Location,
+}
+
+/// A parameter value as written: a JSON number (SI units), a string (a number with a unit, or an
+/// expression), or a waveform object (sources).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ValueSrc {
+    Number(f64),
+    Text(String),
+    Waveform(Waveform),
+}
+
+/// `{ "waveform": "sine", "amplitude": "1 V", ... }`, fields as written.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Waveform {
+    pub kind: Spanned<String>,
+    pub fields: Vec<(Spanned<String>, Spanned<ValueSrc>)>,
+    /// `points` of a piecewise-linear table: pairs (time, value).
+    pub points: Vec<(Spanned<ValueSrc>, Spanned<ValueSrc>)>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    pub name: Spanned<String>,
+    pub value: Spanned<ValueSrc>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeDecl {
+    pub name: Spanned<String>,
+    pub domain: Spanned<String>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ComponentDecl {
+    pub name: Spanned<String>,
+    pub type_name: Spanned<String>,
+    /// (port, node), in file order.
+    pub ports: Vec<(Spanned<String>, Spanned<String>)>,
+    /// Location of the `ports` object, for "missing port" messages.
+    pub ports_loc: Option<Location>,
+    /// The component's parameters: every key other than name, type, ports and description.
+    pub params: Vec<Param>,
+    pub description: Option<Spanned<String>>,
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variant {
+    pub name: Spanned<String>,
+    pub remove: Vec<Spanned<String>>,
+    pub add: Vec<ComponentDecl>,
+    pub set: Vec<Param>,
+    pub description: Option<Spanned<String>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalysisDecl {
+    pub name: Spanned<String>,
+    pub kind: Spanned<String>,
+    /// Numeric settings (`stop`, `step`, `rtol`, ...), as written.
+    pub settings: Vec<Param>,
+    pub outputs: Vec<Spanned<String>>,
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Model {
+    pub format: Option<Spanned<String>>,
+    pub name: Option<Spanned<String>>,
+    pub description: Option<Spanned<String>>,
+    pub parameters: Vec<Param>,
+    pub nodes: Vec<NodeDecl>,
+    pub components: Vec<ComponentDecl>,
+    pub variants: Vec<Variant>,
+    pub analyses: Vec<AnalysisDecl>,
+}
+
+/// The top-level keys, for messages and the schema.
+pub const TOP_KEYS: &[&str] = &[
+    "format",
+    "name",
+    "description",
+    "parameters",
+    "nodes",
+    "components",
+    "variants",
+    "analyses",
+];
+pub const COMPONENT_KEYS: &[&str] = &["name", "type", "ports", "description"];
+pub const VARIANT_KEYS: &[&str] = &["remove", "add", "set", "description"];
+
+/// Analysis types and the settings each accepts (besides `name`, `type`, `outputs`).
+pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[(
+    "transient",
+    &["start", "stop", "step", "rtol", "atol", "max_step"],
+)];
+
+/// Reads a model; shape errors go to `report`. Returns None only when the text is not JSON at all.
+pub fn read(source: &str, report: &mut Report) -> Option<Model> {
+    let options = jsonc_parser::ParseOptions {
+        allow_comments: true,
+        allow_loose_object_property_names: false,
+        allow_trailing_commas: false,
+        allow_missing_commas: false,
+        allow_single_quoted_strings: false,
+        allow_hexadecimal_numbers: false,
+        allow_unary_plus_numbers: false,
+        allow_bare_decimal_point_numbers: false,
+        allow_non_finite_numbers: false,
+        allow_extended_string_escapes: false,
+    };
+    let parsed = match jsonc_parser::parse_to_ast(source, &Default::default(), &options) {
+        Ok(p) => p,
+        Err(e) => {
+            let r = e.range();
+            let start = r.start.min(source.len());
+            let mut d = Diagnostic::error(Code::JsonSyntax, format!("invalid JSON: {}", e.kind()))
+                .at("", start..r.end.max(start));
+            if r.start >= source.trim_end().len() {
+                d = d.help("the file ends too early: check for a missing `}` or `]`");
+            }
+            report.push(d);
+            return None;
+        }
+    };
+    let Some(root) = parsed.value else {
+        report.push(
+            Diagnostic::error(Code::JsonSyntax, "the file is empty")
+                .at("", 0..0)
+                .help(format!(
+                    "a model is a JSON object starting with {{ \"format\": \"{FORMAT}\", ... }}"
+                )),
+        );
+        return None;
+    };
+    let mut r = Reader { report };
+    Some(r.model(&root))
+}
+
+struct Reader<'r> {
+    report: &'r mut Report,
+}
+
+fn range(v: &Value) -> Range<usize> {
+    let r = jsonc_parser::common::Ranged::range(v);
+    r.start..r.end
+}
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::StringLit(_) => "a string",
+        Value::NumberLit(_) => "a number",
+        Value::BooleanLit(_) => "a boolean",
+        Value::Object(_) => "an object",
+        Value::Array(_) => "an array",
+        Value::NullKeyword(_) => "null",
+    }
+}
+
+fn key_range(p: &ObjectProp) -> Range<usize> {
+    let r = jsonc_parser::common::Ranged::range(&p.name);
+    r.start..r.end
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+impl Reader<'_> {
+    fn err(&mut self, d: Diagnostic) {
+        self.report.push(d);
+    }
+
+    fn wrong_type(&mut self, v: &Value, path: &str, expected: &str) {
+        self.err(
+            Diagnostic::error(
+                Code::WrongType,
+                format!("`{path}` should be {expected}, found {}", type_name(v)),
+            )
+            .at(path, range(v)),
+        );
+    }
+
+    fn object<'a, 'b>(&mut self, v: &'a Value<'b>, path: &str) -> Option<&'a Object<'b>> {
+        match v {
+            Value::Object(o) => Some(o),
+            other => {
+                self.wrong_type(other, path, "an object");
+                None
+            }
+        }
+    }
+
+    /// The object's properties, with duplicate keys reported (the first one is kept).
+    fn props<'a, 'b>(&mut self, o: &'a Object<'b>, path: &str) -> Vec<&'a ObjectProp<'b>> {
+        let mut seen: Vec<&'a ObjectProp<'b>> = Vec::new();
+        for p in &o.properties {
+            let name = p.name.as_str();
+            if seen.iter().any(|q| q.name.as_str() == name) {
+                self.err(
+                    Diagnostic::error(
+                        Code::DuplicateKey,
+                        format!("`{}` appears twice", join(path, name)),
+                    )
+                    .at(join(path, name), key_range(p))
+                    .help("JSON objects keep only one value per key: remove or rename one of them"),
+                );
+            } else {
+                seen.push(p);
+            }
+        }
+        seen
+    }
+
+    fn unknown_key(&mut self, p: &ObjectProp, path: &str, known: &[&str], what: &str) {
+        let name = p.name.as_str();
+        let mut d = Diagnostic::error(Code::UnknownKey, format!("unknown key `{name}` in {what}"))
+            .at(join(path, name), key_range(p));
+        d = match did_you_mean(name, known.iter().copied()) {
+            Some(s) => d.help(format!("{s} ({what} keys: {})", list(known))),
+            None => d.help(format!("{what} keys: {}", list(known))),
+        };
+        self.err(d);
+    }
+
+    fn string(&mut self, v: &Value, path: &str) -> Option<Spanned<String>> {
+        match v {
+            Value::StringLit(s) => Some(Spanned {
+                value: s.value.to_string(),
+                loc: Location {
+                    path: path.into(),
+                    span: range(v),
+                },
+            }),
+            other => {
+                self.wrong_type(other, path, "a string");
+                None
+            }
+        }
+    }
+
+    fn value_src(&mut self, v: &Value, path: &str) -> Option<Spanned<ValueSrc>> {
+        let loc = Location {
+            path: path.into(),
+            span: range(v),
+        };
+        let value = match v {
+            Value::NumberLit(n) => match n.value.parse::<f64>() {
+                Ok(x) if x.is_finite() => ValueSrc::Number(x),
+                _ => {
+                    self.err(
+                        Diagnostic::error(
+                            Code::NotFinite,
+                            format!("`{}` is too large to be a number", n.value),
+                        )
+                        .at(path, range(v))
+                        .help("values are double-precision numbers: at most about 1.8e308"),
+                    );
+                    return None;
+                }
+            },
+            Value::StringLit(s) => ValueSrc::Text(s.value.to_string()),
+            Value::Object(o) => ValueSrc::Waveform(self.waveform(o, path)?),
+            other => {
+                self.wrong_type(
+                    other,
+                    path,
+                    "a number, a string with a unit or an expression, or a waveform object",
+                );
+                return None;
+            }
+        };
+        Some(Spanned { value, loc })
+    }
+
+    fn waveform(&mut self, o: &Object, path: &str) -> Option<Waveform> {
+        let mut kind = None;
+        let mut fields = Vec::new();
+        let mut points = Vec::new();
+        for p in self.props(o, path) {
+            let key = p.name.as_str();
+            let kpath = join(path, key);
+            match key {
+                "waveform" => kind = self.string(&p.value, &kpath),
+                "points" => {
+                    let Value::Array(a) = &p.value else {
+                        self.wrong_type(&p.value, &kpath, "an array of [time, value] pairs");
+                        continue;
+                    };
+                    for (i, e) in a.elements.iter().enumerate() {
+                        let epath = format!("{kpath}[{i}]");
+                        match e {
+                            Value::Array(pair) if pair.elements.len() == 2 => {
+                                let t = self.value_src(&pair.elements[0], &format!("{epath}[0]"));
+                                let y = self.value_src(&pair.elements[1], &format!("{epath}[1]"));
+                                if let (Some(t), Some(y)) = (t, y) {
+                                    points.push((t, y));
+                                }
+                            }
+                            other => self.wrong_type(other, &epath, "a pair [time, value]"),
+                        }
+                    }
+                }
+                _ => {
+                    let name = Spanned {
+                        value: key.to_string(),
+                        loc: Location {
+                            path: kpath.clone(),
+                            span: key_range(p),
+                        },
+                    };
+                    if let Some(v) = self.value_src(&p.value, &kpath) {
+                        fields.push((name, v));
+                    }
+                }
+            }
+        }
+        match kind {
+            Some(kind) => Some(Waveform {
+                kind,
+                fields,
+                points,
+            }),
+            None => {
+                self.err(
+                    Diagnostic::error(
+                        Code::MissingKey,
+                        format!("the waveform object `{path}` has no `waveform` key"),
+                    )
+                    .at(path, o.range.start..o.range.end)
+                    .help(format!(
+                        "name its shape: \"waveform\": one of {}",
+                        list(crate::waveform::NAMES)
+                    )),
+                );
+                None
+            }
+        }
+    }
+
+    fn model(&mut self, root: &Value) -> Model {
+        let mut m = Model::default();
+        let Some(o) = self.object(root, "") else {
+            return m;
+        };
+        for p in self.props(o, "") {
+            let key = p.name.as_str();
+            match key {
+                "format" => m.format = self.string(&p.value, key),
+                "name" => m.name = self.string(&p.value, key),
+                "description" => m.description = self.string(&p.value, key),
+                "parameters" => m.parameters = self.params_object(&p.value, key),
+                "nodes" => {
+                    if let Some(no) = self.object(&p.value, key) {
+                        for q in self.props(no, key) {
+                            let path = join(key, q.name.as_str());
+                            let name = Spanned {
+                                value: q.name.as_str().to_string(),
+                                loc: Location {
+                                    path: path.clone(),
+                                    span: key_range(q),
+                                },
+                            };
+                            if let Some(domain) = self.string(&q.value, &path) {
+                                m.nodes.push(NodeDecl { name, domain });
+                            }
+                        }
+                    }
+                }
+                "components" => match &p.value {
+                    Value::Array(a) => {
+                        for (i, c) in a.elements.iter().enumerate() {
+                            if let Some(c) = self.component(c, &format!("components[{i}]")) {
+                                m.components.push(c);
+                            }
+                        }
+                    }
+                    other => self.wrong_type(other, key, "an array of components"),
+                },
+                "variants" => {
+                    if let Some(vo) = self.object(&p.value, key) {
+                        for q in self.props(vo, key) {
+                            if let Some(v) = self.variant(q, key) {
+                                m.variants.push(v);
+                            }
+                        }
+                    }
+                }
+                "analyses" => match &p.value {
+                    Value::Array(a) => {
+                        for (i, e) in a.elements.iter().enumerate() {
+                            if let Some(an) = self.analysis(e, &format!("analyses[{i}]")) {
+                                m.analyses.push(an);
+                            }
+                        }
+                    }
+                    other => self.wrong_type(other, key, "an array of analyses"),
+                },
+                _ => self.unknown_key(p, "", TOP_KEYS, "a model"),
+            }
+        }
+        match &m.format {
+            None => self.err(
+                Diagnostic::error(Code::MissingKey, "the model has no `format` key")
+                    .at("", o.range.start..o.range.start + 1)
+                    .help(format!("add \"format\": \"{FORMAT}\" as the first key")),
+            ),
+            Some(f) if f.value != FORMAT => self.err(
+                Diagnostic::error(
+                    Code::BadFormatVersion,
+                    format!("unsupported format `{}`", f.value),
+                )
+                .at_loc(&f.loc)
+                .help(format!("this version of bondsim reads \"{FORMAT}\"")),
+            ),
+            _ => {}
+        }
+        if m.components.is_empty() && !o.properties.iter().any(|p| p.name.as_str() == "components")
+        {
+            self.err(
+                Diagnostic::error(Code::MissingKey, "the model has no `components`")
+                    .at("", o.range.start..o.range.start + 1)
+                    .help("add \"components\": [ { \"name\": ..., \"type\": ..., \"ports\": { ... } } ]"),
+            );
+        }
+        m
+    }
+
+    fn params_object(&mut self, v: &Value, path: &str) -> Vec<Param> {
+        let mut out = Vec::new();
+        if let Some(o) = self.object(v, path) {
+            for q in self.props(o, path) {
+                let ppath = join(path, q.name.as_str());
+                let name = Spanned {
+                    value: q.name.as_str().to_string(),
+                    loc: Location {
+                        path: ppath.clone(),
+                        span: key_range(q),
+                    },
+                };
+                if let Some(value) = self.value_src(&q.value, &ppath) {
+                    out.push(Param { name, value });
+                }
+            }
+        }
+        out
+    }
+
+    fn component(&mut self, v: &Value, path: &str) -> Option<ComponentDecl> {
+        let o = self.object(v, path)?;
+        let loc = Location {
+            path: path.into(),
+            span: o.range.start..o.range.end,
+        };
+        let mut name = None;
+        let mut type_name = None;
+        let mut ports = Vec::new();
+        let mut ports_loc = None;
+        let mut params = Vec::new();
+        let mut description = None;
+        for p in self.props(o, path) {
+            let key = p.name.as_str();
+            let kpath = join(path, key);
+            match key {
+                "name" => name = self.string(&p.value, &kpath),
+                "type" => type_name = self.string(&p.value, &kpath),
+                "description" => description = self.string(&p.value, &kpath),
+                "ports" => {
+                    if let Some(po) = self.object(&p.value, &kpath) {
+                        ports_loc = Some(Location {
+                            path: kpath.clone(),
+                            span: po.range.start..po.range.end,
+                        });
+                        for q in self.props(po, &kpath) {
+                            let qpath = join(&kpath, q.name.as_str());
+                            let port = Spanned {
+                                value: q.name.as_str().to_string(),
+                                loc: Location {
+                                    path: qpath.clone(),
+                                    span: key_range(q),
+                                },
+                            };
+                            if let Some(node) = self.string(&q.value, &qpath) {
+                                ports.push((port, node));
+                            }
+                        }
+                    }
+                }
+                _ => {
+                    let pname = Spanned {
+                        value: key.to_string(),
+                        loc: Location {
+                            path: kpath.clone(),
+                            span: key_range(p),
+                        },
+                    };
+                    if let Some(value) = self.value_src(&p.value, &kpath) {
+                        params.push(Param { name: pname, value });
+                    }
+                }
+            }
+        }
+        let missing = |what: &str, help: &str| {
+            Diagnostic::error(Code::MissingKey, format!("`{path}` has no `{what}`"))
+                .at(path, o.range.start..o.range.start + 1)
+                .help(help.to_string())
+        };
+        if name.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "name") {
+            self.err(missing("name", "every component needs a unique \"name\""));
+        }
+        if type_name.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "type") {
+            self.err(missing(
+                "type",
+                "give its kind, e.g. \"type\": \"resistor\" (see docs/components.md)",
+            ));
+        }
+        if ports_loc.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "ports") {
+            self.err(missing(
+                "ports",
+                "connect its ports to nodes, e.g. \"ports\": { \"p\": \"a\", \"n\": \"ground\" }",
+            ));
+        }
+        Some(ComponentDecl {
+            name: name?,
+            type_name: type_name?,
+            ports,
+            ports_loc,
+            params,
+            description,
+            loc,
+        })
+    }
+
+    fn variant(&mut self, q: &ObjectProp, path: &str) -> Option<Variant> {
+        let vpath = join(path, q.name.as_str());
+        let name = Spanned {
+            value: q.name.as_str().to_string(),
+            loc: Location {
+                path: vpath.clone(),
+                span: key_range(q),
+            },
+        };
+        let o = self.object(&q.value, &vpath)?;
+        let mut v = Variant {
+            name,
+            remove: Vec::new(),
+            add: Vec::new(),
+            set: Vec::new(),
+            description: None,
+        };
+        for p in self.props(o, &vpath) {
+            let key = p.name.as_str();
+            let kpath = join(&vpath, key);
+            match key {
+                "remove" => match &p.value {
+                    Value::Array(a) => {
+                        for (i, e) in a.elements.iter().enumerate() {
+                            if let Some(s) = self.string(e, &format!("{kpath}[{i}]")) {
+                                v.remove.push(s);
+                            }
+                        }
+                    }
+                    other => self.wrong_type(other, &kpath, "an array of component names"),
+                },
+                "add" => match &p.value {
+                    Value::Array(a) => {
+                        for (i, e) in a.elements.iter().enumerate() {
+                            if let Some(c) = self.component(e, &format!("{kpath}[{i}]")) {
+                                v.add.push(c);
+                            }
+                        }
+                    }
+                    other => self.wrong_type(other, &kpath, "an array of components"),
+                },
+                "set" => v.set = self.params_object(&p.value, &kpath),
+                "description" => v.description = self.string(&p.value, &kpath),
+                _ => self.unknown_key(p, &vpath, VARIANT_KEYS, "a variant"),
+            }
+        }
+        Some(v)
+    }
+
+    fn analysis(&mut self, v: &Value, path: &str) -> Option<AnalysisDecl> {
+        let o = self.object(v, path)?;
+        let loc = Location {
+            path: path.into(),
+            span: o.range.start..o.range.end,
+        };
+        let mut name = None;
+        let mut kind = None;
+        let mut settings = Vec::new();
+        let mut outputs = Vec::new();
+        let props = self.props(o, path);
+        for p in &props {
+            if p.name.as_str() == "type" {
+                kind = self.string(&p.value, &join(path, "type"));
+            }
+        }
+        let allowed: &[&str] = kind
+            .as_ref()
+            .and_then(|k| ANALYSIS_TYPES.iter().find(|(t, _)| *t == k.value))
+            .map(|(_, keys)| *keys)
+            .unwrap_or(&[]);
+        for p in props {
+            let key = p.name.as_str();
+            let kpath = join(path, key);
+            match key {
+                "name" => name = self.string(&p.value, &kpath),
+                "type" => {}
+                "outputs" => match &p.value {
+                    Value::Array(a) => {
+                        for (i, e) in a.elements.iter().enumerate() {
+                            if let Some(s) = self.string(e, &format!("{kpath}[{i}]")) {
+                                outputs.push(s);
+                            }
+                        }
+                    }
+                    other => self.wrong_type(
+                        other,
+                        &kpath,
+                        "an array of variable names such as \"cutter.v\"",
+                    ),
+                },
+                _ if allowed.contains(&key) => {
+                    let pname = Spanned {
+                        value: key.to_string(),
+                        loc: Location {
+                            path: kpath.clone(),
+                            span: key_range(p),
+                        },
+                    };
+                    if let Some(value) = self.value_src(&p.value, &kpath) {
+                        settings.push(Param { name: pname, value });
+                    }
+                }
+                _ if kind.is_some() && !allowed.is_empty() => {
+                    let mut known = vec!["name", "type", "outputs"];
+                    known.extend_from_slice(allowed);
+                    self.unknown_key(
+                        p,
+                        path,
+                        &known,
+                        &format!(
+                            "a {} analysis",
+                            kind.as_ref().map(|k| k.value.as_str()).unwrap_or("")
+                        ),
+                    );
+                }
+                _ => {}
+            }
+        }
+        match &kind {
+            None => self.err(
+                Diagnostic::error(Code::MissingKey, format!("`{path}` has no `type`"))
+                    .at(path, o.range.start..o.range.start + 1)
+                    .help(format!(
+                        "analysis types: {}",
+                        list(&ANALYSIS_TYPES.iter().map(|t| t.0).collect::<Vec<_>>())
+                    )),
+            ),
+            Some(k) if allowed.is_empty() => {
+                let types: Vec<&str> = ANALYSIS_TYPES.iter().map(|t| t.0).collect();
+                let mut d = Diagnostic::error(
+                    Code::BadAnalysis,
+                    format!("unknown analysis type `{}`", k.value),
+                )
+                .at_loc(&k.loc);
+                d = d.help(match did_you_mean(&k.value, types.iter().copied()) {
+                    Some(s) => format!("{s} (analysis types: {})", list(&types)),
+                    None => format!("analysis types: {}", list(&types)),
+                });
+                self.err(d);
+            }
+            _ => {}
+        }
+        if name.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "name") {
+            self.err(
+                Diagnostic::error(Code::MissingKey, format!("`{path}` has no `name`"))
+                    .at(path, o.range.start..o.range.start + 1)
+                    .help("name it, so that `bondsim run --analysis NAME` can choose it"),
+            );
+        }
+        Some(AnalysisDecl {
+            name: name?,
+            kind: kind?,
+            settings,
+            outputs,
+            loc,
+        })
+    }
+}
+
+/// "`a`, `b`, `c`"
+pub fn list(items: &[&str]) -> String {
+    items
+        .iter()
+        .map(|s| format!("`{s}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}

@@ -1,0 +1,334 @@
+//! The network: nodes and component branches as a petgraph graph, and the topology checks.
+//!
+//! Contract: [`Network::build`] makes one graph vertex per node plus one for `ground`, and one
+//! edge per branch: a `p`/`n` (or `p1`/`n1`, `p2`/`n2`) terminal pair, or a lone port such as a
+//! mass's `p` or a motor's `shaft`, which is measured against the frame (`ground`). [`check`]
+//! reports, in the model's terms: parts with no reference, loops of across sources, cut-sets of
+//! through sources (errors); capacitors between two moving mechanical nodes, nodes touched by one
+//! port, declared nodes no port uses (warnings). It does not look at equations or values.
+
+use crate::components::Domain;
+use crate::diagnostics::{Code, Diagnostic, Report};
+use crate::model::list;
+use crate::validate::{Checked, NodeRef};
+use petgraph::graph::{NodeIndex, UnGraph};
+use petgraph::unionfind::UnionFind;
+
+/// A branch: a component's connection between two vertices.
+#[derive(Clone, Debug)]
+pub struct Branch {
+    pub component: usize,
+    /// Port names at each end; the second is None when the end is the implied frame.
+    pub ports: (&'static str, Option<&'static str>),
+}
+
+pub struct Network {
+    /// Vertex `i` is node `i`; the last vertex is ground.
+    pub graph: UnGraph<NodeRef, Branch>,
+}
+
+impl Network {
+    pub fn build(m: &Checked) -> Network {
+        let mut graph = UnGraph::<NodeRef, Branch>::new_undirected();
+        for i in 0..m.nodes.len() {
+            graph.add_node(NodeRef::Node(i));
+        }
+        graph.add_node(NodeRef::Ground);
+        for (ci, c) in m.components.iter().enumerate() {
+            for pc in &c.ports {
+                let name = pc.port;
+                if let Some(suffix) = name.strip_prefix('n') {
+                    if c.kind.port(&format!("p{suffix}")).is_some() {
+                        continue; // the p end adds this branch
+                    }
+                }
+                let partner = name
+                    .strip_prefix('p')
+                    .and_then(|s| c.kind.ports.iter().find(|d| d.name == format!("n{s}")));
+                let (other, other_port) = match partner {
+                    Some(d) => (c.node_of(d.name).unwrap_or(NodeRef::Ground), Some(d.name)),
+                    None => (NodeRef::Ground, None),
+                };
+                let a = vertex(m, pc.node);
+                let b = vertex(m, other);
+                graph.add_edge(
+                    a,
+                    b,
+                    Branch {
+                        component: ci,
+                        ports: (name, other_port),
+                    },
+                );
+            }
+        }
+        Network { graph }
+    }
+
+    pub fn ground(&self) -> NodeIndex {
+        NodeIndex::new(self.graph.node_count() - 1)
+    }
+}
+
+fn vertex(m: &Checked, n: NodeRef) -> NodeIndex {
+    match n {
+        NodeRef::Node(i) => NodeIndex::new(i),
+        NodeRef::Ground => NodeIndex::new(m.nodes.len()),
+    }
+}
+
+/// Runs every topology check; findings go to `report`.
+pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut Report) {
+    let g = &net.graph;
+    let n = g.node_count();
+    let ground = net.ground().index();
+    let vname = |v: usize| {
+        if v == ground {
+            "ground".to_string()
+        } else {
+            m.nodes[v].name.clone()
+        }
+    };
+
+    // Parts with no reference.
+    let mut uf = UnionFind::<usize>::new(n);
+    for e in g.edge_indices() {
+        let (a, b) = g.edge_endpoints(e).unwrap();
+        uf.union(a.index(), b.index());
+    }
+    let mut islands: Vec<Vec<usize>> = Vec::new();
+    for v in 0..n {
+        if uf.find(v) != uf.find(ground) {
+            match islands.iter_mut().find(|isl| uf.find(isl[0]) == uf.find(v)) {
+                Some(isl) => isl.push(v),
+                None => islands.push(vec![v]),
+            }
+        }
+    }
+    for isl in islands {
+        let names: Vec<String> = isl.iter().map(|&v| vname(v)).collect();
+        let comps: Vec<&str> = comps_touching(m, g, &isl);
+        let domain = m.nodes[isl[0]].domain;
+        let first = &m.nodes[isl[0]];
+        let nodes_list = list(&names.iter().map(String::as_str).collect::<Vec<_>>());
+        let msg = if comps.is_empty() {
+            format!(
+                "node{} {nodes_list} {} connected to no component",
+                plural(names.len()),
+                if names.len() > 1 { "are" } else { "is" }
+            )
+        } else {
+            format!(
+                "{} {nodes_list} float{}: nothing ties {} to {} (through {})",
+                if names.len() > 1 { "nodes" } else { "node" },
+                if names.len() > 1 { "" } else { "s" },
+                if names.len() > 1 { "them" } else { "it" },
+                domain.reference(),
+                list(&comps)
+            )
+        };
+        let help = match domain {
+            Domain::Electrical => "connect one of these nodes to `ground`, or give it a path to ground through a component".to_string(),
+            Domain::Translational => "tie the part to the inertial frame: a `mass` on one of its nodes, or a spring or damper to `ground`".to_string(),
+            Domain::Rotational => "tie the part to the housing: an `inertia` on one of its nodes, or a spring or damper to `ground`".to_string(),
+        };
+        report.push(
+            Diagnostic::error(Code::NoReference, msg)
+                .at_loc(&first.loc)
+                .help(help),
+        );
+    }
+
+    // Loops of across sources.
+    let mut across_uf = UnionFind::<usize>::new(n);
+    let mut across_edges: Vec<(usize, usize, usize)> = Vec::new();
+    for e in g.edge_indices() {
+        let b = &g[e];
+        let c = &m.components[b.component];
+        if !c.kind.is_across_source() {
+            continue;
+        }
+        let (x, y) = g.edge_endpoints(e).unwrap();
+        let (x, y) = (x.index(), y.index());
+        if !across_uf.union(x, y) {
+            let mut in_loop = vec![c.name.as_str()];
+            in_loop.extend(
+                path_between(&across_edges, x, y, n)
+                    .into_iter()
+                    .map(|ci| m.components[ci].name.as_str()),
+            );
+            in_loop.sort();
+            in_loop.dedup();
+            let msg = if x == y {
+                format!(
+                    "across source `{}` ({}) is shorted: both ends are on `{}`",
+                    c.name,
+                    c.kind.type_name,
+                    vname(x)
+                )
+            } else {
+                format!(
+                    "across sources {} form a loop between `{}` and `{}`",
+                    list(&in_loop),
+                    vname(x),
+                    vname(y)
+                )
+            };
+            report.push(
+                Diagnostic::error(Code::AcrossSourceLoop, msg)
+                    .at_loc(&c.loc)
+                    .with_note(format!("each imposes the {} between the same nodes, so they either agree (one is redundant) or contradict each other", c.port_domain("p").map(|d| d.across_name()).unwrap_or("across value")))
+                    .help("remove one, or put a component (a resistor, a damper) in series with one of them"),
+            );
+        }
+        across_edges.push((x, y, b.component));
+    }
+
+    // Cut-sets of through sources: without them, the source's ends must still be connected.
+    let mut rest = UnionFind::<usize>::new(n);
+    for e in g.edge_indices() {
+        if !m.components[g[e].component].kind.is_through_source() {
+            let (a, b) = g.edge_endpoints(e).unwrap();
+            rest.union(a.index(), b.index());
+        }
+    }
+    for e in g.edge_indices() {
+        let b = &g[e];
+        let c = &m.components[b.component];
+        if !c.kind.is_through_source() {
+            continue;
+        }
+        let (x, y) = g.edge_endpoints(e).unwrap();
+        if !rest.equiv(x.index(), y.index()) {
+            let d = c.port_domain("p").unwrap_or(Domain::Electrical);
+            report.push(
+                Diagnostic::error(
+                    Code::ThroughSourceCutset,
+                    format!(
+                        "the {} of `{}` ({}) has nowhere to go: apart from through sources, nothing connects `{}` to `{}`",
+                        d.through_name(),
+                        c.name,
+                        c.kind.type_name,
+                        vname(x.index()),
+                        vname(y.index())
+                    ),
+                )
+                .at_loc(&c.loc)
+                .help(match d {
+                    Domain::Electrical => "close the circuit: a component between its nodes, or from each node to ground",
+                    Domain::Translational => "a force needs something to act on: a mass on the node, or a spring or damper",
+                    Domain::Rotational => "a torque needs something to act on: an inertia on the node, or a spring or damper",
+                }),
+            );
+        }
+    }
+
+    // Capacitors between two moving mechanical nodes.
+    for c in &m.components {
+        if c.kind.type_name != "capacitor" {
+            continue;
+        }
+        let dom = c.port_domain("p");
+        if let (
+            Some(d @ (Domain::Translational | Domain::Rotational)),
+            Some(NodeRef::Node(a)),
+            Some(NodeRef::Node(b)),
+        ) = (dom, c.node_of("p"), c.node_of("n"))
+        {
+            report.push(
+                Diagnostic::warning(
+                    Code::CapacitorBetweenMovingNodes,
+                    format!("capacitor `{}` sits between two moving {} nodes, `{}` and `{}`", c.name, d.name(), m.nodes[a].name, m.nodes[b].name),
+                )
+                .at_loc(&c.loc)
+                .with_note(format!("in the mobility analogy a capacitor is a mass or inertia, and a mass is always referenced to {}", d.reference()))
+                .help("connect its `n` to `ground`, unless you mean this as a pure analog circuit"),
+            );
+        }
+    }
+
+    // Nodes touched by one port, and declared nodes no port uses.
+    let mut touches: Vec<Vec<String>> = vec![Vec::new(); m.nodes.len()];
+    for c in &m.components {
+        for pc in &c.ports {
+            if let NodeRef::Node(i) = pc.node {
+                touches[i].push(format!("{}.{}", c.name, pc.port));
+            }
+        }
+    }
+    for (i, t) in touches.iter().enumerate() {
+        let node = &m.nodes[i];
+        if t.is_empty() {
+            if declared_nodes.contains(&node.name) {
+                report.push(
+                    Diagnostic::warning(
+                        Code::UnusedNode,
+                        format!("node `{}` is declared but no port uses it", node.name),
+                    )
+                    .at_loc(&node.loc)
+                    .help("remove it from `nodes`, or connect a port to it"),
+                );
+            }
+        } else if t.len() == 1 {
+            report.push(
+                Diagnostic::warning(Code::DanglingNode, format!("node `{}` is connected only to `{}`: an open end", node.name, t[0]))
+                    .at_loc(&node.loc)
+                    .help("nothing flows through an open end; connect another port here, or check the node's spelling"),
+            );
+        }
+    }
+}
+
+fn plural(n: usize) -> &'static str {
+    if n > 1 {
+        "s"
+    } else {
+        ""
+    }
+}
+
+fn comps_touching<'a>(m: &'a Checked, g: &UnGraph<NodeRef, Branch>, vs: &[usize]) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for e in g.edge_indices() {
+        let (a, _) = g.edge_endpoints(e).unwrap();
+        if vs.contains(&a.index()) {
+            out.push(m.components[g[e].component].name.as_str());
+        }
+    }
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// Components on a path from `x` to `y` in the forest `edges` (BFS).
+fn path_between(edges: &[(usize, usize, usize)], x: usize, y: usize, n: usize) -> Vec<usize> {
+    let mut prev: Vec<Option<(usize, usize)>> = vec![None; n];
+    let mut seen = vec![false; n];
+    let mut queue = std::collections::VecDeque::from([x]);
+    seen[x] = true;
+    while let Some(v) = queue.pop_front() {
+        if v == y {
+            break;
+        }
+        for &(a, b, c) in edges {
+            let w = if a == v {
+                b
+            } else if b == v {
+                a
+            } else {
+                continue;
+            };
+            if !seen[w] {
+                seen[w] = true;
+                prev[w] = Some((v, c));
+                queue.push_back(w);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut v = y;
+    while let Some((p, c)) = prev[v] {
+        out.push(c);
+        v = p;
+    }
+    out
+}

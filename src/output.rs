@@ -1,0 +1,78 @@
+//! Output formatting shared by every command: numbers with SI prefixes, tables.
+//!
+//! Contract: pure formatting, deterministic, no I/O. Files and plots arrive with later stages.
+
+/// `0.003, "F"` -> `3 mF`; `1184, "N/m"` -> `1.184 kN/m`. Units that take no prefix (`1`, `rad/s`
+/// and compound units whose first symbol would read wrongly) print the number in plain form.
+pub fn format_si(value: f64, unit: &str) -> String {
+    if !value.is_finite() {
+        return format!("{value} {unit}").trim_end().to_string();
+    }
+    let plain = |v: f64| {
+        let s = crate::expr::format_number(v);
+        if unit.is_empty() || unit == "1" {
+            s
+        } else {
+            format!("{s} {unit}")
+        }
+    };
+    if unit == "kg" && value.abs() < 1.0 {
+        return format_si(value * 1e3, "g");
+    }
+    let prefixable = unit == "g"
+        || matches!(
+            unit,
+            "V" | "A"
+                | "ohm"
+                | "F"
+                | "H"
+                | "N"
+                | "W"
+                | "J"
+                | "Hz"
+                | "s"
+                | "m"
+                | "N*m"
+                | "N/m"
+                | "C"
+                | "m/s"
+        );
+    if value == 0.0 || !prefixable {
+        return plain(value);
+    }
+    const PREFIXES: [(f64, &str); 9] = [
+        (1e9, "G"),
+        (1e6, "M"),
+        (1e3, "k"),
+        (1.0, ""),
+        (1e-3, "m"),
+        (1e-6, "u"),
+        (1e-9, "n"),
+        (1e-12, "p"),
+        (1e-15, "f"),
+    ];
+    let a = value.abs();
+    for (scale, p) in PREFIXES {
+        if a >= scale * 0.9999999 {
+            let scaled = value / scale;
+            let rounded = (scaled * 1e6).round() / 1e6;
+            return format!("{} {p}{unit}", crate::expr::format_number(rounded));
+        }
+    }
+    plain(value)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::format_si;
+
+    #[test]
+    fn si_prefixes_read_naturally() {
+        assert_eq!(format_si(0.003, "F"), "3 mF");
+        assert_eq!(format_si(45e-6, "H"), "45 uH");
+        assert_eq!(format_si(1184.0, "N/m"), "1.184 kN/m");
+        assert_eq!(format_si(2.7e-7, "kg*m^2"), "2.7e-7 kg*m^2");
+        assert_eq!(format_si(0.0, "V"), "0 V");
+        assert_eq!(format_si(1.0 / 1184.0, "H"), "844.594595 uH");
+    }
+}

@@ -1,0 +1,98 @@
+//! The JSON Schema of the model format, generated from the component registry.
+//!
+//! Contract: `schema()` describes every key the reader accepts, with one sub-schema per component
+//! type (its ports and parameters), so editors can validate and complete model files. It is
+//! looser than `validate` (it cannot check units or names) but never stricter.
+
+use crate::components::{Accepts, REGISTRY};
+use crate::model::{ANALYSIS_TYPES, FORMAT};
+use crate::waveform::WAVEFORMS;
+use serde_json::{json, Map, Value};
+
+pub fn schema() -> Value {
+    let value = json!({ "oneOf": [
+        { "type": "number", "description": "a number in SI units" },
+        { "type": "string", "description": "a number with a unit (\"45 uH\") or an expression over parameters (\"m*(2*pi*f_res)^2\")" }
+    ]});
+    let waveforms: Vec<Value> = WAVEFORMS
+        .iter()
+        .map(|w| {
+            let mut props = Map::new();
+            props.insert("waveform".into(), json!({ "const": w.name }));
+            for f in w.fields {
+                props.insert(f.name.into(), json!({ "$ref": "#/$defs/value", "description": f.doc }));
+            }
+            if w.takes_points {
+                props.insert("points".into(), json!({ "type": "array", "items": { "type": "array", "minItems": 2, "maxItems": 2, "items": { "$ref": "#/$defs/value" } } }));
+            }
+            let required: Vec<&str> = std::iter::once("waveform").chain(w.fields.iter().filter(|f| f.default.is_none()).map(|f| f.name)).collect();
+            json!({ "type": "object", "description": w.doc, "properties": props, "required": required, "additionalProperties": false })
+        })
+        .collect();
+    let components: Vec<Value> = REGISTRY
+        .iter()
+        .map(|k| {
+            let mut props = Map::new();
+            props.insert("name".into(), json!({ "type": "string" }));
+            props.insert("type".into(), json!({ "const": k.type_name }));
+            props.insert("description".into(), json!({ "type": "string" }));
+            let mut ports = Map::new();
+            for p in k.ports {
+                ports.insert(p.name.into(), json!({ "type": "string", "description": p.doc }));
+            }
+            let required_ports: Vec<&str> = k.ports.iter().filter(|p| p.optional.is_none()).map(|p| p.name).collect();
+            props.insert("ports".into(), json!({ "type": "object", "properties": ports, "required": required_ports, "additionalProperties": false }));
+            for p in k.params {
+                let r = if p.accepts >= Accepts::Time { "#/$defs/source_value" } else { "#/$defs/value" };
+                props.insert(p.name.into(), json!({ "$ref": r, "description": p.doc }));
+            }
+            let mut required = vec!["name", "type", "ports"];
+            required.extend(k.params.iter().filter(|p| p.default.is_none()).map(|p| p.name));
+            json!({ "type": "object", "description": k.summary, "properties": props, "required": required, "additionalProperties": false })
+        })
+        .collect();
+    let analyses: Vec<Value> = ANALYSIS_TYPES
+        .iter()
+        .map(|(t, keys)| {
+            let mut props = Map::new();
+            props.insert("name".into(), json!({ "type": "string" }));
+            props.insert("type".into(), json!({ "const": t }));
+            props.insert("outputs".into(), json!({ "type": "array", "items": { "type": "string", "description": "component.variable" } }));
+            for k in *keys {
+                props.insert((*k).into(), json!({ "$ref": "#/$defs/value" }));
+            }
+            json!({ "type": "object", "properties": props, "required": ["name", "type"], "additionalProperties": false })
+        })
+        .collect();
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "bondsim model",
+        "description": "An electro-mechanical system as its analog circuit (mobility analogy). See docs/model-format.md.",
+        "type": "object",
+        "required": ["format", "components"],
+        "additionalProperties": false,
+        "properties": {
+            "format": { "const": FORMAT },
+            "name": { "type": "string" },
+            "description": { "type": "string" },
+            "parameters": { "type": "object", "additionalProperties": { "$ref": "#/$defs/value" } },
+            "nodes": { "type": "object", "additionalProperties": { "enum": ["electrical", "translational", "rotational"] } },
+            "components": { "type": "array", "items": { "$ref": "#/$defs/component" } },
+            "variants": { "type": "object", "additionalProperties": {
+                "type": "object", "additionalProperties": false,
+                "properties": {
+                    "description": { "type": "string" },
+                    "remove": { "type": "array", "items": { "type": "string" } },
+                    "add": { "type": "array", "items": { "$ref": "#/$defs/component" } },
+                    "set": { "type": "object", "additionalProperties": { "$ref": "#/$defs/value" } }
+                }
+            }},
+            "analyses": { "type": "array", "items": { "oneOf": analyses } }
+        },
+        "$defs": {
+            "value": value,
+            "source_value": { "oneOf": [ { "$ref": "#/$defs/value" }, { "oneOf": waveforms } ] },
+            "component": { "oneOf": components }
+        }
+    })
+}

@@ -1,0 +1,411 @@
+//! The unsafe boundary around SUNDIALS IDA (sundials-sys, vendored and statically linked).
+
+use super::{Dae, Options, Recoverable};
+use std::any::Any;
+use std::os::raw::{c_int, c_long, c_void};
+use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
+use sundials_sys as sys;
+
+/// Why IDA stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdaError {
+    #[error("IDA could not be set up: {0}")]
+    Setup(String),
+    #[error("IDA failed at t = {t:.6e} s (last step {h:.3e} s): {flag}: {meaning}")]
+    Failed {
+        flag: String,
+        meaning: &'static str,
+        t: f64,
+        h: f64,
+    },
+    #[error("IDA could not find consistent initial values: {flag}: {meaning}")]
+    InitialConditions { flag: String, meaning: &'static str },
+}
+
+/// Solver statistics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Stats {
+    pub steps: i64,
+    pub residual_evals: i64,
+    pub jacobian_evals: i64,
+    pub nonlinear_iters: i64,
+    pub error_test_fails: i64,
+    pub nonlinear_conv_fails: i64,
+    pub linear_setups: i64,
+}
+
+struct Callback<S: Dae> {
+    system: S,
+    n: usize,
+    panic: Option<Box<dyn Any + Send>>,
+}
+
+/// An IDA integrator over a dense matrix with SUNDIALS' dense LU.
+pub struct Ida<S: Dae> {
+    ctx: sys::SUNContext,
+    mem: *mut c_void,
+    y: sys::N_Vector,
+    yp: sys::N_Vector,
+    mat: sys::SUNMatrix,
+    ls: sys::SUNLinearSolver,
+    callback: Box<Callback<S>>,
+    n: usize,
+}
+
+fn meaning(flag: c_int) -> &'static str {
+    match flag {
+        sys::IDA_TOO_MUCH_WORK => "too many steps before reaching the output time",
+        sys::IDA_TOO_MUCH_ACC => {
+            "the tolerances asked for more accuracy than the arithmetic allows"
+        }
+        sys::IDA_ERR_FAIL => "the error test failed repeatedly (a discontinuity or a singularity)",
+        sys::IDA_CONV_FAIL => "the Newton iteration failed repeatedly to converge",
+        sys::IDA_LINIT_FAIL | sys::IDA_LSETUP_FAIL => {
+            "the Jacobian could not be factored (singular)"
+        }
+        sys::IDA_LSOLVE_FAIL => "the linear solve failed",
+        sys::IDA_RES_FAIL => "the residual failed unrecoverably",
+        sys::IDA_REP_RES_ERR => "the residual kept failing (non-finite values)",
+        sys::IDA_CONSTR_FAIL => "a constraint could not be met",
+        sys::IDA_NO_RECOVERY => {
+            "a recoverable residual failure could not be recovered at the first call"
+        }
+        sys::IDA_ILL_INPUT => "an input was invalid",
+        _ => "see the SUNDIALS IDA user guide",
+    }
+}
+
+fn flag_name(flag: c_int) -> String {
+    // SAFETY: IDAGetReturnFlagName returns a malloc'd NUL-terminated string (or NULL), which we
+    // copy and then free with libc's free, as its documentation requires.
+    unsafe {
+        let p = sys::IDAGetReturnFlagName(flag as c_long);
+        if p.is_null() {
+            return format!("flag {flag}");
+        }
+        let s = std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned();
+        free(p as *mut c_void);
+        s
+    }
+}
+
+extern "C" {
+    fn free(p: *mut c_void);
+}
+
+extern "C" fn residual_cb<S: Dae>(
+    t: f64,
+    y: sys::N_Vector,
+    yp: sys::N_Vector,
+    r: sys::N_Vector,
+    data: *mut c_void,
+) -> c_int {
+    // SAFETY: `data` is the Box<Callback<S>> registered with IDASetUserData; it outlives the IDA
+    // memory, and IDA calls back on this thread only. The vectors are serial N_Vectors of length
+    // `n` created or checked by us.
+    let cb = unsafe { &mut *(data as *mut Callback<S>) };
+    let n = cb.n;
+    let (y, yp, r) = unsafe {
+        (
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n),
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(yp), n),
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(r), n),
+        )
+    };
+    match catch_unwind(AssertUnwindSafe(|| cb.system.residual(t, y, yp, r))) {
+        Ok(Ok(())) => {
+            if r.iter().all(|x| x.is_finite()) {
+                0
+            } else {
+                1
+            }
+        }
+        Ok(Err(Recoverable)) => 1,
+        Err(payload) => {
+            cb.panic = Some(payload);
+            -1
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+extern "C" fn jacobian_cb<S: Dae>(
+    t: f64,
+    cj: f64,
+    y: sys::N_Vector,
+    yp: sys::N_Vector,
+    _r: sys::N_Vector,
+    jac: sys::SUNMatrix,
+    data: *mut c_void,
+    _t1: sys::N_Vector,
+    _t2: sys::N_Vector,
+    _t3: sys::N_Vector,
+) -> c_int {
+    // SAFETY: as in residual_cb; `jac` is the dense n*n matrix we created, whose data is a
+    // column-major array of n*n reals.
+    let cb = unsafe { &mut *(data as *mut Callback<S>) };
+    let n = cb.n;
+    let (y, yp, jd) = unsafe {
+        (
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n),
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(yp), n),
+            std::slice::from_raw_parts_mut(sys::SUNDenseMatrix_Data(jac), n * n),
+        )
+    };
+    match catch_unwind(AssertUnwindSafe(|| cb.system.jacobian(t, cj, y, yp, jd))) {
+        Ok(Some(Ok(()))) => {
+            if jd.iter().all(|x| x.is_finite()) {
+                0
+            } else {
+                1
+            }
+        }
+        Ok(Some(Err(Recoverable))) | Ok(None) => 1,
+        Err(payload) => {
+            cb.panic = Some(payload);
+            -1
+        }
+    }
+}
+
+impl<S: Dae> Ida<S> {
+    /// Sets IDA up at `t0` with start values `y0`, `yp0`. `differential[i]` says whether unknown
+    /// i appears differentiated (IDASetId); `exact_jacobian` uses `Dae::jacobian`.
+    pub fn new(
+        system: S,
+        t0: f64,
+        y0: &[f64],
+        yp0: &[f64],
+        differential: &[bool],
+        opts: &Options,
+        exact_jacobian: bool,
+    ) -> Result<Ida<S>, IdaError> {
+        let n = system.size();
+        if y0.len() != n || yp0.len() != n || differential.len() != n || opts.atol.len() != n {
+            return Err(IdaError::Setup(format!(
+                "vector lengths differ from the system size {n}"
+            )));
+        }
+        if n == 0 {
+            return Err(IdaError::Setup("the system has no unknowns".into()));
+        }
+        let callback = Box::new(Callback {
+            system,
+            n,
+            panic: None,
+        });
+        let mut ida = Ida {
+            ctx: std::ptr::null_mut(),
+            mem: std::ptr::null_mut(),
+            y: std::ptr::null_mut(),
+            yp: std::ptr::null_mut(),
+            mat: std::ptr::null_mut(),
+            ls: std::ptr::null_mut(),
+            callback,
+            n,
+        };
+        let setup = |what: &str| IdaError::Setup(what.to_string());
+        // SAFETY: each handle is created here, checked for NULL, and stored in `ida` at once, so
+        // Drop frees whatever was made even when a later step fails. Vectors are serial of length
+        // n, filled through their data pointers within bounds.
+        unsafe {
+            if sys::SUNContext_Create(0, &mut ida.ctx) != 0 || ida.ctx.is_null() {
+                return Err(setup("SUNContext_Create failed"));
+            }
+            // We report errors ourselves; SUNDIALS' default handler would print to stderr.
+            sys::SUNContext_ClearErrHandlers(ida.ctx);
+            let ni = n as i64;
+            ida.y = sys::N_VNew_Serial(ni, ida.ctx);
+            ida.yp = sys::N_VNew_Serial(ni, ida.ctx);
+            let id = sys::N_VNew_Serial(ni, ida.ctx);
+            let atol = sys::N_VNew_Serial(ni, ida.ctx);
+            if ida.y.is_null() || ida.yp.is_null() || id.is_null() || atol.is_null() {
+                for v in [id, atol] {
+                    if !v.is_null() {
+                        sys::N_VDestroy(v);
+                    }
+                }
+                return Err(setup("N_VNew_Serial failed"));
+            }
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.y), n).copy_from_slice(y0);
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.yp), n).copy_from_slice(yp0);
+            for (k, d) in differential.iter().enumerate() {
+                *sys::N_VGetArrayPointer(id).add(k) = if *d { 1.0 } else { 0.0 };
+            }
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(atol), n)
+                .copy_from_slice(&opts.atol);
+            ida.mem = sys::IDACreate(ida.ctx);
+            let mut rc = if ida.mem.is_null() { -1 } else { 0 };
+            let step = |rc: &mut c_int, r: c_int| {
+                if *rc == 0 {
+                    *rc = r;
+                }
+            };
+            if rc == 0 {
+                step(
+                    &mut rc,
+                    sys::IDAInit(ida.mem, Some(residual_cb::<S>), t0, ida.y, ida.yp),
+                );
+                step(&mut rc, sys::IDASVtolerances(ida.mem, opts.rtol, atol));
+                step(
+                    &mut rc,
+                    sys::IDASetUserData(
+                        ida.mem,
+                        &mut *ida.callback as *mut Callback<S> as *mut c_void,
+                    ),
+                );
+                step(&mut rc, sys::IDASetId(ida.mem, id));
+                step(
+                    &mut rc,
+                    sys::IDASetMaxNumSteps(ida.mem, opts.max_steps as c_long),
+                );
+                if let Some(h) = opts.max_step {
+                    step(&mut rc, sys::IDASetMaxStep(ida.mem, h));
+                }
+            }
+            // IDA copies id and atol.
+            sys::N_VDestroy(id);
+            sys::N_VDestroy(atol);
+            if rc != 0 {
+                return Err(IdaError::Setup(format!(
+                    "IDA initialisation failed: {}",
+                    flag_name(rc)
+                )));
+            }
+            ida.mat = sys::SUNDenseMatrix(ni, ni, ida.ctx);
+            if ida.mat.is_null() {
+                return Err(setup("SUNDenseMatrix failed"));
+            }
+            ida.ls = sys::SUNLinSol_Dense(ida.y, ida.mat, ida.ctx);
+            if ida.ls.is_null() {
+                return Err(setup("SUNLinSol_Dense failed"));
+            }
+            let mut rc = sys::IDASetLinearSolver(ida.mem, ida.ls, ida.mat);
+            if rc == 0 && exact_jacobian {
+                rc = sys::IDASetJacFn(ida.mem, Some(jacobian_cb::<S>));
+            }
+            if rc != 0 {
+                return Err(IdaError::Setup(format!(
+                    "IDA linear solver setup failed: {}",
+                    flag_name(rc)
+                )));
+            }
+        }
+        Ok(ida)
+    }
+
+    fn resume_panic(&mut self) {
+        if let Some(p) = self.callback.panic.take() {
+            resume_unwind(p);
+        }
+    }
+
+    /// Corrects the algebraic unknowns and the derivatives of the differential ones
+    /// (IDACalcIC with IDA_YA_YDP_INIT), then reads them back.
+    pub fn calc_ic(&mut self, tout1: f64) -> Result<(), IdaError> {
+        // SAFETY: `mem`, `y`, `yp` are valid handles owned by self.
+        let rc = unsafe { sys::IDACalcIC(self.mem, sys::IDA_YA_YDP_INIT, tout1) };
+        self.resume_panic();
+        if rc < 0 {
+            return Err(IdaError::InitialConditions {
+                flag: flag_name(rc),
+                meaning: meaning(rc),
+            });
+        }
+        // SAFETY: as above; IDACalcIC does not write back into our vectors by itself.
+        unsafe { sys::IDAGetConsistentIC(self.mem, self.y, self.yp) };
+        Ok(())
+    }
+
+    /// Stops the integrator exactly at `t` (a waveform breakpoint).
+    pub fn set_stop_time(&mut self, t: f64) {
+        // SAFETY: valid handle.
+        unsafe { sys::IDASetStopTime(self.mem, t) };
+    }
+
+    /// Integrates to `tout` (interpolated output), or to a stop time before it. Returns the time
+    /// reached.
+    pub fn solve_to(&mut self, tout: f64) -> Result<f64, IdaError> {
+        let mut tret = 0.0;
+        // SAFETY: valid handles; `tret` is a valid out-pointer.
+        let rc =
+            unsafe { sys::IDASolve(self.mem, tout, &mut tret, self.y, self.yp, sys::IDA_NORMAL) };
+        self.resume_panic();
+        if rc < 0 {
+            let (mut t, mut h) = (tret, 0.0);
+            // SAFETY: valid handle and out-pointers.
+            unsafe {
+                sys::IDAGetCurrentTime(self.mem, &mut t);
+                sys::IDAGetLastStep(self.mem, &mut h);
+            }
+            return Err(IdaError::Failed {
+                flag: flag_name(rc),
+                meaning: meaning(rc),
+                t,
+                h,
+            });
+        }
+        Ok(tret)
+    }
+
+    pub fn y(&self) -> &[f64] {
+        // SAFETY: `y` is a serial vector of length n owned by self.
+        unsafe { std::slice::from_raw_parts(sys::N_VGetArrayPointer(self.y), self.n) }
+    }
+    pub fn yp(&self) -> &[f64] {
+        // SAFETY: as for `y`.
+        unsafe { std::slice::from_raw_parts(sys::N_VGetArrayPointer(self.yp), self.n) }
+    }
+    pub fn system(&mut self) -> &mut S {
+        &mut self.callback.system
+    }
+
+    pub fn stats(&self) -> Stats {
+        let mut s = [0 as c_long; 7];
+        // SAFETY: valid handle; each getter writes one c_long.
+        unsafe {
+            sys::IDAGetNumSteps(self.mem, &mut s[0]);
+            sys::IDAGetNumResEvals(self.mem, &mut s[1]);
+            sys::IDAGetNumJacEvals(self.mem, &mut s[2]);
+            sys::IDAGetNumNonlinSolvIters(self.mem, &mut s[3]);
+            sys::IDAGetNumErrTestFails(self.mem, &mut s[4]);
+            sys::IDAGetNumNonlinSolvConvFails(self.mem, &mut s[5]);
+            sys::IDAGetNumLinSolvSetups(self.mem, &mut s[6]);
+        }
+        Stats {
+            steps: s[0] as i64,
+            residual_evals: s[1] as i64,
+            jacobian_evals: s[2] as i64,
+            nonlinear_iters: s[3] as i64,
+            error_test_fails: s[4] as i64,
+            nonlinear_conv_fails: s[5] as i64,
+            linear_setups: s[6] as i64,
+        }
+    }
+}
+
+impl<S: Dae> Drop for Ida<S> {
+    fn drop(&mut self) {
+        // SAFETY: every handle is either NULL or owned by self and freed once, solver objects
+        // before the context they were created in.
+        unsafe {
+            if !self.mem.is_null() {
+                sys::IDAFree(&mut self.mem);
+            }
+            if !self.ls.is_null() {
+                sys::SUNLinSolFree(self.ls);
+            }
+            if !self.mat.is_null() {
+                sys::SUNMatDestroy(self.mat);
+            }
+            for v in [self.y, self.yp] {
+                if !v.is_null() {
+                    sys::N_VDestroy(v);
+                }
+            }
+            if !self.ctx.is_null() {
+                sys::SUNContext_Free(&mut self.ctx);
+            }
+        }
+    }
+}

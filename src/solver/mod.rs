@@ -1,0 +1,57 @@
+//! The solver: a DAE `F(t, y, y') = 0` integrated by SUNDIALS IDA.
+//!
+//! Contract: [`ida`] is the only module with `unsafe` code. It owns every SUNDIALS handle (freed
+//! on drop, objects before their context), catches panics in callbacks and resumes them after
+//! the IDA call returns, turns return flags into [`IdaError`] with the time and step size, and
+//! never prints (SUNDIALS' own error handlers are cleared). A residual that reports a recoverable
+//! failure (a non-finite value) makes IDA cut its step. This module does not know about models:
+//! the equations stage hands it a [`Dae`].
+
+pub mod ida;
+
+pub use ida::{Ida, IdaError, Stats};
+
+/// A recoverable failure of a residual or Jacobian evaluation (IDA retries with a smaller step).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Recoverable;
+
+/// The system IDA integrates.
+pub trait Dae {
+    fn size(&self) -> usize;
+    /// `r = F(t, y, y')`.
+    fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64])
+        -> Result<(), Recoverable>;
+    /// `J = dF/dy + cj*dF/dy'` into a dense column-major n*n array. Returning None leaves the
+    /// Jacobian to IDA's difference quotients.
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _cj: f64,
+        _y: &[f64],
+        _yp: &[f64],
+        _jac: &mut [f64],
+    ) -> Option<Result<(), Recoverable>> {
+        None
+    }
+}
+
+/// Integration settings.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub rtol: f64,
+    /// One absolute tolerance per unknown.
+    pub atol: Vec<f64>,
+    pub max_steps: i64,
+    pub max_step: Option<f64>,
+}
+
+impl Options {
+    pub fn new(n: usize, rtol: f64, atol: f64) -> Options {
+        Options {
+            rtol,
+            atol: vec![atol; n],
+            max_steps: 1_000_000,
+            max_step: None,
+        }
+    }
+}

@@ -1,0 +1,1782 @@
+//! Validation: from the file's shape ([`model::Model`]) to a checked model ([`Checked`]).
+//!
+//! Contract: on success every parameter is a finite SI number of a known dimension; every
+//! component has a registered kind, all its required ports connected to nodes of the right
+//! domain, and every parameter value checked for dimension and bounds (a constant folded to a
+//! number; a time- or variable-dependent value kept as an expression whose references name real
+//! variables); every node has a domain; every analysis has valid settings and outputs. All
+//! mistakes are collected, each at its JSON location, in the model's own words. Variants are
+//! applied here ([`apply_variant`]). Topology (references, source loops) is checked in `network`.
+
+use crate::components::{
+    self, Absent, Accepts, ComponentKind, Domain, Instance, ParamDef, PortDomain,
+};
+use crate::diagnostics::{did_you_mean, Code, Diagnostic, Location, Report};
+use crate::expr::{self, DimOf, Expr};
+use crate::model::{self, list, ComponentDecl, Model, Param, Spanned, ValueSrc};
+use crate::units::Dim;
+use crate::waveform;
+use std::collections::BTreeMap;
+
+pub const GROUND: &str = "ground";
+
+/// Constants an expression may use besides parameters.
+pub const CONSTANTS: &[(&str, f64)] = &[("pi", std::f64::consts::PI)];
+
+#[derive(Clone, Debug)]
+pub struct ParamValue {
+    pub name: String,
+    pub value: f64,
+    pub dim: DimOf,
+    pub text: String,
+    pub loc: Location,
+}
+
+/// Where a node is connected: ground or one of the model's nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum NodeRef {
+    Ground,
+    Node(usize),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DomainSource {
+    Declared,
+    /// Fixed by a port of a component kind with a fixed domain.
+    Port,
+    /// Only generic ports meet here and nothing declares it: electrical by default.
+    Default,
+}
+
+#[derive(Clone, Debug)]
+pub struct Node {
+    pub name: String,
+    pub domain: Domain,
+    pub domain_source: DomainSource,
+    /// The `nodes` entry, or the first port that names it.
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug)]
+pub struct PortConn {
+    pub port: &'static str,
+    pub node: NodeRef,
+    /// The `ports` entry; None when an optional port was left out and tied to ground.
+    pub loc: Option<Location>,
+}
+
+/// A checked parameter value.
+#[derive(Clone, Debug)]
+pub enum PValue {
+    Const(f64),
+    /// Depends on time or model variables; parameter names are already replaced by numbers.
+    Expr(Expr),
+}
+
+#[derive(Clone, Debug)]
+pub struct CParam {
+    pub name: &'static str,
+    pub value: PValue,
+    /// As written (`"3 g"`), or the default's text.
+    pub text: String,
+    pub defaulted: bool,
+    pub loc: Option<Location>,
+    pub breakpoints: Vec<f64>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Component {
+    pub name: String,
+    pub kind: &'static ComponentKind,
+    pub ports: Vec<PortConn>,
+    pub group_domains: Vec<Option<Domain>>,
+    pub params: Vec<CParam>,
+    pub loc: Location,
+    /// The `name` entry, where messages about the whole component point.
+    pub name_loc: Location,
+}
+
+impl Component {
+    pub fn param(&self, name: &str) -> Option<&CParam> {
+        self.params.iter().find(|p| p.name == name)
+    }
+    pub fn node_of(&self, port: &str) -> Option<NodeRef> {
+        self.ports.iter().find(|p| p.port == port).map(|p| p.node)
+    }
+    pub fn port_connected(&self, port: &str) -> bool {
+        matches!(self.node_of(port), Some(NodeRef::Node(_)))
+    }
+    /// Domain of a port: fixed by its kind, or its group's.
+    pub fn port_domain(&self, port: &str) -> Option<Domain> {
+        match self.kind.port(port)?.domain {
+            PortDomain::Fixed(d) => Some(d),
+            PortDomain::Group(g) => self.group_domains.get(g as usize).copied().flatten(),
+        }
+    }
+    /// Runs `f` with the [`Instance`] view of this component.
+    pub fn with_instance<R>(&self, f: impl FnOnce(&Instance) -> R) -> R {
+        // A value written as a plain quantity reads as written ("3 g"); an expression also shows
+        // its value ("k = 1.184 kN/m").
+        let text = |p: &str| {
+            let c = self.param(p)?;
+            let literal = matches!(expr::parse(&c.text), Ok(Expr::Num { .. }));
+            match (&c.value, literal) {
+                (PValue::Const(v), false) => {
+                    let unit = self
+                        .kind
+                        .param(p)
+                        .and_then(|d| {
+                            d.dim
+                                .resolve(|g| self.group_domains.get(g as usize).copied().flatten())
+                        })
+                        .map(|d| d.unit())
+                        .unwrap_or_default();
+                    Some(format!(
+                        "{} = {}",
+                        c.text,
+                        crate::output::format_si(*v, &unit)
+                    ))
+                }
+                _ => Some(c.text.clone()),
+            }
+        };
+        let value = |p: &str| match self.param(p).map(|c| &c.value) {
+            Some(PValue::Const(v)) => Some(*v),
+            _ => None,
+        };
+        let inst = Instance {
+            name: &self.name,
+            kind: self.kind,
+            group_domains: &self.group_domains,
+            param_text: &text,
+            param_value: &value,
+        };
+        f(&inst)
+    }
+    pub fn describe(&self) -> String {
+        self.with_instance(|i| (self.kind.describe)(i))
+    }
+    /// Dimension of one of this component's exposed variables.
+    pub fn variable_dim(&self, var: &str) -> Option<Dim> {
+        let v = self.kind.variable(var)?;
+        v.dim
+            .resolve(|g| self.group_domains.get(g as usize).copied().flatten())
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub name: String,
+    pub kind: String,
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
+    pub max_step: Option<f64>,
+    /// (dotted name, component index, variable) of each output.
+    pub outputs: Vec<(String, usize, String)>,
+    pub loc: Location,
+}
+
+/// A model that passed validation.
+#[derive(Clone, Debug)]
+pub struct Checked {
+    pub name: String,
+    pub description: Option<String>,
+    pub parameters: Vec<ParamValue>,
+    pub nodes: Vec<Node>,
+    pub components: Vec<Component>,
+    pub analyses: Vec<Analysis>,
+    pub variants: Vec<String>,
+    /// The variant this model was built for (None: the base model).
+    pub variant: Option<String>,
+}
+
+impl Checked {
+    pub fn component(&self, name: &str) -> Option<(usize, &Component)> {
+        self.components
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.name == name)
+    }
+    pub fn node_name(&self, n: NodeRef) -> &str {
+        match n {
+            NodeRef::Ground => GROUND,
+            NodeRef::Node(i) => &self.nodes[i].name,
+        }
+    }
+}
+
+/// Applies a variant to the model's declarations: removes, then sets, then adds.
+pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model> {
+    let v = m.variants.iter().find(|v| v.name.value == name)?;
+    let mut out = m.clone();
+    for r in &v.remove {
+        let before = out.components.len();
+        out.components.retain(|c| c.name.value != r.value);
+        if out.components.len() == before {
+            let names: Vec<&str> = m.components.iter().map(|c| c.name.value.as_str()).collect();
+            let mut d = Diagnostic::error(
+                Code::UnknownComponentRef,
+                format!(
+                    "variant `{name}` removes `{}`, which is not a component",
+                    r.value
+                ),
+            )
+            .at_loc(&r.loc);
+            if let Some(s) = did_you_mean(&r.value, names.iter().copied()) {
+                d = d.help(s);
+            }
+            report.push(d);
+        }
+    }
+    for s in &v.set {
+        match out
+            .parameters
+            .iter_mut()
+            .find(|p| p.name.value == s.name.value)
+        {
+            Some(p) => p.value = s.value.clone(),
+            None => {
+                let names: Vec<&str> = m.parameters.iter().map(|p| p.name.value.as_str()).collect();
+                let mut d = Diagnostic::error(
+                    Code::UnknownParameter,
+                    format!(
+                        "variant `{name}` sets `{}`, which is not a top-level parameter",
+                        s.name.value
+                    ),
+                )
+                .at_loc(&s.name.loc);
+                d = d.help(match did_you_mean(&s.name.value, names.iter().copied()) {
+                    Some(h) => h,
+                    None => format!("`set` changes entries of `parameters`: {}", list(&names)),
+                });
+                report.push(d);
+            }
+        }
+    }
+    out.components.extend(v.add.iter().cloned());
+    Some(out)
+}
+
+/// Overrides a top-level parameter (`--set m="5 g"`); false when there is no such parameter.
+pub fn set_parameter(m: &mut Model, name: &str, value: &str) -> bool {
+    match m.parameters.iter_mut().find(|p| p.name.value == name) {
+        Some(p) => {
+            p.value = Spanned {
+                value: ValueSrc::Text(value.to_string()),
+                loc: Location {
+                    path: format!("--set {name}"),
+                    span: 0..0,
+                },
+            };
+            true
+        }
+        None => false,
+    }
+}
+
+/// Validates a model (the base, or a variant already applied). Returns None when any error was
+/// found; every error is in `report`.
+pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option<Checked> {
+    let errors_before = report.errors();
+    let mut v = Validator {
+        report,
+        params: BTreeMap::new(),
+    };
+    let parameters = v.parameters(&m.parameters);
+    let (nodes, node_index) = v.declared_nodes(m);
+    let mut comps = v.components(m, &node_index);
+    let nodes = v.infer_domains(m, nodes, &mut comps);
+    let components = v.component_params(comps, &nodes);
+    let analyses = v.analyses(m, &components);
+    let checked = Checked {
+        name: m
+            .name
+            .as_ref()
+            .map(|n| n.value.clone())
+            .unwrap_or_else(|| "unnamed".into()),
+        description: m.description.as_ref().map(|d| d.value.clone()),
+        parameters,
+        nodes,
+        components,
+        analyses,
+        variants: m.variants.iter().map(|v| v.name.value.clone()).collect(),
+        variant: variant.map(str::to_string),
+    };
+    if report.errors() > errors_before {
+        None
+    } else {
+        Some(checked)
+    }
+}
+
+struct Validator<'r> {
+    report: &'r mut Report,
+    /// Top-level parameters resolved so far, by name (sorted, so no HashMap order leaks).
+    params: BTreeMap<String, (f64, DimOf)>,
+}
+
+/// A component before its parameters are checked.
+struct Pending<'m> {
+    decl: &'m ComponentDecl,
+    kind: &'static ComponentKind,
+    ports: Vec<PortConn>,
+    group_domains: Vec<Option<Domain>>,
+}
+
+/// Byte range of a sub-span of a JSON string value (`+1` skips the opening quote).
+fn inner_span(loc: &Location, r: &std::ops::Range<usize>) -> std::ops::Range<usize> {
+    (loc.span.start + 1 + r.start)..(loc.span.start + 1 + r.end.max(r.start + 1))
+}
+
+impl Validator<'_> {
+    fn push(&mut self, d: Diagnostic) {
+        self.report.push(d);
+    }
+
+    /// Parses a value as written; Number gives a free-dimension literal.
+    fn parse_value(&mut self, v: &Spanned<ValueSrc>, what: &str) -> Option<Expr> {
+        match &v.value {
+            ValueSrc::Number(x) => Some(Expr::num(*x)),
+            ValueSrc::Text(s) => match expr::parse(s) {
+                Ok(e) => Some(e),
+                Err(e) => {
+                    let mut d = Diagnostic::error(
+                        Code::BadExpression,
+                        format!("cannot read the value of {what}: {}", e.message),
+                    )
+                    .at(v.loc.path.clone(), inner_span(&v.loc, &e.span));
+                    if let Some(h) = e.help {
+                        d = d.help(h);
+                    }
+                    self.push(d);
+                    None
+                }
+            },
+            ValueSrc::Waveform(_) => {
+                self.push(
+                    Diagnostic::error(
+                        Code::VariableNotAllowed,
+                        format!("{what} takes a number, not a waveform"),
+                    )
+                    .at_loc(&v.loc)
+                    .help("waveforms are for source values (V, I, F, v, T, w)"),
+                );
+                None
+            }
+        }
+    }
+
+    fn parameters(&mut self, decls: &[Param]) -> Vec<ParamValue> {
+        let mut seen: BTreeMap<&str, &Param> = BTreeMap::new();
+        let mut parsed: Vec<(&Param, Expr)> = Vec::new();
+        for p in decls {
+            let name = p.name.value.as_str();
+            if let Some(first) = seen.get(name) {
+                let _ = first;
+                self.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("parameter `{name}` is defined twice"),
+                    )
+                    .at_loc(&p.name.loc),
+                );
+                continue;
+            }
+            seen.insert(name, p);
+            if !valid_name(name)
+                || CONSTANTS.iter().any(|c| c.0 == name)
+                || name == "t"
+                || expr::Func::from_name(name).is_some()
+            {
+                self.push(
+                    Diagnostic::error(Code::BadExpression, format!("`{name}` cannot be a parameter name"))
+                        .at_loc(&p.name.loc)
+                        .help("names start with a letter, use letters, digits and `_`, and are not `t`, `pi` or a function name"),
+                );
+                continue;
+            }
+            if let Some(e) = self.parse_value(&p.value, &format!("parameter `{name}`")) {
+                parsed.push((p, e));
+            }
+        }
+        // Dependency order, with cycles named.
+        let index: BTreeMap<&str, usize> = parsed
+            .iter()
+            .enumerate()
+            .map(|(i, (p, _))| (p.name.value.as_str(), i))
+            .collect();
+        let mut graph = petgraph::Graph::<usize, ()>::new();
+        let ids: Vec<_> = (0..parsed.len()).map(|i| graph.add_node(i)).collect();
+        for (i, (_, e)) in parsed.iter().enumerate() {
+            e.visit_names(&mut |n| {
+                if let Expr::Name(n) = n {
+                    if let Some(&j) = index.get(n.as_str()) {
+                        graph.add_edge(ids[j], ids[i], ());
+                    }
+                }
+            });
+        }
+        let mut in_cycle = vec![false; parsed.len()];
+        for scc in petgraph::algo::tarjan_scc(&graph) {
+            let self_loop = scc.len() == 1 && graph.contains_edge(scc[0], scc[0]);
+            if scc.len() > 1 || self_loop {
+                let mut members: Vec<usize> = scc.iter().map(|&n| graph[n]).collect();
+                members.sort();
+                for &m in &members {
+                    in_cycle[m] = true;
+                }
+                let names: Vec<&str> = members
+                    .iter()
+                    .map(|&m| parsed[m].0.name.value.as_str())
+                    .collect();
+                let mut chain = names.clone();
+                chain.push(names[0]);
+                let first = parsed[members[0]].0;
+                self.push(
+                    Diagnostic::error(
+                        Code::ParameterCycle,
+                        format!(
+                            "parameters defined in terms of each other: {}",
+                            chain.join(" -> ")
+                        ),
+                    )
+                    .at_loc(&first.value.loc)
+                    .help("give one of them a value that does not depend on the others"),
+                );
+            }
+        }
+        let order = petgraph::algo::toposort(&graph, None).unwrap_or_default();
+        let mut out = Vec::new();
+        let mut failed: Vec<bool> = in_cycle.clone();
+        for node in order.iter().map(|&n| graph[n]) {
+            let (p, e) = &parsed[node];
+            if failed[node] {
+                continue;
+            }
+            // A parameter that depends on a failed one is skipped silently: its cause is reported.
+            let mut depends_on_failed = false;
+            e.visit_names(&mut |n| {
+                if let Expr::Name(n) = n {
+                    if let Some(&j) = index.get(n.as_str()) {
+                        if failed[j] {
+                            depends_on_failed = true;
+                        }
+                    }
+                }
+            });
+            if depends_on_failed {
+                failed[node] = true;
+                continue;
+            }
+            match self.constant(e, &p.value, &format!("parameter `{}`", p.name.value)) {
+                Some((value, dim)) => {
+                    self.params.insert(p.name.value.clone(), (value, dim));
+                    out.push(ParamValue {
+                        name: p.name.value.clone(),
+                        value,
+                        dim,
+                        text: value_text(&p.value),
+                        loc: p.value.loc.clone(),
+                    });
+                }
+                None => failed[node] = true,
+            }
+        }
+        // Keep file order for output.
+        out.sort_by_key(|p| index.get(p.name.as_str()).copied().unwrap_or(usize::MAX));
+        out
+    }
+
+    /// Checks that every name in `e` is a parameter or constant, then evaluates it.
+    fn constant(&mut self, e: &Expr, src: &Spanned<ValueSrc>, what: &str) -> Option<(f64, DimOf)> {
+        if !self.names_known(e, src, what, false) {
+            return None;
+        }
+        let dim = match expr::infer_dim(e, &mut |n| self.name_dim(n)) {
+            Ok(d) => d,
+            Err(err) => {
+                self.push(
+                    Diagnostic::error(
+                        Code::DimensionMismatch,
+                        format!("in {what}: {}", err.message),
+                    )
+                    .at_loc(&src.loc),
+                );
+                return None;
+            }
+        };
+        let value = e.eval(&mut |n| self.name_value(n))?;
+        if !value.is_finite() {
+            self.push(
+                Diagnostic::error(Code::NotFinite, format!("{what} evaluates to {value}"))
+                    .at_loc(&src.loc)
+                    .help("check for a division by zero, the log or sqrt of a negative number, or an overflow"),
+            );
+            return None;
+        }
+        Some((value, dim))
+    }
+
+    fn name_dim(&self, n: &Expr) -> Option<DimOf> {
+        match n {
+            Expr::Name(s) => self
+                .params
+                .get(s)
+                .map(|p| p.1)
+                .or_else(|| CONSTANTS.iter().any(|c| c.0 == s).then_some(DimOf::Free)),
+            _ => None,
+        }
+    }
+    fn name_value(&self, n: &Expr) -> Option<f64> {
+        match n {
+            Expr::Name(s) => self
+                .params
+                .get(s)
+                .map(|p| p.0)
+                .or_else(|| CONSTANTS.iter().find(|c| c.0 == s).map(|c| c.1)),
+            _ => None,
+        }
+    }
+
+    /// Reports unknown names (and references or `t` where they are not allowed). True when all known.
+    fn names_known(
+        &mut self,
+        e: &Expr,
+        src: &Spanned<ValueSrc>,
+        what: &str,
+        allow_time: bool,
+    ) -> bool {
+        let mut ok = true;
+        let mut names: Vec<Expr> = Vec::new();
+        e.visit_names(&mut |n| names.push(n.clone()));
+        for n in names {
+            match &n {
+                Expr::Name(s) if s == "t" => {
+                    if !allow_time {
+                        ok = false;
+                        self.push(
+                            Diagnostic::error(
+                                Code::VariableNotAllowed,
+                                format!("{what} must be a constant, but it uses time `t`"),
+                            )
+                            .at_loc(&src.loc),
+                        );
+                    }
+                }
+                Expr::Name(s) => {
+                    if self.name_dim(&n).is_none() {
+                        ok = false;
+                        let known: Vec<&str> = self
+                            .params
+                            .keys()
+                            .map(String::as_str)
+                            .chain(CONSTANTS.iter().map(|c| c.0))
+                            .collect();
+                        let mut d = Diagnostic::error(
+                            Code::UnknownName,
+                            format!("unknown name `{s}` in {what}"),
+                        )
+                        .at(src.loc.path.clone(), name_span(src, s));
+                        d = d.help(match did_you_mean(s, known.iter().copied()) {
+                            Some(h) => h,
+                            None if crate::units::lookup_unit(s).is_some() => {
+                                format!("`{s}` is a unit: write it right after a number, separated by a space (`2 {s}`)")
+                            }
+                            None if known.is_empty() => "define it under the top-level `parameters`".to_string(),
+                            None => format!("parameters: {}", list(&known)),
+                        });
+                        self.push(d);
+                    }
+                }
+                Expr::Ref(r) => {
+                    if !allow_time {
+                        ok = false;
+                        self.push(
+                            Diagnostic::error(Code::VariableNotAllowed, format!("{what} must be a constant, but it refers to the model variable `{r}`"))
+                                .at(src.loc.path.clone(), name_span(src, r))
+                                .help("only some parameters accept model variables (a friction's `normal`, a transformer's `n`): see docs/components.md"),
+                        );
+                    }
+                }
+                _ => {}
+            }
+        }
+        ok
+    }
+
+    fn declared_nodes(
+        &mut self,
+        m: &Model,
+    ) -> (
+        Vec<(String, Option<Domain>, Location, bool)>,
+        BTreeMap<String, usize>,
+    ) {
+        let mut nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+        let mut index = BTreeMap::new();
+        for n in &m.nodes {
+            if n.name.value == GROUND {
+                self.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        "`ground` is the reference of every domain and cannot be declared",
+                    )
+                    .at_loc(&n.name.loc)
+                    .help("remove this entry"),
+                );
+                continue;
+            }
+            if index.contains_key(&n.name.value) {
+                self.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("node `{}` is declared twice", n.name.value),
+                    )
+                    .at_loc(&n.name.loc),
+                );
+                continue;
+            }
+            let domain = Domain::from_name(&n.domain.value);
+            if domain.is_none() {
+                let names: Vec<&str> = Domain::ALL.iter().map(|d| d.name()).collect();
+                let mut d = Diagnostic::error(
+                    Code::UnknownDomain,
+                    format!(
+                        "unknown domain `{}` for node `{}`",
+                        n.domain.value, n.name.value
+                    ),
+                )
+                .at_loc(&n.domain.loc);
+                d = d.help(match did_you_mean(&n.domain.value, names.iter().copied()) {
+                    Some(h) => format!("{h} (domains: {})", list(&names)),
+                    None => format!("domains: {}", list(&names)),
+                });
+                self.push(d);
+            }
+            index.insert(n.name.value.clone(), nodes.len());
+            nodes.push((n.name.value.clone(), domain, n.name.loc.clone(), true));
+        }
+        (nodes, index)
+    }
+
+    fn components<'m>(
+        &mut self,
+        m: &'m Model,
+        node_index: &BTreeMap<String, usize>,
+    ) -> (
+        Vec<Pending<'m>>,
+        Vec<(String, Option<Domain>, Location, bool)>,
+    ) {
+        let mut nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+        let _ = &mut nodes;
+        let mut index = node_index.clone();
+        let mut extra_nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+        let mut out = Vec::new();
+        let mut names: BTreeMap<&str, &Location> = BTreeMap::new();
+        for c in &m.components {
+            let name = c.name.value.as_str();
+            if let Some(first) = names.get(name) {
+                let (line_note, _) = (format!("the first `{name}` is at {}", first.path), ());
+                self.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("two components are named `{name}`"),
+                    )
+                    .at_loc(&c.name.loc)
+                    .with_note(line_note)
+                    .help("component names must be unique: rename one"),
+                );
+                continue;
+            }
+            names.insert(name, &c.name.loc);
+            if !valid_name(name) {
+                self.push(
+                    Diagnostic::error(Code::BadExpression, format!("`{name}` cannot be a component name"))
+                        .at_loc(&c.name.loc)
+                        .help("names start with a letter and use letters, digits and `_` (they appear in references like `name.v`)"),
+                );
+            }
+            let Some(kind) = components::lookup(&c.type_name.value) else {
+                let types: Vec<&str> = components::REGISTRY.iter().map(|k| k.type_name).collect();
+                let mut d = Diagnostic::error(
+                    Code::UnknownType,
+                    format!(
+                        "unknown component type `{}` for `{name}`",
+                        c.type_name.value
+                    ),
+                )
+                .at_loc(&c.type_name.loc);
+                d = d.help(
+                    match did_you_mean(&c.type_name.value, types.iter().copied()) {
+                        Some(h) => h,
+                        None => format!("component types: {}", types.join(" ")),
+                    },
+                );
+                self.push(d);
+                continue;
+            };
+            let mut ports = Vec::new();
+            for (port, node) in &c.ports {
+                let Some(def) = kind.port(&port.value) else {
+                    let pnames: Vec<&str> = kind.ports.iter().map(|p| p.name).collect();
+                    let mut d = Diagnostic::error(
+                        Code::UnknownPort,
+                        format!("`{name}` ({}) has no port `{}`", kind.type_name, port.value),
+                    )
+                    .at_loc(&port.loc);
+                    d = d.help(match did_you_mean(&port.value, pnames.iter().copied()) {
+                        Some(h) => format!("{h} ({} ports: {})", kind.type_name, list(&pnames)),
+                        None => format!("{} ports: {}", kind.type_name, list(&pnames)),
+                    });
+                    self.push(d);
+                    continue;
+                };
+                let node_ref = if node.value == GROUND {
+                    NodeRef::Ground
+                } else {
+                    if !valid_name(&node.value) {
+                        self.push(
+                            Diagnostic::error(
+                                Code::BadExpression,
+                                format!("`{}` cannot be a node name", node.value),
+                            )
+                            .at_loc(&node.loc)
+                            .help("node names start with a letter and use letters, digits and `_`"),
+                        );
+                    }
+                    let next = node_index.len() + extra_nodes.len();
+                    let i = *index.entry(node.value.clone()).or_insert_with(|| {
+                        extra_nodes.push((node.value.clone(), None, node.loc.clone(), false));
+                        next
+                    });
+                    NodeRef::Node(i)
+                };
+                ports.push(PortConn {
+                    port: def.name,
+                    node: node_ref,
+                    loc: Some(node.loc.clone()),
+                });
+            }
+            for def in kind.ports {
+                if ports.iter().any(|p| p.port == def.name) {
+                    continue;
+                }
+                match def.optional {
+                    Some(Absent::Ground) => ports.push(PortConn {
+                        port: def.name,
+                        node: NodeRef::Ground,
+                        loc: None,
+                    }),
+                    Some(Absent::Unconnected) => {}
+                    None => {
+                        let loc = c.ports_loc.clone().unwrap_or_else(|| c.loc.clone());
+                        self.push(
+                            Diagnostic::error(
+                                Code::MissingPort,
+                                format!(
+                                    "port `{}` of `{name}` ({}) is not connected",
+                                    def.name, kind.type_name
+                                ),
+                            )
+                            .at_loc(&loc)
+                            .help(format!(
+                                "add \"{}\": \"<node>\" to its `ports` ({})",
+                                def.name, def.doc
+                            )),
+                        );
+                    }
+                }
+            }
+            // Keep the kind's port order, whatever the file's order.
+            ports.sort_by_key(|p| kind.ports.iter().position(|d| d.name == p.port));
+            let groups = kind
+                .ports
+                .iter()
+                .filter_map(|p| {
+                    if let PortDomain::Group(g) = p.domain {
+                        Some(g as usize + 1)
+                    } else {
+                        None
+                    }
+                })
+                .max()
+                .unwrap_or(0);
+            out.push(Pending {
+                decl: c,
+                kind,
+                ports,
+                group_domains: vec![None; groups],
+            });
+        }
+        (out, extra_nodes)
+    }
+
+    /// Every node's domain: declared, fixed by a port, shared across a generic component's group,
+    /// or electrical by default. Conflicts are reported with every port involved.
+    fn infer_domains(
+        &mut self,
+        _m: &Model,
+        declared: Vec<(String, Option<Domain>, Location, bool)>,
+        comps: &mut (Vec<Pending>, Vec<(String, Option<Domain>, Location, bool)>),
+    ) -> Vec<Node> {
+        let (pending, extra) = comps;
+        let mut all: Vec<(String, Option<Domain>, Location, bool)> = declared;
+        all.append(extra);
+        let n = all.len();
+        // Union-find over nodes joined by a generic group (a capacitor's p and n share a domain).
+        let mut uf = petgraph::unionfind::UnionFind::<usize>::new(n);
+        for c in pending.iter() {
+            let mut first_in_group: BTreeMap<u8, usize> = BTreeMap::new();
+            for pc in &c.ports {
+                if let (PortDomain::Group(g), NodeRef::Node(i)) = (
+                    c.kind
+                        .port(pc.port)
+                        .map(|d| d.domain)
+                        .unwrap_or(PortDomain::Group(0)),
+                    pc.node,
+                ) {
+                    match first_in_group.get(&g) {
+                        Some(&j) => {
+                            uf.union(i, j);
+                        }
+                        None => {
+                            first_in_group.insert(g, i);
+                        }
+                    }
+                }
+            }
+        }
+        // What fixes each class's domain: declarations and fixed-domain ports, in file order.
+        let mut evidence: BTreeMap<usize, Vec<(Domain, String, Option<Location>)>> =
+            BTreeMap::new();
+        for (i, node) in all.iter().enumerate() {
+            if let (true, Some(d)) = (node.3, node.1) {
+                evidence.entry(uf.find(i)).or_default().push((
+                    d,
+                    format!("`nodes` declares `{}` {}", node.0, d.name()),
+                    Some(node.2.clone()),
+                ));
+            }
+        }
+        for c in pending.iter() {
+            for pc in &c.ports {
+                if let (Some(PortDomain::Fixed(d)), NodeRef::Node(i)) =
+                    (c.kind.port(pc.port).map(|d| d.domain), pc.node)
+                {
+                    evidence.entry(uf.find(i)).or_default().push((
+                        d,
+                        format!(
+                            "`{}.{}` ({}) is {} at node `{}`",
+                            c.decl.name.value,
+                            pc.port,
+                            c.kind.type_name,
+                            d.name(),
+                            all[i].0
+                        ),
+                        pc.loc.clone(),
+                    ));
+                }
+            }
+        }
+        let mut class_domain: BTreeMap<usize, (Domain, DomainSource)> = BTreeMap::new();
+        for (class, ev) in &evidence {
+            let first = ev[0].0;
+            if let Some(conflict) = ev.iter().find(|e| e.0 != first) {
+                let members: Vec<&str> = (0..n)
+                    .filter(|&i| uf.find(i) == *class)
+                    .map(|i| all[i].0.as_str())
+                    .collect();
+                let mut d = Diagnostic::error(
+                    Code::DomainConflict,
+                    format!(
+                        "node{} {} mix{} domains: {} and {}",
+                        if members.len() > 1 { "s" } else { "" },
+                        list(&members),
+                        if members.len() > 1 { "" } else { "es" },
+                        first.name(),
+                        conflict.0.name()
+                    ),
+                );
+                if let Some(loc) = &conflict.2 {
+                    d = d.at_loc(loc);
+                }
+                for e in ev {
+                    d = d.with_note(e.1.clone());
+                }
+                d = d.help("connect ports of one domain to a node; to couple domains use a transformer, gyrator, emf, dc_motor or scotch_yoke");
+                self.push(d);
+            }
+            let source = if ev.iter().any(|e| e.1.starts_with("`nodes`")) {
+                DomainSource::Declared
+            } else {
+                DomainSource::Port
+            };
+            class_domain.insert(*class, (first, source));
+        }
+        let nodes: Vec<Node> = all
+            .into_iter()
+            .enumerate()
+            .map(|(i, (name, _, loc, _))| {
+                let (domain, domain_source) = class_domain
+                    .get(&uf.find(i))
+                    .copied()
+                    .unwrap_or((Domain::Electrical, DomainSource::Default));
+                Node {
+                    name,
+                    domain,
+                    domain_source,
+                    loc,
+                }
+            })
+            .collect();
+        for c in pending.iter_mut() {
+            for pc in &c.ports {
+                if let (Some(PortDomain::Group(g)), NodeRef::Node(i)) =
+                    (c.kind.port(pc.port).map(|d| d.domain), pc.node)
+                {
+                    c.group_domains[g as usize] = Some(nodes[i].domain);
+                }
+            }
+            // A group with every port on ground takes the domain of the component's other group,
+            // or electrical: it carries no flow, so its domain changes nothing.
+            for g in 0..c.group_domains.len() {
+                if c.group_domains[g].is_none() {
+                    c.group_domains[g] = Some(Domain::Electrical);
+                }
+            }
+        }
+        nodes
+    }
+
+    fn component_params(
+        &mut self,
+        comps: (Vec<Pending>, Vec<(String, Option<Domain>, Location, bool)>),
+        nodes: &[Node],
+    ) -> Vec<Component> {
+        let _ = nodes;
+        let mut out = Vec::new();
+        for c in comps.0 {
+            let cname = c.decl.name.value.clone();
+            let kind = c.kind;
+            let mut params: Vec<CParam> = Vec::new();
+            let given: Vec<&Param> = c.decl.params.iter().collect();
+            for p in &given {
+                if kind.param(&p.name.value).is_none() {
+                    let pnames: Vec<&str> = kind.params.iter().map(|p| p.name).collect();
+                    let describe = |n: &str| {
+                        let def = kind.param(n).unwrap();
+                        let dim = def
+                            .dim
+                            .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
+                        match dim {
+                            Some(d) => format!("`{n}` [{}]", d.unit()),
+                            None => format!("`{n}`"),
+                        }
+                    };
+                    let all: Vec<String> = pnames.iter().map(|n| describe(n)).collect();
+                    let mut help = format!("{} parameters: {}", kind.type_name, all.join(", "));
+                    if let Some(s) = did_you_mean(&p.name.value, pnames.iter().copied()) {
+                        help = format!("{help}; {s}");
+                    }
+                    self.push(
+                        Diagnostic::error(
+                            Code::UnknownParameter,
+                            format!(
+                                "unknown parameter `{}` for component `{cname}` ({})",
+                                p.name.value, kind.type_name
+                            ),
+                        )
+                        .at_loc(&p.name.loc)
+                        .help(help),
+                    );
+                }
+            }
+            // one_of: exactly one group given completely.
+            if !kind.one_of.is_empty() {
+                let is_given = |n: &str| given.iter().any(|p| p.name.value == n);
+                let complete: Vec<&&[&str]> = kind
+                    .one_of
+                    .iter()
+                    .filter(|g| g.iter().all(|n| is_given(n)))
+                    .collect();
+                let partial: Vec<&&[&str]> = kind
+                    .one_of
+                    .iter()
+                    .filter(|g| g.iter().any(|n| is_given(n)) && !g.iter().all(|n| is_given(n)))
+                    .collect();
+                let options: Vec<String> = kind
+                    .one_of
+                    .iter()
+                    .map(|g| {
+                        g.iter()
+                            .map(|n| format!("`{n}`"))
+                            .collect::<Vec<_>>()
+                            .join(" with ")
+                    })
+                    .collect();
+                if complete.len() != 1 || !partial.is_empty() {
+                    let msg = if complete.len() > 1 {
+                        format!(
+                            "`{cname}` ({}) gives both {}",
+                            kind.type_name,
+                            options.join(" and ")
+                        )
+                    } else if let Some(g) = partial.first() {
+                        let missing: Vec<&str> =
+                            g.iter().copied().filter(|n| !is_given(n)).collect();
+                        format!(
+                            "`{cname}` ({}) gives {} without {}",
+                            kind.type_name,
+                            g.iter()
+                                .copied()
+                                .filter(|n| is_given(n))
+                                .map(|n| format!("`{n}`"))
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            list(&missing)
+                        )
+                    } else {
+                        format!(
+                            "`{cname}` ({}) needs {}",
+                            kind.type_name,
+                            options.join(" or ")
+                        )
+                    };
+                    self.push(
+                        Diagnostic::error(Code::MissingParameter, msg)
+                            .at_loc(&c.decl.name.loc)
+                            .help(format!("give exactly one of: {}", options.join("; or "))),
+                    );
+                }
+            }
+            for def in kind.params {
+                let written = given.iter().find(|p| p.name.value == def.name);
+                let dim = def
+                    .dim
+                    .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
+                let what = format!("`{cname}.{}`", def.name);
+                match written {
+                    Some(p) => {
+                        if let Some(cp) = self.component_param(&c, def, &p.value, dim, &what, false)
+                        {
+                            params.push(cp);
+                        }
+                    }
+                    None => match def.default {
+                        None => {
+                            let unit = dim.map(|d| format!(" [{}]", d.unit())).unwrap_or_default();
+                            self.push(
+                                Diagnostic::error(
+                                    Code::MissingParameter,
+                                    format!(
+                                        "`{cname}` ({}) needs parameter `{}`",
+                                        kind.type_name, def.name
+                                    ),
+                                )
+                                .at_loc(&c.decl.name.loc)
+                                .help(format!("add \"{}\": <{}{unit}>", def.name, def.doc)),
+                            );
+                        }
+                        Some("") => {}
+                        Some(text) => {
+                            let src = Spanned {
+                                value: ValueSrc::Text(text.to_string()),
+                                loc: c.decl.name.loc.clone(),
+                            };
+                            if let Some(cp) = self.component_param(&c, def, &src, dim, &what, true)
+                            {
+                                params.push(cp);
+                            }
+                        }
+                    },
+                }
+            }
+            out.push(Component {
+                name: cname,
+                kind,
+                ports: c.ports,
+                group_domains: c.group_domains,
+                params,
+                loc: c.decl.loc.clone(),
+                name_loc: c.decl.name.loc.clone(),
+            });
+        }
+        // References to other components' variables are checked once every component is known.
+        let snapshot = out.clone();
+        for c in &out {
+            for p in &c.params {
+                if let PValue::Expr(e) = &p.value {
+                    let loc = p.loc.clone().unwrap_or_else(|| c.loc.clone());
+                    let src = Spanned {
+                        value: ValueSrc::Text(p.text.clone()),
+                        loc,
+                    };
+                    let dims =
+                        self.check_refs(e, &src, &snapshot, &format!("`{}.{}`", c.name, p.name));
+                    if let Some(dims) = dims {
+                        let def = c.kind.param(p.name).unwrap();
+                        let expected = def
+                            .dim
+                            .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
+                        self.check_dim_with_refs(
+                            e,
+                            &dims,
+                            expected,
+                            &src,
+                            &format!("`{}.{}`", c.name, p.name),
+                        );
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn component_param(
+        &mut self,
+        c: &Pending,
+        def: &'static ParamDef,
+        src: &Spanned<ValueSrc>,
+        dim: Option<Dim>,
+        what: &str,
+        defaulted: bool,
+    ) -> Option<CParam> {
+        let text = value_text(src);
+        if let ValueSrc::Waveform(w) = &src.value {
+            if def.accepts < Accepts::Time {
+                self.push(
+                    Diagnostic::error(
+                        Code::VariableNotAllowed,
+                        format!("{what} takes a constant, not a waveform"),
+                    )
+                    .at_loc(&src.loc)
+                    .help("waveforms are for source values"),
+                );
+                return None;
+            }
+            let built = self.waveform(w, dim?, what)?;
+            return Some(CParam {
+                name: def.name,
+                value: PValue::Expr(built.expr),
+                text,
+                defaulted,
+                loc: Some(src.loc.clone()),
+                breakpoints: built.breakpoints,
+            });
+        }
+        let e = self.parse_value(src, what)?;
+        if !e.is_time_varying() {
+            let (value, vdim) = self.constant(&e, src, what)?;
+            if let (DimOf::Known(got), Some(expected)) = (vdim, dim) {
+                if got != expected {
+                    self.dim_mismatch(what, &text, got, expected, src, c.kind.type_name);
+                    return None;
+                }
+            }
+            if let Some(min) = def.min {
+                let bad = if def.min_inclusive {
+                    value < min
+                } else {
+                    value <= min
+                };
+                if bad {
+                    let bound = if def.min_inclusive {
+                        "zero or more"
+                    } else {
+                        "more than zero"
+                    };
+                    self.push(
+                        Diagnostic::error(
+                            Code::OutOfBounds,
+                            format!(
+                                "{what} must be {bound}, but it is {}",
+                                crate::output::format_si(
+                                    value,
+                                    &dim.map(|d| d.unit()).unwrap_or_default()
+                                )
+                            ),
+                        )
+                        .at_loc(&src.loc)
+                        .help(format!("{}: {}", def.name, def.doc)),
+                    );
+                    return None;
+                }
+            }
+            return Some(CParam {
+                name: def.name,
+                value: PValue::Const(value),
+                text,
+                defaulted,
+                loc: (!defaulted).then(|| src.loc.clone()),
+                breakpoints: vec![],
+            });
+        }
+        // Time- or variable-dependent.
+        let allow = def.accepts >= Accepts::Time;
+        let uses_refs = {
+            let mut r = false;
+            e.visit_names(&mut |n| {
+                if matches!(n, Expr::Ref(_)) {
+                    r = true
+                }
+            });
+            r
+        };
+        if !allow || (uses_refs && def.accepts < Accepts::Variables) {
+            let mut names = Vec::new();
+            e.visit_names(&mut |n| names.push(n.to_string()));
+            let culprit = names
+                .iter()
+                .find(|n| n.contains('.') || *n == "t")
+                .cloned()
+                .unwrap_or_default();
+            let kinds_ok: Vec<&str> = match def.accepts {
+                Accepts::Constant => vec!["parameters and constants"],
+                Accepts::Time => vec!["parameters, constants and time `t`"],
+                Accepts::Variables => vec![],
+            };
+            self.push(
+                Diagnostic::error(Code::VariableNotAllowed, format!("{what} may use only {}, but it uses `{culprit}`", kinds_ok.join("")))
+                    .at(src.loc.path.clone(), name_span(src, &culprit))
+                    .help("parameters that accept model variables: a friction's `normal`, a rotational_friction's `Tc`, a transformer's `n`, a gyrator's `G`; sources accept `t` and waveforms"),
+            );
+            return None;
+        }
+        if !self.names_known(&e, src, what, true) {
+            return None;
+        }
+        // Fold parameters and constants into numbers; keep t and references.
+        let folded = e.substitute(&mut |n| match n {
+            Expr::Name(s) if s == "t" => Some(Expr::Time),
+            Expr::Name(_) => self.name_value(n).map(Expr::num),
+            _ => None,
+        });
+        if !uses_refs {
+            // Only time: the dimension can be checked now.
+            let got = expr::infer_dim(&e, &mut |n| match n {
+                Expr::Name(s) if s == "t" => Some(DimOf::Known(Dim::TIME)),
+                _ => self.name_dim(n),
+            });
+            match got {
+                Err(err) => {
+                    self.push(
+                        Diagnostic::error(
+                            Code::DimensionMismatch,
+                            format!("in {what}: {}", err.message),
+                        )
+                        .at_loc(&src.loc),
+                    );
+                    return None;
+                }
+                Ok(DimOf::Known(g)) => {
+                    if let Some(expected) = dim {
+                        if g != expected {
+                            self.dim_mismatch(what, &text, g, expected, src, c.kind.type_name);
+                            return None;
+                        }
+                    }
+                }
+                Ok(DimOf::Free) => {}
+            }
+        }
+        Some(CParam {
+            name: def.name,
+            value: PValue::Expr(folded),
+            text,
+            defaulted,
+            loc: Some(src.loc.clone()),
+            breakpoints: vec![],
+        })
+    }
+
+    fn dim_mismatch(
+        &mut self,
+        what: &str,
+        text: &str,
+        got: Dim,
+        expected: Dim,
+        src: &Spanned<ValueSrc>,
+        kind: &str,
+    ) {
+        let mut d = Diagnostic::error(
+            Code::DimensionMismatch,
+            format!(
+                "{what} should be {}, but `{text}` is {}",
+                expected.describe(),
+                got.describe()
+            ),
+        )
+        .at_loc(&src.loc);
+        d = d.help(format!(
+            "write it with a unit of {} (a {kind}'s parameter), e.g. \"1 {}\"",
+            expected.unit(),
+            expected.unit()
+        ));
+        self.push(d);
+    }
+
+    fn waveform(
+        &mut self,
+        w: &model::Waveform,
+        value_dim: Dim,
+        what: &str,
+    ) -> Option<waveform::Built> {
+        let Some(def) = waveform::lookup(&w.kind.value) else {
+            let mut d = Diagnostic::error(
+                Code::BadWaveform,
+                format!("unknown waveform `{}` in {what}", w.kind.value),
+            )
+            .at_loc(&w.kind.loc);
+            d = d.help(
+                match did_you_mean(&w.kind.value, waveform::NAMES.iter().copied()) {
+                    Some(h) => h,
+                    None => format!("waveforms: {}", list(waveform::NAMES)),
+                },
+            );
+            self.push(d);
+            return None;
+        };
+        let dim_of = |k: waveform::FieldKind| match k {
+            waveform::FieldKind::Value => Some(value_dim),
+            waveform::FieldKind::Time => Some(Dim::TIME),
+            waveform::FieldKind::Frequency => Some(Dim::FREQUENCY),
+            waveform::FieldKind::Angle | waveform::FieldKind::Count => Some(Dim::NONE),
+        };
+        let mut ok = true;
+        let mut values: BTreeMap<&str, f64> = BTreeMap::new();
+        for (name, v) in &w.fields {
+            let Some(fd) = def.fields.iter().find(|f| f.name == name.value) else {
+                let fnames: Vec<&str> = def.fields.iter().map(|f| f.name).collect();
+                self.push(
+                    Diagnostic::error(
+                        Code::BadWaveform,
+                        format!("a {} waveform has no field `{}`", def.name, name.value),
+                    )
+                    .at_loc(&name.loc)
+                    .help(format!(
+                        "{} fields: {}{}",
+                        def.name,
+                        list(&fnames),
+                        if def.takes_points {
+                            " and `points`"
+                        } else {
+                            ""
+                        }
+                    )),
+                );
+                ok = false;
+                continue;
+            };
+            let fwhat = format!("{what} ({} `{}`)", def.name, fd.name);
+            match self.field_value(v, dim_of(fd.kind), &fwhat) {
+                Some(x) => {
+                    values.insert(fd.name, x);
+                }
+                None => ok = false,
+            }
+        }
+        for fd in def.fields {
+            if !values.contains_key(fd.name) {
+                match fd.default {
+                    Some(x) => {
+                        values.insert(fd.name, x);
+                    }
+                    None => {
+                        ok = false;
+                        self.push(
+                            Diagnostic::error(
+                                Code::BadWaveform,
+                                format!("the {} waveform of {what} needs `{}`", def.name, fd.name),
+                            )
+                            .at_loc(&w.kind.loc)
+                            .help(format!("`{}`: {}", fd.name, fd.doc)),
+                        );
+                    }
+                }
+            }
+        }
+        if !def.takes_points && !w.points.is_empty() {
+            ok = false;
+            self.push(
+                Diagnostic::error(
+                    Code::BadWaveform,
+                    format!("a {} waveform takes no `points`", def.name),
+                )
+                .at_loc(&w.kind.loc),
+            );
+        }
+        let mut points = Vec::new();
+        for (t, y) in &w.points {
+            let tv = self.field_value(
+                t,
+                Some(Dim::TIME),
+                &format!("a time in the points of {what}"),
+            );
+            let yv = self.field_value(
+                y,
+                Some(value_dim),
+                &format!("a value in the points of {what}"),
+            );
+            match (tv, yv) {
+                (Some(a), Some(b)) => points.push((a, b)),
+                _ => ok = false,
+            }
+        }
+        if !ok {
+            return None;
+        }
+        match waveform::build(def, &|n| values.get(n).copied().unwrap_or(0.0), &points) {
+            Ok(b) => Some(b),
+            Err(msg) => {
+                self.push(
+                    Diagnostic::error(Code::BadWaveform, format!("{what}: {msg}"))
+                        .at_loc(&w.kind.loc),
+                );
+                None
+            }
+        }
+    }
+
+    fn field_value(&mut self, v: &Spanned<ValueSrc>, dim: Option<Dim>, what: &str) -> Option<f64> {
+        let e = self.parse_value(v, what)?;
+        let (x, got) = self.constant(&e, v, what)?;
+        if let (DimOf::Known(g), Some(d)) = (got, dim) {
+            if g != d {
+                self.push(
+                    Diagnostic::error(
+                        Code::DimensionMismatch,
+                        format!(
+                            "{what} should be {}, but `{}` is {}",
+                            d.describe(),
+                            value_text(v),
+                            g.describe()
+                        ),
+                    )
+                    .at_loc(&v.loc),
+                );
+                return None;
+            }
+        }
+        Some(x)
+    }
+
+    /// Checks `comp.var` references against the components; returns each reference's dimension.
+    fn check_refs(
+        &mut self,
+        e: &Expr,
+        src: &Spanned<ValueSrc>,
+        comps: &[Component],
+        what: &str,
+    ) -> Option<BTreeMap<String, Dim>> {
+        let mut refs: Vec<String> = Vec::new();
+        e.visit_names(&mut |n| {
+            if let Expr::Ref(r) = n {
+                refs.push(r.clone());
+            }
+        });
+        let mut dims = BTreeMap::new();
+        let mut ok = true;
+        for r in refs {
+            match resolve_ref(&r, comps) {
+                Ok((_, d)) => {
+                    dims.insert(r, d);
+                }
+                Err(msg) => {
+                    ok = false;
+                    let (m, help) = msg;
+                    let mut d = Diagnostic::error(
+                        Code::UnknownVariable,
+                        format!("{what} refers to `{r}`: {m}"),
+                    )
+                    .at(src.loc.path.clone(), name_span(src, &r));
+                    if let Some(h) = help {
+                        d = d.help(h);
+                    }
+                    self.push(d);
+                }
+            }
+        }
+        ok.then_some(dims)
+    }
+
+    fn check_dim_with_refs(
+        &mut self,
+        e: &Expr,
+        dims: &BTreeMap<String, Dim>,
+        expected: Option<Dim>,
+        src: &Spanned<ValueSrc>,
+        what: &str,
+    ) {
+        let got = expr::infer_dim(e, &mut |n| match n {
+            Expr::Ref(r) => dims.get(r).map(|d| DimOf::Known(*d)),
+            Expr::Time => Some(DimOf::Known(Dim::TIME)),
+            _ => None,
+        });
+        match got {
+            Err(err) => self.push(
+                Diagnostic::error(
+                    Code::DimensionMismatch,
+                    format!("in {what}: {}", err.message),
+                )
+                .at_loc(&src.loc),
+            ),
+            Ok(DimOf::Known(g)) => {
+                if let Some(x) = expected {
+                    if g != x {
+                        self.push(
+                            Diagnostic::error(
+                                Code::DimensionMismatch,
+                                format!(
+                                    "{what} should be {}, but `{}` is {}",
+                                    x.describe(),
+                                    value_text(src),
+                                    g.describe()
+                                ),
+                            )
+                            .at_loc(&src.loc),
+                        );
+                    }
+                }
+            }
+            Ok(DimOf::Free) => {}
+        }
+    }
+
+    fn analyses(&mut self, m: &Model, comps: &[Component]) -> Vec<Analysis> {
+        let mut out = Vec::new();
+        let mut names: BTreeMap<&str, ()> = BTreeMap::new();
+        for a in &m.analyses {
+            if names.insert(a.name.value.as_str(), ()).is_some() {
+                self.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("two analyses are named `{}`", a.name.value),
+                    )
+                    .at_loc(&a.name.loc),
+                );
+                continue;
+            }
+            if a.kind.value != "transient" {
+                continue;
+            }
+            let get = |v: &mut Self, key: &str, dim: Dim| -> Option<Option<f64>> {
+                let Some(p) = a.settings.iter().find(|p| p.name.value == key) else {
+                    return Some(None);
+                };
+                let what = format!("`{}` of analysis `{}`", key, a.name.value);
+                let x = v.field_value(&p.value, Some(dim), &what)?;
+                if !(x.is_finite() && (x > 0.0 || key == "start")) || (key == "start" && x < 0.0) {
+                    v.push(
+                        Diagnostic::error(
+                            Code::BadAnalysis,
+                            format!(
+                                "{what} must be {}, not {x}",
+                                if key == "start" {
+                                    "zero or more"
+                                } else {
+                                    "more than zero"
+                                }
+                            ),
+                        )
+                        .at_loc(&p.value.loc),
+                    );
+                    return None;
+                }
+                Some(Some(x))
+            };
+            let start = get(self, "start", Dim::TIME);
+            let stop = get(self, "stop", Dim::TIME);
+            let step = get(self, "step", Dim::TIME);
+            let rtol = get(self, "rtol", Dim::NONE);
+            let atol = get(self, "atol", Dim::NONE);
+            let max_step = get(self, "max_step", Dim::TIME);
+            let mut ok = [start, stop, step, rtol, atol, max_step]
+                .iter()
+                .all(Option::is_some);
+            let start = start.flatten().unwrap_or(0.0);
+            let (stop, step) = (stop.flatten(), step.flatten());
+            for (key, v) in [("stop", stop), ("step", step)] {
+                if v.is_none() && ok {
+                    ok = false;
+                    self.push(
+                        Diagnostic::error(
+                            Code::MissingKey,
+                            format!("transient analysis `{}` has no `{key}`", a.name.value),
+                        )
+                        .at_loc(&a.name.loc)
+                        .help(if key == "stop" {
+                            "add \"stop\": \"0.6 s\" (the end time)"
+                        } else {
+                            "add \"step\": \"0.1 ms\" (the output interval)"
+                        }),
+                    );
+                }
+            }
+            if let (Some(stop), Some(step)) = (stop, step) {
+                if stop <= start {
+                    ok = false;
+                    self.push(
+                        Diagnostic::error(
+                            Code::BadAnalysis,
+                            format!(
+                                "analysis `{}` stops ({stop} s) before it starts ({start} s)",
+                                a.name.value
+                            ),
+                        )
+                        .at_loc(&a.loc),
+                    );
+                } else if (stop - start) / step > 1e8 {
+                    ok = false;
+                    self.push(
+                        Diagnostic::error(
+                            Code::BadAnalysis,
+                            format!(
+                                "analysis `{}` asks for {:.0} output points",
+                                a.name.value,
+                                (stop - start) / step
+                            ),
+                        )
+                        .at_loc(&a.loc)
+                        .help("use a larger `step`: at most 1e8 output points"),
+                    );
+                }
+            }
+            let mut outputs = Vec::new();
+            for o in &a.outputs {
+                match resolve_ref(&o.value, comps) {
+                    Ok((ci, _)) => outputs.push((
+                        o.value.clone(),
+                        ci,
+                        o.value
+                            .split_once('.')
+                            .map(|x| x.1.to_string())
+                            .unwrap_or_default(),
+                    )),
+                    Err((m, help)) => {
+                        ok = false;
+                        let mut d = Diagnostic::error(
+                            Code::UnknownVariable,
+                            format!("output `{}` of analysis `{}`: {m}", o.value, a.name.value),
+                        )
+                        .at_loc(&o.loc);
+                        if let Some(h) = help {
+                            d = d.help(h);
+                        }
+                        self.push(d);
+                    }
+                }
+            }
+            if ok {
+                out.push(Analysis {
+                    name: a.name.value.clone(),
+                    kind: a.kind.value.clone(),
+                    start,
+                    stop: stop.unwrap_or(0.0),
+                    step: step.unwrap_or(0.0),
+                    rtol: rtol.flatten(),
+                    atol: atol.flatten(),
+                    max_step: max_step.flatten(),
+                    outputs,
+                    loc: a.loc.clone(),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// Resolves `component.variable` to the component's index and the variable's dimension.
+pub fn resolve_ref(r: &str, comps: &[Component]) -> Result<(usize, Dim), (String, Option<String>)> {
+    let Some((cname, var)) = r.split_once('.') else {
+        return Err((
+            "a model variable is written `component.variable`".into(),
+            None,
+        ));
+    };
+    let Some((ci, c)) = comps.iter().enumerate().find(|(_, c)| c.name == cname) else {
+        let names: Vec<&str> = comps.iter().map(|c| c.name.as_str()).collect();
+        return Err((
+            format!("there is no component `{cname}`"),
+            did_you_mean(cname, names.iter().copied()),
+        ));
+    };
+    let vnames: Vec<&str> = c.kind.variables.iter().map(|v| v.name).collect();
+    match c.variable_dim(var) {
+        Some(d) => Ok((ci, d)),
+        None => {
+            let help = match did_you_mean(var, vnames.iter().copied()) {
+                Some(h) => format!("{h} ({} variables: {})", c.kind.type_name, list(&vnames)),
+                None => format!("{} variables: {}", c.kind.type_name, list(&vnames)),
+            };
+            Err((
+                format!("`{cname}` ({}) has no variable `{var}`", c.kind.type_name),
+                Some(help),
+            ))
+        }
+    }
+}
+
+fn valid_name(s: &str) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some(c) if c.is_alphabetic())
+        && chars.all(|c| c.is_alphanumeric() || c == '_')
+}
+
+/// A value as the user wrote it, for messages.
+pub fn value_text(v: &Spanned<ValueSrc>) -> String {
+    match &v.value {
+        ValueSrc::Number(x) => expr::format_number(*x),
+        ValueSrc::Text(s) => s.clone(),
+        ValueSrc::Waveform(w) => format!("{} waveform", w.kind.value),
+    }
+}
+
+/// The span of `name` inside a string value, or the whole value.
+fn name_span(src: &Spanned<ValueSrc>, name: &str) -> std::ops::Range<usize> {
+    if let ValueSrc::Text(s) = &src.value {
+        if let Some(i) = s.find(name) {
+            if !s.contains('\\') {
+                return inner_span(&src.loc, &(i..i + name.len()));
+            }
+        }
+    }
+    src.loc.span.clone()
+}
+
+/// Notes for defaults that change results, said out loud.
+pub fn default_notes(c: &Checked) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    for comp in &c.components {
+        for p in &comp.params {
+            let def = comp.kind.param(p.name).unwrap();
+            if !(p.defaulted && def.default_matters) {
+                continue;
+            }
+            // A breakaway velocity matters only with a breakaway force; a smoothing speed only
+            // with a Coulomb term.
+            let relevant = match p.name {
+                "v_brk" => comp.param("Fbrk").is_some(),
+                "w_brk" => comp.param("Tbrk").is_some(),
+                "w_th" => comp
+                    .param("Tc")
+                    .is_some_and(|t| !matches!(t.value, PValue::Const(x) if x == 0.0)),
+                _ => true,
+            };
+            if relevant {
+                out.push(
+                    Diagnostic::note(
+                        Code::DefaultUsed,
+                        format!(
+                            "`{}.{}` is not given: using {} ({})",
+                            comp.name, p.name, p.text, def.doc
+                        ),
+                    )
+                    .at_loc(&comp.name_loc),
+                );
+            }
+        }
+    }
+    out
+}
