@@ -840,6 +840,8 @@ pub fn infer_dim(
                 .collect::<Result<_, _>>()?;
             match func {
                 Func::Abs | Func::Floor => dims[0],
+                // The Heaviside step of a quantity of any dimension is a pure number.
+                Func::Step => Free,
                 Func::Sqrt => match dims[0] {
                     Known(x) => match x.root(2) {
                         Some(r) => Known(r),

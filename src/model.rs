@@ -61,6 +61,8 @@ pub struct ComponentDecl {
     pub params: Vec<Param>,
     pub description: Option<Spanned<String>>,
     pub loc: Location,
+    /// Parameters given with a value that could not be read (already reported): not "missing".
+    pub unreadable: Vec<String>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -237,7 +239,12 @@ impl Reader<'_> {
 
     fn unknown_key(&mut self, p: &ObjectProp, path: &str, known: &[&str], what: &str) {
         let name = p.name.as_str();
-        let mut d = Diagnostic::error(Code::UnknownKey, format!("unknown key `{name}` in {what}"))
+        let place = if path.is_empty() {
+            format!("the {what}")
+        } else {
+            format!("the {what} `{path}`")
+        };
+        let mut d = Diagnostic::error(Code::UnknownKey, format!("unknown key `{name}` in {place}"))
             .at(join(path, name), key_range(p));
         d = match did_you_mean(name, known.iter().copied()) {
             Some(s) => d.help(format!("{s} ({what} keys: {})", list(known))),
@@ -419,7 +426,7 @@ impl Reader<'_> {
                     }
                     other => self.wrong_type(other, key, "an array of analyses"),
                 },
-                _ => self.unknown_key(p, "", TOP_KEYS, "a model"),
+                _ => self.unknown_key(p, "", TOP_KEYS, "model"),
             }
         }
         match &m.format {
@@ -481,6 +488,7 @@ impl Reader<'_> {
         let mut ports_loc = None;
         let mut params = Vec::new();
         let mut description = None;
+        let mut unreadable = Vec::new();
         for p in self.props(o, path) {
             let key = p.name.as_str();
             let kpath = join(path, key);
@@ -517,8 +525,9 @@ impl Reader<'_> {
                             span: key_range(p),
                         },
                     };
-                    if let Some(value) = self.value_src(&p.value, &kpath) {
-                        params.push(Param { name: pname, value });
+                    match self.value_src(&p.value, &kpath) {
+                        Some(value) => params.push(Param { name: pname, value }),
+                        None => unreadable.push(key.to_string()),
                     }
                 }
             }
@@ -551,6 +560,7 @@ impl Reader<'_> {
             params,
             description,
             loc,
+            unreadable,
         })
     }
 
@@ -597,7 +607,7 @@ impl Reader<'_> {
                 },
                 "set" => v.set = self.params_object(&p.value, &kpath),
                 "description" => v.description = self.string(&p.value, &kpath),
-                _ => self.unknown_key(p, &vpath, VARIANT_KEYS, "a variant"),
+                _ => self.unknown_key(p, &vpath, VARIANT_KEYS, "variant"),
             }
         }
         Some(v)

@@ -97,6 +97,10 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
     }
     let mut islands: Vec<Vec<usize>> = Vec::new();
     for v in 0..n {
+        // A node no component touches is reported once, as unused (W303).
+        if g.edges(NodeIndex::new(v)).next().is_none() {
+            continue;
+        }
         if uf.find(v) != uf.find(ground) {
             match islands.iter_mut().find(|isl| uf.find(isl[0]) == uf.find(v)) {
                 Some(isl) => isl.push(v),
@@ -175,7 +179,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
             };
             report.push(
                 Diagnostic::error(Code::AcrossSourceLoop, msg)
-                    .at_loc(&c.loc)
+                    .at_loc(&c.name_loc)
                     .with_note(format!("each imposes the {} between the same nodes, so they either agree (one is redundant) or contradict each other", c.port_domain("p").map(|d| d.across_name()).unwrap_or("across value")))
                     .help("remove one, or put a component (a resistor, a damper) in series with one of them"),
             );
@@ -212,7 +216,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
                         vname(y.index())
                     ),
                 )
-                .at_loc(&c.loc)
+                .at_loc(&c.name_loc)
                 .help(match d {
                     Domain::Electrical => "close the circuit: a component between its nodes, or from each node to ground",
                     Domain::Translational => "a force needs something to act on: a mass on the node, or a spring or damper",
@@ -239,7 +243,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
                     Code::CapacitorBetweenMovingNodes,
                     format!("capacitor `{}` sits between two moving {} nodes, `{}` and `{}`", c.name, d.name(), m.nodes[a].name, m.nodes[b].name),
                 )
-                .at_loc(&c.loc)
+                .at_loc(&c.name_loc)
                 .with_note(format!("in the mobility analogy a capacitor is a mass or inertia, and a mass is always referenced to {}", d.reference()))
                 .help("connect its `n` to `ground`, unless you mean this as a pure analog circuit"),
             );

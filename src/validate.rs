@@ -284,6 +284,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     let mut v = Validator {
         report,
         params: BTreeMap::new(),
+        failed: Default::default(),
     };
     let parameters = v.parameters(&m.parameters);
     let (nodes, node_index) = v.declared_nodes(m);
@@ -316,6 +317,8 @@ struct Validator<'r> {
     report: &'r mut Report,
     /// Top-level parameters resolved so far, by name (sorted, so no HashMap order leaks).
     params: BTreeMap<String, (f64, DimOf)>,
+    /// Parameters whose definition failed (already reported): uses of them are not re-reported.
+    failed: std::collections::BTreeSet<String>,
 }
 
 /// A component before its parameters are checked.
@@ -485,6 +488,16 @@ impl Validator<'_> {
                 None => failed[node] = true,
             }
         }
+        for (i, (p, _)) in parsed.iter().enumerate() {
+            if failed[i] {
+                self.failed.insert(p.name.value.clone());
+            }
+        }
+        for p in decls {
+            if !parsed.iter().any(|(q, _)| q.name.value == p.name.value) {
+                self.failed.insert(p.name.value.clone());
+            }
+        }
         // Keep file order for output.
         out.sort_by_key(|p| index.get(p.name.as_str()).copied().unwrap_or(usize::MAX));
         out
@@ -566,6 +579,7 @@ impl Validator<'_> {
                         );
                     }
                 }
+                Expr::Name(s) if self.failed.contains(s) => ok = false,
                 Expr::Name(s) => {
                     if self.name_dim(&n).is_none() {
                         ok = false;
@@ -962,6 +976,19 @@ impl Validator<'_> {
             let kind = c.kind;
             let mut params: Vec<CParam> = Vec::new();
             let given: Vec<&Param> = c.decl.params.iter().collect();
+            // A misspelt parameter whose suggestion is a missing one is reported once, as the typo.
+            let mut suggested: Vec<&str> = c.decl.unreadable.iter().map(String::as_str).collect();
+            for p in &given {
+                if kind.param(&p.name.value).is_none() {
+                    if let Some(s) = kind
+                        .params
+                        .iter()
+                        .find(|d| did_you_mean(&p.name.value, [d.name]).is_some())
+                    {
+                        suggested.push(s.name);
+                    }
+                }
+            }
             for p in &given {
                 if kind.param(&p.name.value).is_none() {
                     let pnames: Vec<&str> = kind.params.iter().map(|p| p.name).collect();
@@ -1065,6 +1092,7 @@ impl Validator<'_> {
                         }
                     }
                     None => match def.default {
+                        None if suggested.contains(&def.name) => {}
                         None => {
                             let unit = dim.map(|d| format!(" [{}]", d.unit())).unwrap_or_default();
                             self.push(
@@ -1107,7 +1135,10 @@ impl Validator<'_> {
         let snapshot = out.clone();
         for c in &out {
             for p in &c.params {
-                if let PValue::Expr(e) = &p.value {
+                // Waveforms were checked field by field; only values that refer to model
+                // variables still need their references and dimensions checked.
+                let refers = matches!(&p.value, PValue::Expr(e) if { let mut r = false; e.visit_names(&mut |n| r |= matches!(n, Expr::Ref(_))); r });
+                if let (true, PValue::Expr(e)) = (refers, &p.value) {
                     let loc = p.loc.clone().unwrap_or_else(|| c.loc.clone());
                     let src = Spanned {
                         value: ValueSrc::Text(p.text.clone()),
@@ -1310,7 +1341,7 @@ impl Validator<'_> {
         )
         .at_loc(&src.loc);
         d = d.help(format!(
-            "write it with a unit of {} (a {kind}'s parameter), e.g. \"1 {}\"",
+            "write it with a unit of {}, e.g. \"1 {}\" (see the {kind} entry of docs/components.md)",
             expected.unit(),
             expected.unit()
         ));

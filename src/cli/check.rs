@@ -87,26 +87,26 @@ pub fn summary(m: &Checked, variants: &[Checked]) -> String {
     }
     let _ = writeln!(out, "\nnodes:");
     for d in bondsim::components::Domain::ALL {
-        let names: Vec<String> = m
-            .nodes
-            .iter()
-            .filter(|n| n.domain == d)
-            .map(|n| match n.domain_source {
-                DomainSource::Default => format!(
-                    "{} (electrical by default: only generic elements meet here)",
-                    n.name
-                ),
-                _ => n.name.clone(),
-            })
-            .collect();
-        if !names.is_empty() {
-            let _ = writeln!(
-                out,
-                "  {:14} {}",
-                format!("{}:", d.name()),
-                names.join(", ")
-            );
+        let nodes: Vec<&bondsim::validate::Node> =
+            m.nodes.iter().filter(|n| n.domain == d).collect();
+        if nodes.is_empty() {
+            continue;
         }
+        let names: Vec<&str> = nodes.iter().map(|n| n.name.as_str()).collect();
+        let by_default = nodes
+            .iter()
+            .any(|n| n.domain_source == DomainSource::Default);
+        let _ = writeln!(
+            out,
+            "  {:14} {}{}",
+            format!("{}:", d.name()),
+            names.join(", "),
+            if by_default {
+                "  (by default: only generic elements meet there; declare them in `nodes` to say so)"
+            } else {
+                ""
+            }
+        );
     }
     let _ = writeln!(out, "  {:14} the reference of every domain (electrical ground, the inertial frame, the housing)", "ground:");
     if !variants.is_empty() {

@@ -25,8 +25,18 @@ enum Command {
     Check(check::Args),
     /// Print the JSON Schema of the model format, for editors.
     Schema,
-    /// Print the component reference (docs/components.md), generated from the registry.
-    Docs,
+    /// Print a reference page generated from the registry: `components` (docs/components.md) or
+    /// `errors` (docs/errors.md).
+    Docs {
+        #[arg(value_enum, default_value = "components")]
+        page: DocPage,
+    },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum DocPage {
+    Components,
+    Errors,
 }
 
 pub fn run() -> ExitCode {
@@ -47,8 +57,14 @@ pub fn run() -> ExitCode {
             );
             ExitCode::SUCCESS
         }
-        Command::Docs => {
-            print!("{}", bondsim::docs::components_md());
+        Command::Docs { page } => {
+            print!(
+                "{}",
+                match page {
+                    DocPage::Components => bondsim::docs::components_md(),
+                    DocPage::Errors => bondsim::docs::errors_md(),
+                }
+            );
             ExitCode::SUCCESS
         }
     }

@@ -1,0 +1,106 @@
+//! `check` never panics, whatever the input: truncated files, wrong types, noise, odd values.
+
+use proptest::prelude::*;
+
+fn model_texts() -> Vec<String> {
+    let mut out = Vec::new();
+    for dir in ["models", "tests/bad"] {
+        let mut paths: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+        paths.sort();
+        for p in paths {
+            out.push(std::fs::read_to_string(p).unwrap());
+        }
+    }
+    out
+}
+
+#[test]
+fn every_truncation_of_every_model_is_reported_not_panicked() {
+    for text in model_texts() {
+        let mut cut = 0;
+        while cut < text.len() {
+            // A prefix that only drops trailing white space is the whole file.
+            if text.is_char_boundary(cut) && text[..cut].trim_end() != text.trim_end() {
+                let outcome = bondsim::check_source(&text[..cut]);
+                // A strict prefix of a JSON object is never a valid model.
+                assert!(
+                    outcome.report.has_errors(),
+                    "prefix of {cut} bytes accepted"
+                );
+            }
+            cut += 7;
+        }
+    }
+}
+
+#[test]
+fn odd_values_give_errors_not_panics() {
+    let values = [
+        "\"\"",
+        "\"1e400 V\"",
+        "\"-0\"",
+        "\"log(-1) V\"",
+        "\"sqrt(-1)\"",
+        "\"0/0\"",
+        "\"(((((1\"",
+        "\"1 V V V\"",
+        "\"abs()\"",
+        "\"min(1,2,3)\"",
+        "\"1e308*1e308\"",
+        "\"t^t\"",
+        "\"x.y.z\"",
+        "\"2^(1/3) m\"",
+        "\"m^0.5\"",
+        "null",
+        "true",
+        "[]",
+        "{}",
+        "{\"waveform\": 3}",
+        "{\"waveform\": \"pwl\", \"points\": [[1]]}",
+        "{\"waveform\": \"staircase\", \"from\": 1, \"by\": 1, \"every\": 0, \"steps\": 1e9}",
+        "1e-320",
+        "-1e308",
+        "\"\\u0000\"",
+        "\"∞\"",
+    ];
+    for v in values {
+        for key in ["V", "R"] {
+            let text = format!(
+                "{{\"format\": \"bondsim/1\", \"parameters\": {{\"m\": {v}}}, \"components\": [{{\"name\": \"s\", \"type\": \"voltage_source\", \"ports\": {{\"p\": \"a\"}}, \"{key}\": {v}}}, {{\"name\": \"r\", \"type\": \"resistor\", \"ports\": {{\"p\": \"a\"}}, \"R\": {v}}}]}}"
+            );
+            let _ = bondsim::check_source(&text);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, .. ProptestConfig::default() })]
+
+    #[test]
+    fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        let text = String::from_utf8_lossy(&bytes);
+        let _ = bondsim::check_source(&text);
+    }
+
+    #[test]
+    fn mutated_models_never_panic(which in 0usize..40, pos in 0usize..4000, byte in prop::sample::select(b"{}[]\",:0123456789.e-+ abcxyz/*^()".to_vec())) {
+        let texts = model_texts();
+        let text = &texts[which % texts.len()];
+        let mut bytes = text.clone().into_bytes();
+        if !bytes.is_empty() {
+            let p = pos % bytes.len();
+            bytes[p] = byte;
+        }
+        let mutated = String::from_utf8_lossy(&bytes);
+        let _ = bondsim::check_source(&mutated);
+    }
+
+    #[test]
+    fn random_expressions_never_panic(s in "[-+*/^() 0-9.eamsVNkgHzpi,tqu_]{0,40}") {
+        let _ = bondsim::expr::parse(&s).map(|e| e.eval(&mut |_| Some(1.0)));
+    }
+}
