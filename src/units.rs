@@ -12,6 +12,9 @@ use std::fmt;
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, Default, PartialOrd, Ord)]
 pub struct Dim(pub [i8; 4]);
 
+// `mul`/`div` are named methods rather than operator traits so that `const` tables and call
+// sites read the same; Dim is exponent arithmetic, not a number.
+#[allow(clippy::should_implement_trait)]
 impl Dim {
     pub const NONE: Dim = Dim([0, 0, 0, 0]);
     pub const MASS: Dim = Dim([1, 0, 0, 0]);

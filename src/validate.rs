@@ -313,6 +313,10 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     }
 }
 
+/// A node before its domain is known: name, declared domain, where it first appears, whether
+/// `nodes` declares it.
+type RawNode = (String, Option<Domain>, Location, bool);
+
 struct Validator<'r> {
     report: &'r mut Report,
     /// Top-level parameters resolved so far, by name (sorted, so no HashMap order leaks).
@@ -621,14 +625,8 @@ impl Validator<'_> {
         ok
     }
 
-    fn declared_nodes(
-        &mut self,
-        m: &Model,
-    ) -> (
-        Vec<(String, Option<Domain>, Location, bool)>,
-        BTreeMap<String, usize>,
-    ) {
-        let mut nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+    fn declared_nodes(&mut self, m: &Model) -> (Vec<RawNode>, BTreeMap<String, usize>) {
+        let mut nodes: Vec<RawNode> = Vec::new();
         let mut index = BTreeMap::new();
         for n in &m.nodes {
             if n.name.value == GROUND {
@@ -679,14 +677,11 @@ impl Validator<'_> {
         &mut self,
         m: &'m Model,
         node_index: &BTreeMap<String, usize>,
-    ) -> (
-        Vec<Pending<'m>>,
-        Vec<(String, Option<Domain>, Location, bool)>,
-    ) {
-        let mut nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+    ) -> (Vec<Pending<'m>>, Vec<RawNode>) {
+        let mut nodes: Vec<RawNode> = Vec::new();
         let _ = &mut nodes;
         let mut index = node_index.clone();
-        let mut extra_nodes: Vec<(String, Option<Domain>, Location, bool)> = Vec::new();
+        let mut extra_nodes: Vec<RawNode> = Vec::new();
         let mut out = Vec::new();
         let mut names: BTreeMap<&str, &Location> = BTreeMap::new();
         for c in &m.components {
@@ -832,11 +827,11 @@ impl Validator<'_> {
     fn infer_domains(
         &mut self,
         _m: &Model,
-        declared: Vec<(String, Option<Domain>, Location, bool)>,
-        comps: &mut (Vec<Pending>, Vec<(String, Option<Domain>, Location, bool)>),
+        declared: Vec<RawNode>,
+        comps: &mut (Vec<Pending>, Vec<RawNode>),
     ) -> Vec<Node> {
         let (pending, extra) = comps;
-        let mut all: Vec<(String, Option<Domain>, Location, bool)> = declared;
+        let mut all: Vec<RawNode> = declared;
         all.append(extra);
         let n = all.len();
         // Union-find over nodes joined by a generic group (a capacitor's p and n share a domain).
@@ -966,7 +961,7 @@ impl Validator<'_> {
 
     fn component_params(
         &mut self,
-        comps: (Vec<Pending>, Vec<(String, Option<Domain>, Location, bool)>),
+        comps: (Vec<Pending>, Vec<RawNode>),
         nodes: &[Node],
     ) -> Vec<Component> {
         let _ = nodes;

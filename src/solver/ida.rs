@@ -360,6 +360,8 @@ impl<S: Dae> Ida<S> {
         &mut self.callback.system
     }
 
+    // `c_long` is i64 here but i32 on some targets: the conversions are not useless everywhere.
+    #[allow(clippy::useless_conversion)]
     pub fn stats(&self) -> Stats {
         let mut s = [0 as c_long; 7];
         // SAFETY: valid handle; each getter writes one c_long.
@@ -373,13 +375,13 @@ impl<S: Dae> Ida<S> {
             sys::IDAGetNumLinSolvSetups(self.mem, &mut s[6]);
         }
         Stats {
-            steps: s[0] as i64,
-            residual_evals: s[1] as i64,
-            jacobian_evals: s[2] as i64,
-            nonlinear_iters: s[3] as i64,
-            error_test_fails: s[4] as i64,
-            nonlinear_conv_fails: s[5] as i64,
-            linear_setups: s[6] as i64,
+            steps: i64::from(s[0]),
+            residual_evals: i64::from(s[1]),
+            jacobian_evals: i64::from(s[2]),
+            nonlinear_iters: i64::from(s[3]),
+            error_test_fails: i64::from(s[4]),
+            nonlinear_conv_fails: i64::from(s[5]),
+            linear_setups: i64::from(s[6]),
         }
     }
 }
