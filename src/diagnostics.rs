@@ -61,9 +61,12 @@ codes! {
     UnknownComponentRef = "E306", "a variant or output names a component that does not exist";
     UnknownDomainOfNode = "E307", "a node whose domain cannot be told";
     BadAnalysis = "E401", "an analysis setting that is invalid";
+    StructurallySingular = "E501", "equations that over- or under-determine part of the network";
+    SolverFailed = "E502", "the solver could not continue the run";
     CapacitorBetweenMovingNodes = "W301", "a capacitor between two moving mechanical nodes";
     DanglingNode = "W302", "a node that only one port touches";
     UnusedNode = "W303", "a node declared in `nodes` that no port uses";
+    InitialValueIgnored = "W501", "a start value that the reduced equations cannot honour";
     DefaultUsed = "N001", "a default that changes results was used";
 }
 

@@ -29,6 +29,8 @@ pub enum Func {
     Sqrt,
     Abs,
     Floor,
+    /// -1, 0 or 1 with the sign of x (the derivative of `abs`).
+    Sign,
     /// Heaviside step: 0 for x < 0, 1 for x >= 0.
     Step,
     Min,
@@ -51,6 +53,7 @@ impl Func {
         Func::Sqrt,
         Func::Abs,
         Func::Floor,
+        Func::Sign,
         Func::Step,
         Func::Min,
         Func::Max,
@@ -71,6 +74,7 @@ impl Func {
             Func::Sqrt => "sqrt",
             Func::Abs => "abs",
             Func::Floor => "floor",
+            Func::Sign => "sign",
             Func::Step => "step",
             Func::Min => "min",
             Func::Max => "max",
@@ -101,6 +105,15 @@ impl Func {
             Func::Sqrt => a.sqrt(),
             Func::Abs => a.abs(),
             Func::Floor => a.floor(),
+            Func::Sign => {
+                if a > 0.0 {
+                    1.0
+                } else if a < 0.0 {
+                    -1.0
+                } else {
+                    0.0
+                }
+            }
             Func::Step => {
                 if a >= 0.0 {
                     1.0
@@ -841,7 +854,7 @@ pub fn infer_dim(
             match func {
                 Func::Abs | Func::Floor => dims[0],
                 // The Heaviside step of a quantity of any dimension is a pure number.
-                Func::Step => Free,
+                Func::Step | Func::Sign => Free,
                 Func::Sqrt => match dims[0] {
                     Known(x) => match x.root(2) {
                         Some(r) => Known(r),

@@ -2,19 +2,23 @@
 //!
 //! The modules follow the pipeline, in the order data flows:
 //! [`model`] (the JSON file format) -> [`validate`] (names, units, domains) -> [`network`]
-//! (graph and topology checks) -> equations -> structure -> [`solver`] -> analysis -> [`output`].
+//! (graph and topology checks) -> [`equations`] -> [`structure`] -> [`solver`] -> [`analysis`] ->
+//! [`output`].
 //! [`components`] holds the component library, one file per kind; [`expr`] the expression
 //! language and IR; [`units`] dimensions; [`diagnostics`] every message a user sees.
 
+pub mod analysis;
 pub mod components;
 pub mod diagnostics;
 pub mod docs;
+pub mod equations;
 pub mod expr;
 pub mod model;
 pub mod network;
 pub mod output;
 pub mod schema;
 pub mod solver;
+pub mod structure;
 pub mod units;
 pub mod validate;
 pub mod waveform;
@@ -44,6 +48,7 @@ pub fn check_source(source: &str) -> Checked {
     if let Some(b) = &base {
         let net = network::Network::build(b);
         network::check(b, &net, &declared, &mut report);
+        check_structure(b, &mut report);
     }
     let mut variants = Vec::new();
     for v in &model.variants {
@@ -53,6 +58,7 @@ pub fn check_source(source: &str) -> Checked {
         if let Some(c) = validate::validate(&vm, Some(&v.name.value), &mut report) {
             let net = network::Network::build(&c);
             network::check(&c, &net, &declared, &mut report);
+            check_structure(&c, &mut report);
             variants.push(c);
         }
     }
@@ -67,5 +73,117 @@ pub fn check_source(source: &str) -> Checked {
         report,
         base,
         variants,
+    }
+}
+
+/// Compiles the model's equations when the earlier stages found no error, adding the structural
+/// errors and start-value warnings to the report.
+fn check_structure(m: &validate::Checked, report: &mut Report) {
+    if report.has_errors() {
+        return;
+    }
+    match analysis::prepare(m) {
+        Ok(p) => {
+            for w in p.start_point().warnings {
+                report.push(w);
+            }
+        }
+        Err(diags) => {
+            for d in diags {
+                report.push(d);
+            }
+        }
+    }
+}
+
+/// What compiling one model for a run found.
+pub struct Compiled {
+    pub report: Report,
+    pub prepared: Option<analysis::Prepared>,
+}
+
+/// Reads a model, applies a variant and parameter overrides (`--set NAME=VALUE`, after the
+/// variant's own settings), validates, checks the network and compiles the equations.
+pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, String)]) -> Compiled {
+    let mut report = Report::default();
+    let done = |report: Report| Compiled {
+        report,
+        prepared: None,
+    };
+    let Some(model) = model::read(source, &mut report) else {
+        return done(report);
+    };
+    let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
+    let mut m = match variant {
+        Some(v) => {
+            if !model.variants.iter().any(|x| x.name.value == v) {
+                let known: Vec<String> = model
+                    .variants
+                    .iter()
+                    .map(|x| format!("`{}`", x.name.value))
+                    .collect();
+                report.push(
+                    diagnostics::Diagnostic::error(
+                        diagnostics::Code::UnknownComponentRef,
+                        format!("the model has no variant `{v}`"),
+                    )
+                    .help(if known.is_empty() {
+                        "this model declares no variants".to_string()
+                    } else {
+                        format!("its variants: {}", known.join(", "))
+                    }),
+                );
+                return done(report);
+            }
+            match validate::apply_variant(&model, v, &mut report) {
+                Some(m) => m,
+                None => return done(report),
+            }
+        }
+        None => model,
+    };
+    for (name, value) in sets {
+        if !validate::set_parameter(&mut m, name, value) {
+            let known: Vec<String> = m
+                .parameters
+                .iter()
+                .map(|p| format!("`{}`", p.name.value))
+                .collect();
+            report.push(
+                diagnostics::Diagnostic::error(
+                    diagnostics::Code::UnknownName,
+                    format!("--set {name}: the model has no top-level parameter `{name}`"),
+                )
+                .help(format!("its parameters: {}", known.join(", "))),
+            );
+        }
+    }
+    if report.has_errors() {
+        return done(report);
+    }
+    let Some(checked) = validate::validate(&m, variant, &mut report) else {
+        return done(report);
+    };
+    let net = network::Network::build(&checked);
+    network::check(&checked, &net, &declared, &mut report);
+    if report.has_errors() {
+        return done(report);
+    }
+    match analysis::prepare(&checked) {
+        Ok(p) => {
+            for w in p.start_point().warnings {
+                report.push(w);
+            }
+            Compiled {
+                report,
+                prepared: Some(p),
+            }
+        }
+        Err(diags) => {
+            for d in diags {
+                report.push(d);
+            }
+            done(report)
+        }
     }
 }

@@ -7,6 +7,8 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod check;
+mod equations;
+mod run;
 
 #[derive(Parser)]
 #[command(
@@ -23,6 +25,10 @@ struct Cli {
 enum Command {
     /// Parse and validate a model; print a summary, or every problem found.
     Check(check::Args),
+    /// Run one of the model's analyses (a transient) and report its outputs.
+    Run(run::Args),
+    /// Print the model's equations in readable form; `--reduced` shows the index reduction.
+    Equations(equations::Args),
     /// Print the JSON Schema of the model format, for editors.
     Schema,
     /// Print a reference page generated from the registry: `components` (docs/components.md) or
@@ -50,6 +56,8 @@ pub fn run() -> ExitCode {
     };
     match cli.command {
         Command::Check(args) => check::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Equations(args) => equations::run(args),
         Command::Schema => {
             println!(
                 "{}",

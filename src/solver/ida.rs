@@ -34,6 +34,14 @@ pub struct Stats {
     pub linear_setups: i64,
 }
 
+/// Where a call to [`Ida::solve_until`] stopped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reached {
+    pub t: f64,
+    /// True when an event function crossed zero at `t`.
+    pub root: bool,
+}
+
 struct Callback<S: Dae> {
     system: S,
     n: usize,
@@ -121,6 +129,34 @@ extern "C" fn residual_cb<S: Dae>(
             }
         }
         Ok(Err(Recoverable)) => 1,
+        Err(payload) => {
+            cb.panic = Some(payload);
+            -1
+        }
+    }
+}
+
+extern "C" fn root_cb<S: Dae>(
+    t: f64,
+    y: sys::N_Vector,
+    yp: sys::N_Vector,
+    g: *mut f64,
+    data: *mut c_void,
+) -> c_int {
+    // SAFETY: as in residual_cb; `g` has room for the `root_count()` values registered with
+    // IDARootInit.
+    let cb = unsafe { &mut *(data as *mut Callback<S>) };
+    let n = cb.n;
+    let m = cb.system.root_count();
+    let (y, yp, g) = unsafe {
+        (
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n),
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(yp), n),
+            std::slice::from_raw_parts_mut(g, m),
+        )
+    };
+    match catch_unwind(AssertUnwindSafe(|| cb.system.roots(t, y, yp, g))) {
+        Ok(()) => 0,
         Err(payload) => {
             cb.panic = Some(payload);
             -1
@@ -284,6 +320,10 @@ impl<S: Dae> Ida<S> {
             if rc == 0 && exact_jacobian {
                 rc = sys::IDASetJacFn(ida.mem, Some(jacobian_cb::<S>));
             }
+            let roots = ida.callback.system.root_count();
+            if rc == 0 && roots > 0 {
+                rc = sys::IDARootInit(ida.mem, roots as c_int, Some(root_cb::<S>));
+            }
             if rc != 0 {
                 return Err(IdaError::Setup(format!(
                     "IDA linear solver setup failed: {}",
@@ -326,6 +366,46 @@ impl<S: Dae> Ida<S> {
     /// Integrates to `tout` (interpolated output), or to a stop time before it. Returns the time
     /// reached.
     pub fn solve_to(&mut self, tout: f64) -> Result<f64, IdaError> {
+        self.solve_until(tout).map(|r| r.t)
+    }
+
+    /// Restarts the integrator at `t` from `y`, `y'` (after an input jumps at a breakpoint);
+    /// follow with [`Ida::calc_ic`].
+    pub fn reinit(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Result<(), IdaError> {
+        let n = self.n;
+        if y.len() != n || yp.len() != n {
+            return Err(IdaError::Setup(
+                "reinit vectors have the wrong length".into(),
+            ));
+        }
+        // SAFETY: `y`, `yp` are serial vectors of length n owned by self; IDAReInit copies them.
+        let rc = unsafe {
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(self.y), n).copy_from_slice(y);
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(self.yp), n).copy_from_slice(yp);
+            sys::IDAReInit(self.mem, t, self.y, self.yp)
+        };
+        if rc != 0 {
+            return Err(IdaError::Setup(format!(
+                "IDAReInit failed: {}",
+                flag_name(rc)
+            )));
+        }
+        Ok(())
+    }
+
+    /// Which root functions crossed zero at the last root return (+1 rising, -1 falling, 0 not).
+    pub fn root_info(&self) -> Vec<i32> {
+        let m = self.callback.system.root_count();
+        let mut info = vec![0 as c_int; m];
+        if m > 0 {
+            // SAFETY: valid handle; `info` has room for the m roots registered.
+            unsafe { sys::IDAGetRootInfo(self.mem, info.as_mut_ptr()) };
+        }
+        info.into_iter().map(|x| x as i32).collect()
+    }
+
+    /// Like [`Ida::solve_to`], and says whether it stopped at a root of the event functions.
+    pub fn solve_until(&mut self, tout: f64) -> Result<Reached, IdaError> {
         let mut tret = 0.0;
         // SAFETY: valid handles; `tret` is a valid out-pointer.
         let rc =
@@ -345,7 +425,10 @@ impl<S: Dae> Ida<S> {
                 h,
             });
         }
-        Ok(tret)
+        Ok(Reached {
+            t: tret,
+            root: rc == sys::IDA_ROOT_RETURN as c_int,
+        })
     }
 
     pub fn y(&self) -> &[f64] {

@@ -9,7 +9,9 @@
 
 pub mod ida;
 
-pub use ida::{Ida, IdaError, Stats};
+pub mod system;
+
+pub use ida::{Ida, IdaError, Reached, Stats};
 
 /// A recoverable failure of a residual or Jacobian evaluation (IDA retries with a smaller step).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,6 +35,12 @@ pub trait Dae {
     ) -> Option<Result<(), Recoverable>> {
         None
     }
+    /// Number of event functions whose zero crossings IDA locates.
+    fn root_count(&self) -> usize {
+        0
+    }
+    /// The event functions `g(t, y, y')`.
+    fn roots(&mut self, _t: f64, _y: &[f64], _yp: &[f64], _g: &mut [f64]) {}
 }
 
 /// Integration settings.

@@ -1,0 +1,153 @@
+//! Analysis: a validated model compiled once ([`Prepared`]) and the runs made with it.
+//!
+//! Contract: [`prepare`] assembles the equations and reduces them; its errors are model
+//! mistakes in the network's terms. A prepared model answers "what is `cutter.v`" as an
+//! expression of the solver's unknowns ([`Prepared::expr_of`]) and computes the start point:
+//! the start values components ask for are given to the states they name, every other state
+//! starts at zero (the model at rest), and a start value that no state can carry is a warning,
+//! never silently dropped. [`transient`] runs IDA. This module does not print.
+
+pub mod transient;
+
+use crate::diagnostics::{Code, Diagnostic};
+use crate::equations::symbolic::{self as sym, Wrt};
+use crate::equations::tape::Slot;
+use crate::equations::{self, Dae};
+use crate::expr::Expr;
+use crate::structure::{self, Reduced};
+use crate::validate::Checked;
+
+pub struct Prepared {
+    pub model: Checked,
+    /// The equations as assembled, before any reduction (for `bondsim equations`).
+    pub assembled: Dae,
+    pub reduced: Reduced,
+}
+
+pub fn prepare(m: &Checked) -> Result<Prepared, Vec<Diagnostic>> {
+    let assembled = equations::assemble(m).map_err(|e| {
+        vec![Diagnostic::error(
+            Code::StructurallySingular,
+            format!("the equations could not be assembled: {e}"),
+        )
+        .help("this is a bondsim bug when the model passes `bondsim check`; please report it")]
+    })?;
+    let reduced = structure::reduce(assembled.clone(), m)?;
+    Ok(Prepared {
+        model: m.clone(),
+        assembled,
+        reduced,
+    })
+}
+
+/// A start point: states set, everything else to be made consistent.
+pub struct StartPoint {
+    pub y: Vec<f64>,
+    pub yp: Vec<f64>,
+    pub warnings: Vec<Diagnostic>,
+}
+
+impl Prepared {
+    /// `comp.var` as an expression over the reduced system's variables.
+    pub fn expr_of(&self, dotted: &str) -> Result<Expr, String> {
+        let (comp, var) = dotted
+            .split_once('.')
+            .ok_or_else(|| format!("`{dotted}` is not of the form component.variable"))?;
+        let (ci, c) = self
+            .model
+            .component(comp)
+            .ok_or_else(|| format!("no component `{comp}`"))?;
+        let e = self.assembled.observable(ci, var).ok_or_else(|| {
+            let names: Vec<&str> = c.kind.variables.iter().map(|v| v.name).collect();
+            format!(
+                "`{comp}` ({}) has no variable `{var}`; it has {}",
+                c.kind.type_name,
+                names.join(", ")
+            )
+        })?;
+        Ok(self.reduced.substitute_aliases(e))
+    }
+
+    /// The state values the components ask for, zero for the others.
+    pub fn start_point(&self) -> StartPoint {
+        let r = &self.reduced;
+        let n = r.y_vars.len();
+        let mut y = vec![0.0; n];
+        let yp = vec![0.0; n];
+        let mut set = vec![false; n];
+        let mut warnings = Vec::new();
+        for ini in &self.assembled.initial {
+            let e = r.substitute_aliases(&ini.expr);
+            let states: Vec<(usize, usize)> = sym::vars_of(&e)
+                .into_iter()
+                .filter_map(|k| match r.slots.get(k) {
+                    Some(Slot::Y(i)) if r.differential[*i] => Some((k, *i)),
+                    _ => None,
+                })
+                .collect();
+            let comp = &self.model.components[ini.comp];
+            let target = states
+                .iter()
+                .find(|(_, i)| !set[*i])
+                .or(states.first())
+                .copied();
+            let Some((var, i)) = target else {
+                let shown = self.assembled.show(&ini.expr);
+                warnings.push(
+                    Diagnostic::warning(
+                        Code::InitialValueIgnored,
+                        format!(
+                            "the start value {shown} = {} of `{}` cannot be honoured: after index reduction it is not a state, it follows from the constraints it is tied by",
+                            crate::expr::format_number(ini.value),
+                            comp.name
+                        ),
+                    )
+                    .at_loc(&comp.name_loc)
+                    .help("remove the start value, or give it to a state the constraint drives (run `bondsim equations --reduced` to see the states)"),
+                );
+                continue;
+            };
+            if set[i] {
+                warnings.push(
+                    Diagnostic::warning(
+                        Code::InitialValueIgnored,
+                        format!(
+                            "`{}` sets the start of {} again; the later value wins",
+                            comp.name, r.dae.variables[var].name
+                        ),
+                    )
+                    .at_loc(&comp.name_loc),
+                );
+            }
+            // Newton on the one state, the others as they stand.
+            let d = sym::diff(&e, Wrt::Var(var));
+            for _ in 0..50 {
+                let eval = |ex: &Expr, y: &[f64]| {
+                    ex.eval(&mut |leaf| match leaf {
+                        Expr::Var(k) => Some(match r.slots.get(*k) {
+                            Some(Slot::Y(j)) => y[*j],
+                            Some(Slot::Const(c)) => *c,
+                            _ => 0.0,
+                        }),
+                        Expr::Time => Some(0.0),
+                        _ => None,
+                    })
+                };
+                let (Some(f), Some(df)) = (eval(&e, &y), eval(&d, &y)) else {
+                    break;
+                };
+                let f = f - ini.value;
+                if f == 0.0 || df == 0.0 || !df.is_finite() {
+                    break;
+                }
+                let step = f / df;
+                y[i] -= step;
+                if step.abs() <= 1e-15 * (1.0 + y[i].abs()) {
+                    break;
+                }
+            }
+            set[i] = true;
+        }
+        StartPoint { y, yp, warnings }
+    }
+}

@@ -1,0 +1,440 @@
+//! Equations: a validated network becomes a flat DAE, every equation and variable with its origin.
+//!
+//! Contract: [`assemble`] numbers the unknowns deterministically (node potentials in node order,
+//! then each component's unknowns in file order) and builds one equation per component equation
+//! plus, at every node, the through-sum law ("what flows in flows out"); a node's ports all share
+//! its potential, so the across law holds by construction. Every time derivative is its own
+//! variable (`der(x)`, linked by `Variable::der`), so the equations contain no `Expr::Der`.
+//! References to model variables (`abs(yoke.fx)`) are resolved to unknowns or to the defining
+//! expression of an observable. Breakpoints of time-dependent parameters and the components'
+//! start values are collected. This module does not simplify the structure (see `structure`),
+//! and it does not decide states: a variable with a derivative is a candidate state only.
+
+pub mod symbolic;
+pub mod tape;
+
+use crate::components::{Builder, Domain};
+use crate::expr::Expr;
+use crate::units::Dim;
+use crate::validate::{Checked, Component, NodeRef, PValue};
+use symbolic as sym;
+
+/// Where a variable comes from, in the model's terms.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VarOrigin {
+    /// The potential (across value) of a node.
+    Node(usize),
+    /// An unknown that a component declares (`motor.i`).
+    Component { comp: usize, name: &'static str },
+    /// The time derivative of another variable.
+    Derivative(usize),
+}
+
+#[derive(Clone, Debug)]
+pub struct Variable {
+    /// Display name: `v(cut)`, `w(rotor)`, `motor.i`, `der(motor.i)`.
+    pub name: String,
+    pub origin: VarOrigin,
+    pub dim: Option<Dim>,
+    /// The variable that is this one's time derivative, when the equations use it.
+    pub der: Option<usize>,
+    /// The variable this one is the derivative of.
+    pub der_of: Option<usize>,
+}
+
+/// Where an equation comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EqOrigin {
+    /// A component's own equation, with the physics it states.
+    Component { comp: usize, why: &'static str },
+    /// The through-sum at a node.
+    Node(usize),
+    /// The time derivative of another equation (index reduction).
+    Differentiated(usize),
+    /// `der(x) = x'` linking a state to its derivative when that derivative is itself a state.
+    StateChain(usize),
+}
+
+#[derive(Clone, Debug)]
+pub struct Equation {
+    /// `residual = 0` (lhs - rhs, simplified).
+    pub residual: Expr,
+    /// The equation as the component wrote it, for display.
+    pub lhs: Expr,
+    pub rhs: Expr,
+    pub origin: EqOrigin,
+}
+
+/// A start value a component asks for: `expr = value` at the start time.
+#[derive(Clone, Debug)]
+pub struct Initial {
+    pub comp: usize,
+    pub expr: Expr,
+    pub value: f64,
+}
+
+/// A named quantity of a component (`cutter.v`, `supply.power`) as an expression of the unknowns.
+#[derive(Clone, Debug)]
+pub struct Observable {
+    pub comp: usize,
+    pub name: &'static str,
+    pub expr: Expr,
+}
+
+#[derive(Clone, Debug)]
+pub struct Dae {
+    pub variables: Vec<Variable>,
+    pub equations: Vec<Equation>,
+    pub observables: Vec<Observable>,
+    pub initial: Vec<Initial>,
+    /// Sorted, distinct times where an input changes abruptly.
+    pub breakpoints: Vec<f64>,
+    pub component_names: Vec<String>,
+    pub node_names: Vec<String>,
+}
+
+impl Dae {
+    /// A fresh derivative variable of `k`, or the existing one.
+    pub fn der_var(&mut self, k: usize) -> usize {
+        if let Some(d) = self.variables[k].der {
+            return d;
+        }
+        let name = format!("der({})", self.variables[k].name);
+        let dim = self.variables[k].dim.map(|d| d.div(Dim::TIME));
+        self.variables.push(Variable {
+            name,
+            origin: VarOrigin::Derivative(k),
+            dim,
+            der: None,
+            der_of: Some(k),
+        });
+        let d = self.variables.len() - 1;
+        self.variables[k].der = Some(d);
+        d
+    }
+
+    /// The value of `comp.var` as an expression of the unknowns.
+    pub fn observable(&self, comp: usize, name: &str) -> Option<&Expr> {
+        self.observables
+            .iter()
+            .find(|o| o.comp == comp && o.name == name)
+            .map(|o| &o.expr)
+    }
+
+    /// An expression with variable names in place of indices, for people.
+    pub fn show(&self, e: &Expr) -> String {
+        sym::map_vars(e, &mut |k| {
+            Expr::Name(
+                self.variables
+                    .get(k)
+                    .map(|v| v.name.clone())
+                    .unwrap_or_else(|| format!("x{k}")),
+            )
+        })
+        .to_string()
+    }
+
+    /// Where an equation comes from, in the model's terms.
+    pub fn describe_origin(&self, o: &EqOrigin) -> String {
+        match o {
+            EqOrigin::Component { comp, why } => {
+                format!("{}: {why}", self.component_names[*comp])
+            }
+            EqOrigin::Node(n) => {
+                format!("node {}: through values sum to zero", self.node_names[*n])
+            }
+            EqOrigin::Differentiated(e) => match self.equations.get(*e) {
+                Some(eq) => format!("d/dt of ({})", self.describe_origin(&eq.origin)),
+                None => "a differentiated equation".into(),
+            },
+            EqOrigin::StateChain(v) => format!(
+                "{} is a state whose derivative is also a state",
+                self.variables[*v].name
+            ),
+        }
+    }
+
+    /// The components an equation belongs to (for messages in the network's terms).
+    pub fn origin_component(&self, o: &EqOrigin) -> Option<usize> {
+        match o {
+            EqOrigin::Component { comp, .. } => Some(*comp),
+            EqOrigin::Differentiated(e) => self
+                .equations
+                .get(*e)
+                .and_then(|eq| self.origin_component(&eq.origin)),
+            _ => None,
+        }
+    }
+}
+
+fn node_var_name(domain: Domain, node: &str) -> String {
+    match domain {
+        Domain::Rotational => format!("w({node})"),
+        _ => format!("v({node})"),
+    }
+}
+
+/// Builds the flat DAE of a validated model. Errors are internal inconsistencies (a reference
+/// validation let through), reported as text.
+pub fn assemble(m: &Checked) -> Result<Dae, String> {
+    let mut dae = Dae {
+        variables: Vec::new(),
+        equations: Vec::new(),
+        observables: Vec::new(),
+        initial: Vec::new(),
+        breakpoints: Vec::new(),
+        component_names: m.components.iter().map(|c| c.name.clone()).collect(),
+        node_names: m.nodes.iter().map(|n| n.name.clone()).collect(),
+    };
+    for (i, n) in m.nodes.iter().enumerate() {
+        dae.variables.push(Variable {
+            name: node_var_name(n.domain, &n.name),
+            origin: VarOrigin::Node(i),
+            dim: Some(n.domain.across_dim()),
+            der: None,
+            der_of: None,
+        });
+    }
+    let mut kcl: Vec<Vec<Expr>> = vec![Vec::new(); m.nodes.len()];
+    // Per component: its unknowns' global indices, and its observables before reference resolution.
+    let mut comp_unknowns: Vec<Vec<(&'static str, usize)>> = Vec::new();
+    let mut pending_eqs: Vec<(usize, crate::components::Equation)> = Vec::new();
+
+    for (ci, c) in m.components.iter().enumerate() {
+        let built = build_component(c);
+        let base = dae.variables.len();
+        let mut locals = Vec::new();
+        for (k, (name, spec)) in built.unknowns.iter().enumerate() {
+            let dim = spec.resolve(|g| c.group_domains.get(g as usize).copied().flatten());
+            dae.variables.push(Variable {
+                name: format!("{}.{}", c.name, name),
+                origin: VarOrigin::Component { comp: ci, name },
+                dim,
+                der: None,
+                der_of: None,
+            });
+            locals.push((*name, base + k));
+        }
+        // Local unknowns and port markers to global variables.
+        let localize = |e: &Expr, dae: &mut Dae| -> Result<Expr, String> {
+            localize_expr(e, c, base, &locals, dae)
+        };
+        for eq in built.equations {
+            let lhs = localize(&eq.lhs, &mut dae)?;
+            let rhs = localize(&eq.rhs, &mut dae)?;
+            pending_eqs.push((
+                ci,
+                crate::components::Equation {
+                    lhs,
+                    rhs,
+                    why: eq.why,
+                },
+            ));
+        }
+        for (port, e) in built.throughs {
+            if let Some(NodeRef::Node(n)) = c.node_of(port) {
+                let e = localize(&e, &mut dae)?;
+                kcl[n].push(e);
+            }
+        }
+        for (name, e) in built.observables {
+            let e = localize(&e, &mut dae)?;
+            dae.observables.push(Observable {
+                comp: ci,
+                name,
+                expr: e,
+            });
+        }
+        for (var, value) in built.initial {
+            let var = localize(&var, &mut dae)?;
+            let value = localize(&value, &mut dae)?;
+            match sym::as_num(&sym::simplify(&value)) {
+                Some(v) => dae.initial.push(Initial {
+                    comp: ci,
+                    expr: var,
+                    value: v,
+                }),
+                None => return Err(format!("{}: a start value is not a constant", c.name)),
+            }
+        }
+        for p in &c.params {
+            dae.breakpoints.extend(p.breakpoints.iter().copied());
+        }
+        comp_unknowns.push(locals);
+    }
+    // Unknowns are observables too.
+    for (ci, locals) in comp_unknowns.iter().enumerate() {
+        for &(name, k) in locals {
+            if dae.observable(ci, name).is_none() {
+                dae.observables.push(Observable {
+                    comp: ci,
+                    name,
+                    expr: Expr::Var(k),
+                });
+            }
+        }
+    }
+    // Resolve dotted references (in parameters that accept model variables) everywhere.
+    let lookup = dae.observables.clone();
+    let resolve = |e: &Expr| resolve_refs(e, m, &lookup, 0);
+    for (ci, eq) in pending_eqs {
+        let lhs = sym::simplify(&resolve(&eq.lhs)?);
+        let rhs = sym::simplify(&resolve(&eq.rhs)?);
+        dae.equations.push(Equation {
+            residual: sym::sub(lhs.clone(), rhs.clone()),
+            lhs,
+            rhs,
+            origin: EqOrigin::Component {
+                comp: ci,
+                why: eq.why,
+            },
+        });
+    }
+    for (n, terms) in kcl.into_iter().enumerate() {
+        // A node no port uses has no law (its potential is unused; `check` warns about it).
+        if terms.is_empty() {
+            continue;
+        }
+        let mut sum = sym::num(0.0);
+        for t in terms {
+            sum = sym::add(sum, resolve(&t)?);
+        }
+        dae.equations.push(Equation {
+            residual: sum.clone(),
+            lhs: sum,
+            rhs: sym::num(0.0),
+            origin: EqOrigin::Node(n),
+        });
+    }
+    for o in 0..dae.observables.len() {
+        let e = sym::simplify(&resolve(&dae.observables[o].expr)?);
+        dae.observables[o].expr = e;
+    }
+    for i in 0..dae.initial.len() {
+        let e = sym::simplify(&resolve(&dae.initial[i].expr)?);
+        dae.initial[i].expr = e;
+    }
+    dae.breakpoints.retain(|t| t.is_finite());
+    dae.breakpoints.sort_by(f64::total_cmp);
+    dae.breakpoints.dedup();
+    Ok(dae)
+}
+
+struct Built {
+    unknowns: Vec<(&'static str, crate::components::DimSpec)>,
+    equations: Vec<crate::components::Equation>,
+    throughs: Vec<(&'static str, Expr)>,
+    observables: Vec<(&'static str, Expr)>,
+    initial: Vec<(Expr, Expr)>,
+}
+
+fn build_component(c: &Component) -> Built {
+    let param = |name: &str| {
+        c.param(name).map(|p| match &p.value {
+            PValue::Const(v) => Expr::num(*v),
+            PValue::Expr(e) => e.clone(),
+        })
+    };
+    let connected = |port: &str| c.port_connected(port);
+    c.with_instance(|inst| {
+        let mut b = Builder::new(inst, &param, &connected);
+        (c.kind.build)(&mut b);
+        Built {
+            unknowns: b.unknowns,
+            equations: b.equations,
+            throughs: b.throughs,
+            observables: b.observables,
+            initial: b.initial,
+        }
+    })
+}
+
+/// Maps a component's local unknowns, `Der`, and port markers to global variables.
+fn localize_expr(
+    e: &Expr,
+    c: &Component,
+    base: usize,
+    locals: &[(&'static str, usize)],
+    dae: &mut Dae,
+) -> Result<Expr, String> {
+    Ok(match e {
+        Expr::Var(k) => {
+            if *k >= locals.len() {
+                return Err(format!("{}: unknown {k} out of range", c.name));
+            }
+            Expr::Var(base + k)
+        }
+        Expr::Der(k) => {
+            if *k >= locals.len() {
+                return Err(format!("{}: unknown {k} out of range", c.name));
+            }
+            Expr::Var(dae.der_var(base + k))
+        }
+        Expr::Ref(r) if !r.contains('.') => {
+            let (port, derivative) = match r.strip_prefix("der:") {
+                Some(p) => (p, true),
+                None => (r.as_str(), false),
+            };
+            match c.node_of(port) {
+                Some(NodeRef::Node(n)) => {
+                    if derivative {
+                        Expr::Var(dae.der_var(n))
+                    } else {
+                        Expr::Var(n)
+                    }
+                }
+                _ => Expr::num(0.0),
+            }
+        }
+        Expr::Name(n) if n == "t" => Expr::Time,
+        Expr::Neg(a) => Expr::Neg(Box::new(localize_expr(a, c, base, locals, dae)?)),
+        Expr::Bin(op, a, b) => Expr::Bin(
+            *op,
+            Box::new(localize_expr(a, c, base, locals, dae)?),
+            Box::new(localize_expr(b, c, base, locals, dae)?),
+        ),
+        Expr::Call(f, args) => Expr::Call(
+            *f,
+            args.iter()
+                .map(|a| localize_expr(a, c, base, locals, dae))
+                .collect::<Result<_, _>>()?,
+        ),
+        other => other.clone(),
+    })
+}
+
+/// Replaces `comp.var` references by the variable or the observable's expression.
+fn resolve_refs(e: &Expr, m: &Checked, obs: &[Observable], depth: usize) -> Result<Expr, String> {
+    if depth > 16 {
+        return Err("references nest too deeply (a cycle of observables)".into());
+    }
+    Ok(match e {
+        Expr::Ref(r) => {
+            let Some((comp, var)) = r.split_once('.') else {
+                return Err(format!("unresolved port marker `{r}`"));
+            };
+            let ci = m
+                .component(comp)
+                .map(|(i, _)| i)
+                .ok_or_else(|| format!("unknown component `{comp}`"))?;
+            let target = obs
+                .iter()
+                .find(|o| o.comp == ci && o.name == var)
+                .ok_or_else(|| format!("`{r}` is not a variable of the model"))?;
+            resolve_refs(&target.expr, m, obs, depth + 1)?
+        }
+        Expr::Neg(a) => Expr::Neg(Box::new(resolve_refs(a, m, obs, depth)?)),
+        Expr::Bin(op, a, b) => Expr::Bin(
+            *op,
+            Box::new(resolve_refs(a, m, obs, depth)?),
+            Box::new(resolve_refs(b, m, obs, depth)?),
+        ),
+        Expr::Call(f, args) => Expr::Call(
+            *f,
+            args.iter()
+                .map(|a| resolve_refs(a, m, obs, depth))
+                .collect::<Result<_, _>>()?,
+        ),
+        other => other.clone(),
+    })
+}

@@ -1,0 +1,385 @@
+//! Symbolic algebra on the expression IR: simplifying constructors, partial and total
+//! derivatives, and linear forms.
+//!
+//! Contract: every function here returns a simplified tree (constants folded, `0*x`, `1*x`,
+//! `x+0`, `x^1` removed), so a derivative that vanishes structurally is the number 0 and drops
+//! out of the incidence (an inductor with L = 0 has no derivative term). Derivatives follow the
+//! chain rule through every [`Func`]; functions that are piecewise constant (`floor`, `step`,
+//! `sign`) have derivative 0, `abs` has `sign`. Variables are `Expr::Var(k)`; `Expr::Der` must
+//! already have been replaced by derivative variables (the equations stage does that).
+
+use crate::expr::{BinOp, Expr, Func};
+
+pub fn num(v: f64) -> Expr {
+    Expr::num(v)
+}
+
+pub fn as_num(e: &Expr) -> Option<f64> {
+    match e {
+        Expr::Num { value, .. } => Some(*value),
+        _ => None,
+    }
+}
+
+pub fn neg(a: Expr) -> Expr {
+    match a {
+        Expr::Num { value, .. } => num(-value),
+        Expr::Neg(inner) => *inner,
+        other => Expr::Neg(Box::new(other)),
+    }
+}
+
+pub fn add(a: Expr, b: Expr) -> Expr {
+    match (as_num(&a), as_num(&b)) {
+        (Some(x), Some(y)) => num(x + y),
+        (Some(x), _) if x == 0.0 => b,
+        (_, Some(y)) if y == 0.0 => a,
+        _ => match b {
+            Expr::Neg(inner) => Expr::Bin(BinOp::Sub, Box::new(a), inner),
+            b => Expr::Bin(BinOp::Add, Box::new(a), Box::new(b)),
+        },
+    }
+}
+
+pub fn sub(a: Expr, b: Expr) -> Expr {
+    match (as_num(&a), as_num(&b)) {
+        (Some(x), Some(y)) => num(x - y),
+        (Some(x), _) if x == 0.0 => neg(b),
+        (_, Some(y)) if y == 0.0 => a,
+        _ => match b {
+            Expr::Neg(inner) => Expr::Bin(BinOp::Add, Box::new(a), inner),
+            b => Expr::Bin(BinOp::Sub, Box::new(a), Box::new(b)),
+        },
+    }
+}
+
+pub fn mul(a: Expr, b: Expr) -> Expr {
+    match (as_num(&a), as_num(&b)) {
+        (Some(x), Some(y)) => num(x * y),
+        (Some(x), _) | (_, Some(x)) if x == 0.0 => num(0.0),
+        (Some(x), _) if x == 1.0 => b,
+        (_, Some(y)) if y == 1.0 => a,
+        (Some(x), _) if x == -1.0 => neg(b),
+        (_, Some(y)) if y == -1.0 => neg(a),
+        _ => match (a, b) {
+            (Expr::Neg(x), Expr::Neg(y)) => mul(*x, *y),
+            (Expr::Neg(x), y) => neg(mul(*x, y)),
+            (x, Expr::Neg(y)) => neg(mul(x, *y)),
+            // Numbers first, and folded together: 2*(3*x) = 6*x.
+            (x, y) if as_num(&y).is_some() => mul(y, x),
+            (Expr::Num { value, .. }, Expr::Bin(BinOp::Mul, p, q)) if as_num(&p).is_some() => {
+                mul(num(value * as_num(&p).unwrap_or(1.0)), *q)
+            }
+            (x, y) => Expr::Bin(BinOp::Mul, Box::new(x), Box::new(y)),
+        },
+    }
+}
+
+pub fn div(a: Expr, b: Expr) -> Expr {
+    match (as_num(&a), as_num(&b)) {
+        (Some(x), Some(y)) if y != 0.0 => num(x / y),
+        (Some(x), _) if x == 0.0 => num(0.0),
+        (_, Some(y)) if y == 1.0 => a,
+        (_, Some(y)) if y == -1.0 => neg(a),
+        _ => match (a, b) {
+            (Expr::Neg(x), y) => neg(div(*x, y)),
+            (x, y) => Expr::Bin(BinOp::Div, Box::new(x), Box::new(y)),
+        },
+    }
+}
+
+pub fn pow(a: Expr, b: Expr) -> Expr {
+    match (as_num(&a), as_num(&b)) {
+        (Some(x), Some(y)) => num(x.powf(y)),
+        (_, Some(y)) if y == 1.0 => a,
+        (_, Some(y)) if y == 0.0 => num(1.0),
+        _ => Expr::Bin(BinOp::Pow, Box::new(a), Box::new(b)),
+    }
+}
+
+pub fn call(f: Func, args: Vec<Expr>) -> Expr {
+    if args.iter().all(|a| as_num(a).is_some()) {
+        let a = args.first().and_then(as_num).unwrap_or(0.0);
+        let b = args.get(1).and_then(as_num).unwrap_or(0.0);
+        let v = f.apply(a, b);
+        if v.is_finite() {
+            return num(v);
+        }
+    }
+    Expr::Call(f, args)
+}
+
+fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
+    match op {
+        BinOp::Add => add(a, b),
+        BinOp::Sub => sub(a, b),
+        BinOp::Mul => mul(a, b),
+        BinOp::Div => div(a, b),
+        BinOp::Pow => pow(a, b),
+    }
+}
+
+/// Rebuilds a tree bottom-up with the simplifying constructors.
+pub fn simplify(e: &Expr) -> Expr {
+    match e {
+        Expr::Num { value, .. } => num(*value),
+        Expr::Neg(a) => neg(simplify(a)),
+        Expr::Bin(op, a, b) => bin(*op, simplify(a), simplify(b)),
+        Expr::Call(f, args) => call(*f, args.iter().map(simplify).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Replaces every `Var(k)` by `f(k)`, simplifying as it goes.
+pub fn map_vars(e: &Expr, f: &mut impl FnMut(usize) -> Expr) -> Expr {
+    match e {
+        Expr::Var(k) => f(*k),
+        Expr::Neg(a) => neg(map_vars(a, f)),
+        Expr::Bin(op, a, b) => {
+            let a = map_vars(a, f);
+            bin(*op, a, map_vars(b, f))
+        }
+        Expr::Call(func, args) => call(*func, args.iter().map(|a| map_vars(a, f)).collect()),
+        other => other.clone(),
+    }
+}
+
+/// Calls `f` on every variable index in the tree (with repeats).
+pub fn visit_vars(e: &Expr, f: &mut impl FnMut(usize)) {
+    match e {
+        Expr::Var(k) => f(*k),
+        Expr::Neg(a) => visit_vars(a, f),
+        Expr::Bin(_, a, b) => {
+            visit_vars(a, f);
+            visit_vars(b, f);
+        }
+        Expr::Call(_, args) => args.iter().for_each(|a| visit_vars(a, f)),
+        _ => {}
+    }
+}
+
+/// The sorted, distinct variables of a tree.
+pub fn vars_of(e: &Expr) -> Vec<usize> {
+    let mut v = Vec::new();
+    visit_vars(e, &mut |k| v.push(k));
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+/// What a partial derivative is taken with respect to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wrt {
+    Var(usize),
+    Time,
+}
+
+/// The partial derivative of `e` with respect to one variable or to explicit time.
+pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
+    match e {
+        Expr::Num { .. } | Expr::Name(_) | Expr::Ref(_) | Expr::Der(_) => num(0.0),
+        Expr::Var(k) => num(if wrt == Wrt::Var(*k) { 1.0 } else { 0.0 }),
+        Expr::Time => num(if wrt == Wrt::Time { 1.0 } else { 0.0 }),
+        Expr::Neg(a) => neg(diff(a, wrt)),
+        Expr::Bin(op, a, b) => {
+            let (da, db) = (diff(a, wrt), diff(b, wrt));
+            let (a, b) = (a.as_ref().clone(), b.as_ref().clone());
+            match op {
+                BinOp::Add => add(da, db),
+                BinOp::Sub => sub(da, db),
+                BinOp::Mul => add(mul(da, b.clone()), mul(a, db)),
+                // (a/b)' = a'/b - a*b'/b^2
+                BinOp::Div => sub(div(da, b.clone()), div(mul(a, db), pow(b, num(2.0)))),
+                BinOp::Pow => match as_num(&b) {
+                    Some(c) => mul(mul(num(c), pow(a, num(c - 1.0))), da),
+                    None => {
+                        // (a^b)' = a^b * (b'*log(a) + b*a'/a)
+                        let whole = pow(a.clone(), b.clone());
+                        let inner = add(
+                            mul(db, call(Func::Log, vec![a.clone()])),
+                            div(mul(b, da), a),
+                        );
+                        mul(whole, inner)
+                    }
+                },
+            }
+        }
+        Expr::Call(f, args) => {
+            let a = args.first().cloned().unwrap_or_else(|| num(0.0));
+            let da = diff(&a, wrt);
+            let one = || num(1.0);
+            match f {
+                Func::Sin => mul(call(Func::Cos, vec![a]), da),
+                Func::Cos => neg(mul(call(Func::Sin, vec![a]), da)),
+                Func::Tan => div(da, pow(call(Func::Cos, vec![a]), num(2.0))),
+                Func::Asin => div(da, call(Func::Sqrt, vec![sub(one(), pow(a, num(2.0)))])),
+                Func::Acos => neg(div(
+                    da,
+                    call(Func::Sqrt, vec![sub(one(), pow(a, num(2.0)))]),
+                )),
+                Func::Atan => div(da, add(one(), pow(a, num(2.0)))),
+                Func::Sinh => mul(call(Func::Cosh, vec![a]), da),
+                Func::Cosh => mul(call(Func::Sinh, vec![a]), da),
+                Func::Tanh => mul(sub(one(), pow(call(Func::Tanh, vec![a]), num(2.0))), da),
+                Func::Exp => mul(call(Func::Exp, vec![a]), da),
+                Func::Log => div(da, a),
+                Func::Sqrt => div(da, mul(num(2.0), call(Func::Sqrt, vec![a]))),
+                Func::Abs => mul(call(Func::Sign, vec![a]), da),
+                Func::Floor | Func::Step | Func::Sign => num(0.0),
+                Func::Min | Func::Max => {
+                    let b = args.get(1).cloned().unwrap_or_else(|| num(0.0));
+                    let db = diff(&b, wrt);
+                    // The branch that is selected carries the derivative.
+                    let first = if *f == Func::Min {
+                        call(Func::Step, vec![sub(b, a)])
+                    } else {
+                        call(Func::Step, vec![sub(a, b)])
+                    };
+                    add(mul(first.clone(), da), mul(sub(one(), first), db))
+                }
+            }
+        }
+    }
+}
+
+/// The total time derivative `sum_k de/dx_k * der(x_k) + de/dt`; `der_var(k)` gives (creating it
+/// when needed) the variable that stands for the derivative of variable k.
+pub fn time_derivative(e: &Expr, der_var: &mut impl FnMut(usize) -> usize) -> Expr {
+    let mut total = diff(e, Wrt::Time);
+    for k in vars_of(e) {
+        let partial = diff(e, Wrt::Var(k));
+        if as_num(&partial) != Some(0.0) {
+            total = add(total, mul(partial, Expr::Var(der_var(k))));
+        }
+    }
+    total
+}
+
+/// `e` as `sum(c_k * x_k) + c0` when it is linear with constant coefficients.
+pub fn linear_form(e: &Expr) -> Option<(Vec<(usize, f64)>, f64)> {
+    fn go(e: &Expr, scale: f64, terms: &mut Vec<(usize, f64)>, c0: &mut f64) -> bool {
+        match e {
+            Expr::Num { value, .. } => {
+                *c0 += scale * value;
+                true
+            }
+            Expr::Var(k) => {
+                terms.push((*k, scale));
+                true
+            }
+            Expr::Neg(a) => go(a, -scale, terms, c0),
+            Expr::Bin(BinOp::Add, a, b) => go(a, scale, terms, c0) && go(b, scale, terms, c0),
+            Expr::Bin(BinOp::Sub, a, b) => go(a, scale, terms, c0) && go(b, -scale, terms, c0),
+            Expr::Bin(BinOp::Mul, a, b) => match (as_num(a), as_num(b)) {
+                (Some(x), _) => go(b, scale * x, terms, c0),
+                (_, Some(y)) => go(a, scale * y, terms, c0),
+                _ => false,
+            },
+            Expr::Bin(BinOp::Div, a, b) => match as_num(b) {
+                Some(y) if y != 0.0 => go(a, scale / y, terms, c0),
+                _ => false,
+            },
+            _ => false,
+        }
+    }
+    let mut terms = Vec::new();
+    let mut c0 = 0.0;
+    if !go(e, 1.0, &mut terms, &mut c0) {
+        return None;
+    }
+    terms.sort_by_key(|t| t.0);
+    let mut merged: Vec<(usize, f64)> = Vec::new();
+    for (k, c) in terms {
+        match merged.last_mut() {
+            Some(last) if last.0 == k => last.1 += c,
+            _ => merged.push((k, c)),
+        }
+    }
+    merged.retain(|t| t.1 != 0.0);
+    Some((merged, c0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::parse;
+
+    fn eval_at(e: &Expr, xs: &[f64], t: f64) -> f64 {
+        e.eval(&mut |leaf| match leaf {
+            Expr::Var(k) => xs.get(*k).copied(),
+            Expr::Time => Some(t),
+            _ => None,
+        })
+        .unwrap()
+    }
+
+    /// Parses with x0, x1 as variables.
+    fn vars(text: &str) -> Expr {
+        let e = parse(text).unwrap();
+        e.substitute(&mut |n| match n {
+            Expr::Name(s) if s == "x" => Some(Expr::Var(0)),
+            Expr::Name(s) if s == "y" => Some(Expr::Var(1)),
+            Expr::Name(s) if s == "t" => Some(Expr::Time),
+            _ => None,
+        })
+    }
+
+    #[test]
+    fn derivatives_match_central_differences() {
+        let cases = [
+            "sin(x)*cos(y) + x^3",
+            "tanh(x/0.3)*abs(y) + exp(-x^2)",
+            "x/y - sqrt(x*y)",
+            "atan(x) + asin(x/4) + acos(x/5) + log(y) + tan(x)",
+            "sinh(x)*cosh(y) + x^y",
+            "min(x, y) + max(x, 2*y) + floor(x) + step(x - 1)",
+            "(x - y)^2 * t + sin(t*x)",
+        ];
+        let (x, y, t) = (0.7, 1.3, 0.4);
+        for text in cases {
+            let e = vars(text);
+            for (wrt, i) in [(Wrt::Var(0), 0), (Wrt::Var(1), 1), (Wrt::Time, 2)] {
+                let d = diff(&e, wrt);
+                let h = 1e-6;
+                let mut p = [x, y, t];
+                let mut m = [x, y, t];
+                p[i] += h;
+                m[i] -= h;
+                let fd = (eval_at(&e, &p[..2], p[2]) - eval_at(&e, &m[..2], m[2])) / (2.0 * h);
+                let exact = eval_at(&d, &[x, y], t);
+                assert!(
+                    (fd - exact).abs() <= 1e-6 * (1.0 + exact.abs()),
+                    "d/d{wrt:?} of {text}: {exact} vs difference quotient {fd} ({d})"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn simplification_removes_vanishing_terms() {
+        // An inductor with L = 0: 0*der(i) disappears.
+        let e = simplify(&vars("x - (2*y + 0*x)"));
+        assert_eq!(e.to_string(), "x0 - 2*x1");
+        assert_eq!(simplify(&vars("--x * 1 + 0")).to_string(), "x0");
+        assert_eq!(diff(&vars("3*x + y"), Wrt::Var(0)).to_string(), "3");
+        assert_eq!(diff(&vars("y^2"), Wrt::Var(0)).to_string(), "0");
+    }
+
+    #[test]
+    fn time_derivative_uses_the_derivative_variables() {
+        // d/dt (x - r*cos(y)*x) with der(x) = x2, der(y) = x3.
+        let e = vars("x - 0.002*cos(y)*x");
+        let d = time_derivative(&e, &mut |k| k + 2);
+        let at = [0.5, 0.3, 2.0, 7.0];
+        let expect = 2.0 - 0.002 * (-(0.3f64).sin() * 7.0 * 0.5 + 0.3f64.cos() * 2.0);
+        assert!((eval_at(&d, &at, 0.0) - expect).abs() < 1e-12, "{d}");
+    }
+
+    #[test]
+    fn linear_forms() {
+        let (terms, c0) = linear_form(&vars("x - (y*2 - 3)/2")).unwrap();
+        assert_eq!(terms, vec![(0, 1.0), (1, -1.0)]);
+        assert_eq!(c0, 1.5);
+        assert!(linear_form(&vars("x*y")).is_none());
+    }
+}

@@ -1,0 +1,170 @@
+//! Bipartite matching and strongly connected components, iterative so that deep networks cannot
+//! overflow the stack, and linear in the edges for the sparse graphs networks make.
+
+/// A maximum matching of rows to columns: `rows[r]` lists the columns row r may take.
+/// Returns `row_of_col` (None: unmatched column) and `col_of_row`.
+pub fn max_matching(rows: &[Vec<usize>], ncols: usize) -> (Vec<Option<usize>>, Vec<Option<usize>>) {
+    let mut row_of_col: Vec<Option<usize>> = vec![None; ncols];
+    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.len()];
+    // Cheap assignment first: most rows of a network match greedily.
+    for (r, cols) in rows.iter().enumerate() {
+        if let Some(&c) = cols.iter().find(|&&c| row_of_col[c].is_none()) {
+            row_of_col[c] = Some(r);
+            col_of_row[r] = Some(c);
+        }
+    }
+    let mut visited = vec![usize::MAX; ncols];
+    for r in 0..rows.len() {
+        if col_of_row[r].is_none() {
+            augment(r, rows, &mut row_of_col, &mut col_of_row, &mut visited, r);
+        }
+    }
+    (row_of_col, col_of_row)
+}
+
+/// Looks for an augmenting path from the unmatched row `root` (depth-first, explicit stack).
+/// `visited[c] == stamp` marks columns seen in this search.
+pub fn augment(
+    root: usize,
+    rows: &[Vec<usize>],
+    row_of_col: &mut [Option<usize>],
+    col_of_row: &mut [Option<usize>],
+    visited: &mut [usize],
+    stamp: usize,
+) -> bool {
+    // Each frame: (row, next position in its column list); `via[l]` is the column that led from
+    // frame l to frame l+1.
+    let mut stack: Vec<(usize, usize)> = vec![(root, 0)];
+    let mut via: Vec<usize> = Vec::new();
+    while let Some(&mut (r, ref mut pos)) = stack.last_mut() {
+        if *pos == 0 {
+            if let Some(&c) = rows[r].iter().find(|&&c| row_of_col[c].is_none()) {
+                row_of_col[c] = Some(r);
+                col_of_row[r] = Some(c);
+                for (l, &c) in via.iter().enumerate().rev() {
+                    let row = stack[l].0;
+                    row_of_col[c] = Some(row);
+                    col_of_row[row] = Some(c);
+                }
+                return true;
+            }
+        }
+        let cols = &rows[r];
+        let mut next = None;
+        while *pos < cols.len() {
+            let c = cols[*pos];
+            *pos += 1;
+            if visited[c] != stamp {
+                visited[c] = stamp;
+                next = Some(c);
+                break;
+            }
+        }
+        match next {
+            Some(c) => {
+                if let Some(r2) = row_of_col[c] {
+                    via.push(c);
+                    stack.push((r2, 0));
+                }
+            }
+            None => {
+                stack.pop();
+                via.pop();
+            }
+        }
+    }
+    false
+}
+
+/// Tarjan's strongly connected components of `succ`, each emitted after every component it
+/// reaches: for "row r needs the value computed by row s" edges, that is solving order.
+pub fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let n = succ.len();
+    let mut index = vec![usize::MAX; n];
+    let mut low = vec![0usize; n];
+    let mut on_stack = vec![false; n];
+    let mut stack: Vec<usize> = Vec::new();
+    let mut out = Vec::new();
+    let mut next_index = 0;
+    for start in 0..n {
+        if index[start] != usize::MAX {
+            continue;
+        }
+        let mut call: Vec<(usize, usize)> = vec![(start, 0)];
+        index[start] = next_index;
+        low[start] = next_index;
+        next_index += 1;
+        stack.push(start);
+        on_stack[start] = true;
+        while let Some(&mut (v, ref mut pos)) = call.last_mut() {
+            if *pos < succ[v].len() {
+                let w = succ[v][*pos];
+                *pos += 1;
+                if index[w] == usize::MAX {
+                    index[w] = next_index;
+                    low[w] = next_index;
+                    next_index += 1;
+                    stack.push(w);
+                    on_stack[w] = true;
+                    call.push((w, 0));
+                } else if on_stack[w] {
+                    low[v] = low[v].min(index[w]);
+                }
+            } else {
+                call.pop();
+                if let Some(&(parent, _)) = call.last() {
+                    low[parent] = low[parent].min(low[v]);
+                }
+                if low[v] == index[v] {
+                    let mut comp = Vec::new();
+                    while let Some(w) = stack.pop() {
+                        on_stack[w] = false;
+                        comp.push(w);
+                        if w == v {
+                            break;
+                        }
+                    }
+                    comp.sort_unstable();
+                    out.push(comp);
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matching_finds_augmenting_paths() {
+        // Greedy takes col 0 for row 0; row 1 can only use col 0.
+        let rows = vec![vec![0, 1], vec![0]];
+        let (_, col_of_row) = max_matching(&rows, 2);
+        assert_eq!(col_of_row, vec![Some(1), Some(0)]);
+        // Deficient: two rows, one column.
+        let (_, c) = max_matching(&[vec![0], vec![0]], 1);
+        assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+    }
+
+    #[test]
+    fn long_chains_do_not_overflow() {
+        let n = 200_000;
+        // Row i may take col i or i+1; greedy takes i+1... force long augmenting paths.
+        let rows: Vec<Vec<usize>> = (0..n)
+            .map(|i| if i + 1 < n { vec![i + 1, i] } else { vec![0] })
+            .collect();
+        let (_, c) = max_matching(&rows, n);
+        assert!(c.iter().all(|x| x.is_some()));
+        let succ: Vec<Vec<usize>> = (0..n).map(|i| vec![(i + 1) % n]).collect();
+        assert_eq!(tarjan(&succ).len(), 1);
+    }
+
+    #[test]
+    fn components_come_in_solving_order() {
+        // 0 needs 1, 1 and 2 need each other.
+        let succ = vec![vec![1], vec![2], vec![1]];
+        assert_eq!(tarjan(&succ), vec![vec![1, 2], vec![0]]);
+    }
+}

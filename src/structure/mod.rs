@@ -1,0 +1,886 @@
+//! Structure: from the flat DAE to an index-1 system IDA can solve, as Modelica tools do it.
+//!
+//! Contract: [`reduce`] runs, in this order (the order matters):
+//! 1. alias elimination: `a = b` and `a = -b` equations (through-sums at two-port nodes, series
+//!    elements) are removed with one of their variables; a variable that appears differentiated
+//!    is kept over one that does not;
+//! 2. a structural check (balance and a perfect matching with each variable and its derivative
+//!    taken together), which names the over- and under-determined parts in the network's terms;
+//! 3. Pantelides' algorithm: the equations that must be differentiated, and how often;
+//! 4. dummy derivatives (Mattsson and Soederlind): for each differentiated set, the derivatives
+//!    that become algebraic, preferring those whose coefficient is a nonzero constant (so a state
+//!    whose coefficient can vanish, like the rotor speed behind `r*cos(angle)`, stays a state);
+//! 5. the IDA layout: the unknown vector, the differential flags, each variable's [`Slot`], the
+//!    residuals, and the Jacobian's pattern with its symbolic entries, computed once;
+//! 6. block-lower-triangular order (Tarjan) of the index-1 system, for display and checks.
+//!
+//! It guarantees a square system whose derivative-and-algebraic Jacobian is structurally
+//! nonsingular. It does not check numeric singularity (a pivot that vanishes at some state shows
+//! up in the solver), and it does not pick states dynamically.
+
+pub mod graph;
+
+use crate::diagnostics::{Code, Diagnostic};
+use crate::equations::symbolic::{self as sym, Wrt};
+use crate::equations::tape::Slot;
+use crate::equations::{Dae, EqOrigin, Equation, VarOrigin};
+use crate::expr::Expr;
+use crate::validate::Checked;
+use std::collections::BTreeMap;
+
+/// A derivative chosen to be algebraic, with why.
+#[derive(Clone, Debug)]
+pub struct Dummy {
+    pub var: usize,
+    pub reason: String,
+}
+
+/// One nonzero of the Jacobian `dF/dy + cj*dF/dy'`.
+#[derive(Clone, Debug)]
+pub struct JacEntry {
+    pub row: usize,
+    pub col: usize,
+    pub dy: Option<Expr>,
+    pub dyp: Option<Expr>,
+}
+
+#[derive(Clone, Debug)]
+pub struct Reduced {
+    /// The DAE with the variables and equations index reduction added.
+    pub dae: Dae,
+    /// Per variable: its replacement when alias elimination removed it.
+    pub alias: Vec<Option<Expr>>,
+    /// Equations removed as aliases.
+    pub alias_equations: Vec<usize>,
+    /// Equations Pantelides' algorithm added (each the derivative of another).
+    pub differentiated: Vec<usize>,
+    pub dummies: Vec<Dummy>,
+    /// The equations of the final system, in order; row i of the residual is `equations[i]`.
+    pub equations: Vec<usize>,
+    /// The variable held in each entry of IDA's `y`.
+    pub y_vars: Vec<usize>,
+    pub differential: Vec<bool>,
+    /// Where each variable lives (after aliases are substituted).
+    pub slots: Vec<Slot>,
+    pub residuals: Vec<Expr>,
+    pub jacobian: Vec<JacEntry>,
+    /// Blocks of rows (indices into `equations`) in solving order, each with the unknowns it
+    /// determines (`y` indices; for a state, its derivative).
+    pub blocks: Vec<(Vec<usize>, Vec<usize>)>,
+}
+
+impl Reduced {
+    /// An expression over the original variables, with aliases substituted.
+    pub fn substitute_aliases(&self, e: &Expr) -> Expr {
+        sym::map_vars(e, &mut |k| match self.alias.get(k) {
+            Some(Some(a)) => a.clone(),
+            _ => Expr::Var(k),
+        })
+    }
+    pub fn states(&self) -> impl Iterator<Item = usize> + '_ {
+        self.y_vars
+            .iter()
+            .zip(&self.differential)
+            .filter(|(_, d)| **d)
+            .map(|(v, _)| *v)
+    }
+}
+
+/// Runs the passes. Errors are model mistakes, in the network's terms, located at a component.
+pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
+    let (alias, alias_equations) = eliminate_aliases(&dae);
+    let subst = |e: &Expr| {
+        sym::map_vars(e, &mut |k| match &alias[k] {
+            Some(a) => a.clone(),
+            None => Expr::Var(k),
+        })
+    };
+    let mut active: Vec<usize> = (0..dae.equations.len())
+        .filter(|e| !alias_equations.contains(e))
+        .collect();
+    let mut residual: Vec<Expr> = dae.equations.iter().map(|e| subst(&e.residual)).collect();
+    check_structure(&dae, &alias, &active, &residual, m)?;
+
+    // ----- Pantelides -----
+    let n0 = dae.equations.len();
+    let mut inc: Vec<Vec<usize>> = residual.iter().map(sym::vars_of).collect();
+    let mut eq_der: Vec<Option<usize>> = vec![None; n0];
+    let mut eq_parent: Vec<Option<usize>> = vec![None; n0];
+    let mut assign: Vec<Option<usize>> = vec![None; dae.variables.len()];
+    let mut differentiated = Vec::new();
+    let originals = active.clone();
+    let limit = 4 * dae.variables.len() + 8;
+    for &k in &originals {
+        let mut i = k;
+        let mut rounds = 0;
+        loop {
+            let (ok, vcol, ecol) = pantelides_augment(i, &inc, &dae, &alias, &mut assign);
+            if ok {
+                break;
+            }
+            rounds += 1;
+            if rounds > limit {
+                return Err(vec![internal(format!(
+                    "index reduction did not terminate at `{}`",
+                    dae.describe_origin(&dae.equations[k].origin)
+                ))]);
+            }
+            for &j in &vcol {
+                let d = dae.der_var(j);
+                if assign.len() <= d {
+                    assign.resize(d + 1, None);
+                }
+            }
+            for &l in &ecol {
+                let mut new_var = |v: usize| {
+                    let d = dae.der_var(v);
+                    if assign.len() <= d {
+                        assign.resize(d + 1, None);
+                    }
+                    d
+                };
+                let d = sym::time_derivative(&residual[l], &mut new_var);
+                let origin = EqOrigin::Differentiated(l);
+                dae.equations.push(Equation {
+                    residual: d.clone(),
+                    lhs: d.clone(),
+                    rhs: sym::num(0.0),
+                    origin,
+                });
+                let id = dae.equations.len() - 1;
+                inc.push(sym::vars_of(&d));
+                residual.push(d);
+                eq_der.push(None);
+                eq_parent.push(Some(l));
+                eq_der[l] = Some(id);
+                differentiated.push(id);
+                active.push(id);
+            }
+            let mut moved: Vec<(usize, usize)> = Vec::new();
+            for &j in &vcol {
+                if let (Some(d), Some(e)) = (dae.variables[j].der, assign[j]) {
+                    if let Some(ed) = eq_der[e] {
+                        moved.push((d, ed));
+                    }
+                }
+            }
+            for (d, ed) in moved {
+                assign[d] = Some(ed);
+            }
+            i = match eq_der[i] {
+                Some(d) => d,
+                None => {
+                    return Err(vec![internal(
+                        "a colored equation was not differentiated".into(),
+                    )])
+                }
+            };
+        }
+    }
+    let mut alias = alias;
+    alias.resize(dae.variables.len(), None);
+
+    // ----- dummy derivatives -----
+    let level = |mut e: usize| {
+        let mut l = 0;
+        while let Some(p) = eq_parent[e] {
+            e = p;
+            l += 1;
+        }
+        l
+    };
+    let with_initial: Vec<bool> = {
+        let mut w = vec![false; dae.variables.len()];
+        for ini in &dae.initial {
+            for k in sym::vars_of(&ini.expr) {
+                if let Some(Some(a)) = alias.get(k) {
+                    for r in sym::vars_of(a) {
+                        w[r] = true;
+                    }
+                } else {
+                    w[k] = true;
+                }
+            }
+        }
+        w
+    };
+    let mut dummy_flag = vec![false; dae.variables.len()];
+    let mut dummies = Vec::new();
+    let mut rows: Vec<usize> = active
+        .iter()
+        .copied()
+        .filter(|&e| eq_der[e].is_none() && level(e) >= 1)
+        .collect();
+    let mut candidates: Option<Vec<usize>> = None;
+    while !rows.is_empty() {
+        let cand: Vec<usize> = match &candidates {
+            None => {
+                let mut c: Vec<usize> = rows
+                    .iter()
+                    .flat_map(|&r| inc[r].iter().copied())
+                    .filter(|&v| {
+                        dae.variables[v].der.is_none() && dae.variables[v].der_of.is_some()
+                    })
+                    .collect();
+                c.sort_unstable();
+                c.dedup();
+                c
+            }
+            Some(c) => c.clone(),
+        };
+        let chosen = select_dummies(&rows, &cand, &residual, &with_initial, &dae);
+        let Some(chosen) = chosen else {
+            return Err(vec![internal(
+                "no set of dummy derivatives makes the differentiated equations solvable".into(),
+            )]);
+        };
+        for (v, reason) in &chosen {
+            dummy_flag[*v] = true;
+            dummies.push(Dummy {
+                var: *v,
+                reason: reason.clone(),
+            });
+        }
+        // One level down: the same equations differentiated once less, and the variables whose
+        // derivatives were just chosen.
+        rows = rows
+            .iter()
+            .filter_map(|&r| eq_parent[r])
+            .filter(|&p| level(p) >= 1)
+            .collect();
+        let next: Vec<usize> = chosen
+            .iter()
+            .filter_map(|(v, _)| dae.variables[*v].der_of)
+            .filter(|&v| dae.variables[v].der_of.is_some())
+            .collect();
+        candidates = Some(next);
+    }
+
+    // ----- IDA layout -----
+    let nvars = dae.variables.len();
+    let mut slots = vec![Slot::Const(0.0); nvars];
+    let mut y_vars = Vec::new();
+    let mut differential = Vec::new();
+    let true_derivative: Vec<bool> = (0..nvars)
+        .map(|k| dae.variables[k].der_of.is_some() && !dummy_flag[k] && alias[k].is_none())
+        .collect();
+    let is_true_derivative = |k: usize| true_derivative[k];
+    let mut y_index = vec![usize::MAX; nvars];
+    for k in 0..nvars {
+        if alias[k].is_some() {
+            continue;
+        }
+        let has_state_der = dae.variables[k].der.is_some_and(is_true_derivative);
+        if is_true_derivative(k) && !has_state_der {
+            continue;
+        }
+        y_index[k] = y_vars.len();
+        slots[k] = Slot::Y(y_vars.len());
+        y_vars.push(k);
+        differential.push(has_state_der);
+    }
+    let mut chain_eqs = Vec::new();
+    for k in 0..nvars {
+        if !is_true_derivative(k) {
+            continue;
+        }
+        let Some(u) = dae.variables[k].der_of else {
+            continue;
+        };
+        let yu = y_index[u];
+        if y_index[k] == usize::MAX {
+            slots[k] = Slot::Yp(yu);
+        } else {
+            // k is itself a state: a stand-in for der(u) lives in y' and equals k.
+            let stand_in = dae.variables.len();
+            dae.variables.push(crate::equations::Variable {
+                name: format!("der({})", dae.variables[u].name),
+                origin: VarOrigin::Derivative(u),
+                dim: dae.variables[k].dim,
+                der: None,
+                der_of: None,
+            });
+            slots.push(Slot::Yp(yu));
+            alias.push(None);
+            dummy_flag.push(false);
+            let r = sym::sub(Expr::Var(stand_in), Expr::Var(k));
+            dae.equations.push(Equation {
+                residual: r.clone(),
+                lhs: Expr::Var(stand_in),
+                rhs: Expr::Var(k),
+                origin: EqOrigin::StateChain(u),
+            });
+            residual.push(r);
+            chain_eqs.push(dae.equations.len() - 1);
+        }
+    }
+    let mut equations = active.clone();
+    equations.extend(chain_eqs);
+    if equations.len() != y_vars.len() {
+        return Err(vec![internal(format!(
+            "the reduced system has {} equations for {} unknowns",
+            equations.len(),
+            y_vars.len()
+        ))]);
+    }
+    let residuals: Vec<Expr> = equations.iter().map(|&e| residual[e].clone()).collect();
+    let mut entries: BTreeMap<(usize, usize), (Option<Expr>, Option<Expr>)> = BTreeMap::new();
+    for (row, r) in residuals.iter().enumerate() {
+        for k in sym::vars_of(r) {
+            let d = sym::diff(r, Wrt::Var(k));
+            if sym::as_num(&d) == Some(0.0) {
+                continue;
+            }
+            match slots[k] {
+                Slot::Y(i) => {
+                    let e = entries.entry((row, i)).or_default();
+                    e.0 = Some(match e.0.take() {
+                        Some(prev) => sym::add(prev, d),
+                        None => d,
+                    });
+                }
+                Slot::Yp(i) => {
+                    let e = entries.entry((row, i)).or_default();
+                    e.1 = Some(match e.1.take() {
+                        Some(prev) => sym::add(prev, d),
+                        None => d,
+                    });
+                }
+                Slot::Const(_) => {}
+            }
+        }
+    }
+    let jacobian: Vec<JacEntry> = entries
+        .into_iter()
+        .map(|((row, col), (dy, dyp))| JacEntry { row, col, dy, dyp })
+        .collect();
+
+    // ----- BLT of the index-1 system -----
+    let n = y_vars.len();
+    let mut blt_rows: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for j in &jacobian {
+        let solved_for = if differential[j.col] {
+            j.dyp.is_some()
+        } else {
+            j.dy.is_some()
+        };
+        if solved_for {
+            blt_rows[j.row].push(j.col);
+        }
+    }
+    let (row_of_col, col_of_row) = graph::max_matching(&blt_rows, n);
+    if let Some(r) = col_of_row.iter().position(|c| c.is_none()) {
+        return Err(vec![internal(format!(
+            "after index reduction `{}` determines no unknown",
+            dae.describe_origin(&dae.equations[equations[r]].origin)
+        ))]);
+    }
+    let succ: Vec<Vec<usize>> = blt_rows
+        .iter()
+        .enumerate()
+        .map(|(r, cols)| {
+            cols.iter()
+                .filter_map(|&c| row_of_col[c])
+                .filter(|&s| s != r)
+                .collect()
+        })
+        .collect();
+    let blocks = graph::tarjan(&succ)
+        .into_iter()
+        .map(|rows| {
+            let cols = rows.iter().filter_map(|&r| col_of_row[r]).collect();
+            (rows, cols)
+        })
+        .collect();
+
+    Ok(Reduced {
+        dae,
+        alias,
+        alias_equations,
+        differentiated,
+        dummies,
+        equations,
+        y_vars,
+        differential,
+        slots,
+        residuals,
+        jacobian,
+        blocks,
+    })
+}
+
+fn internal(msg: String) -> Diagnostic {
+    Diagnostic::error(Code::StructurallySingular, format!("index reduction failed: {msg}"))
+        .help("this is a bondsim bug when the model passes `bondsim check`; please report it with the model")
+}
+
+/// Alias elimination over the equations in order. Returns each variable's replacement and the
+/// removed equations.
+fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
+    let n = dae.variables.len();
+    // Union-find with a sign: parent[k] = (sign, p) means x_k = sign * x_p.
+    let mut parent: Vec<(f64, usize)> = (0..n).map(|k| (1.0, k)).collect();
+    fn find(parent: &mut [(f64, usize)], k: usize) -> (f64, usize) {
+        let (mut s, mut r) = parent[k];
+        while parent[r].1 != r {
+            s *= parent[r].0;
+            r = parent[r].1;
+        }
+        parent[k] = (s, r);
+        (s, r)
+    }
+    let mut removed = Vec::new();
+    for (e, eq) in dae.equations.iter().enumerate() {
+        let Some((terms, c0)) = sym::linear_form(&eq.residual) else {
+            continue;
+        };
+        if c0 != 0.0 {
+            continue;
+        }
+        let mut merged: BTreeMap<usize, f64> = BTreeMap::new();
+        for (k, c) in terms {
+            let (s, r) = find(&mut parent, k);
+            *merged.entry(r).or_default() += c * s;
+        }
+        merged.retain(|_, c| *c != 0.0);
+        if merged.len() != 2 {
+            continue;
+        }
+        let mut it = merged.into_iter();
+        let ((a, ca), (b, cb)) = match (it.next(), it.next()) {
+            (Some(x), Some(y)) => (x, y),
+            _ => continue,
+        };
+        if ca.abs() != cb.abs() {
+            continue;
+        }
+        let (va, vb) = (&dae.variables[a], &dae.variables[b]);
+        if va.der_of.is_some() || vb.der_of.is_some() {
+            continue;
+        }
+        // b = s*a
+        let s = -ca / cb;
+        let (keep, drop) = match (va.der.is_some(), vb.der.is_some()) {
+            (false, true) => (b, a),
+            _ => (a, b),
+        };
+        parent[drop] = (s, keep);
+        if let (Some(dd), Some(dk)) = (dae.variables[drop].der, dae.variables[keep].der) {
+            parent[dd] = (s, dk);
+        }
+        removed.push(e);
+    }
+    let mut used = vec![false; n];
+    for eq in &dae.equations {
+        sym::visit_vars(&eq.residual, &mut |k| used[k] = true);
+    }
+    let alias = (0..n)
+        .map(|k| {
+            let (s, r) = find(&mut parent, k);
+            if !used[k] && dae.variables[k].der_of.is_none() && dae.variables[k].der.is_none() {
+                // In no equation at all (a node no port uses): nothing to solve for.
+                Some(sym::num(0.0))
+            } else if r == k {
+                None
+            } else if s == 1.0 {
+                Some(Expr::Var(r))
+            } else {
+                Some(sym::neg(Expr::Var(r)))
+            }
+        })
+        .collect();
+    (alias, removed)
+}
+
+/// Structural regularity: every equation can be matched to a distinct variable, a variable and
+/// its derivative counting as one. Pantelides' algorithm terminates exactly when this holds.
+fn check_structure(
+    dae: &Dae,
+    alias: &[Option<Expr>],
+    active: &[usize],
+    residual: &[Expr],
+    m: &Checked,
+) -> Result<(), Vec<Diagnostic>> {
+    let base = |mut k: usize| {
+        while let Some(p) = dae.variables[k].der_of {
+            k = p;
+        }
+        k
+    };
+    let cols: Vec<usize> = (0..dae.variables.len())
+        .filter(|&k| alias[k].is_none() && dae.variables[k].der_of.is_none())
+        .collect();
+    let mut col_index = vec![usize::MAX; dae.variables.len()];
+    for (i, &k) in cols.iter().enumerate() {
+        col_index[k] = i;
+    }
+    let rows: Vec<Vec<usize>> = active
+        .iter()
+        .map(|&e| {
+            let mut c: Vec<usize> = sym::vars_of(&residual[e])
+                .into_iter()
+                .map(|k| col_index[base(k)])
+                .filter(|&c| c != usize::MAX)
+                .collect();
+            c.sort_unstable();
+            c.dedup();
+            c
+        })
+        .collect();
+    let (row_of_col, col_of_row) = graph::max_matching(&rows, cols.len());
+    let unmatched_rows: Vec<usize> = (0..rows.len())
+        .filter(|&r| col_of_row[r].is_none())
+        .collect();
+    let unmatched_cols: Vec<usize> = (0..cols.len())
+        .filter(|&c| row_of_col[c].is_none())
+        .collect();
+    if unmatched_rows.is_empty() && unmatched_cols.is_empty() {
+        return Ok(());
+    }
+    let mut diags = Vec::new();
+    // Over-determined part: alternating paths from unmatched equations.
+    if !unmatched_rows.is_empty() {
+        let mut seen_r = vec![false; rows.len()];
+        let mut seen_c = vec![false; cols.len()];
+        let mut queue: Vec<usize> = unmatched_rows.clone();
+        for &r in &queue {
+            seen_r[r] = true;
+        }
+        while let Some(r) = queue.pop() {
+            for &c in &rows[r] {
+                if !seen_c[c] {
+                    seen_c[c] = true;
+                    if let Some(r2) = row_of_col[c] {
+                        if !seen_r[r2] {
+                            seen_r[r2] = true;
+                            queue.push(r2);
+                        }
+                    }
+                }
+            }
+        }
+        let eqs: Vec<usize> = (0..rows.len())
+            .filter(|&r| seen_r[r])
+            .map(|r| active[r])
+            .collect();
+        let vars: Vec<usize> = (0..cols.len())
+            .filter(|&c| seen_c[c])
+            .map(|c| cols[c])
+            .collect();
+        diags.push(singular_diagnostic(dae, m, &eqs, &vars, true));
+    }
+    if !unmatched_cols.is_empty() {
+        let mut col_rows: Vec<Vec<usize>> = vec![Vec::new(); cols.len()];
+        for (r, cs) in rows.iter().enumerate() {
+            for &c in cs {
+                col_rows[c].push(r);
+            }
+        }
+        let mut seen_r = vec![false; rows.len()];
+        let mut seen_c = vec![false; cols.len()];
+        let mut queue: Vec<usize> = unmatched_cols.clone();
+        for &c in &queue {
+            seen_c[c] = true;
+        }
+        while let Some(c) = queue.pop() {
+            for &r in &col_rows[c] {
+                if !seen_r[r] {
+                    seen_r[r] = true;
+                    if let Some(c2) = col_of_row[r] {
+                        if !seen_c[c2] {
+                            seen_c[c2] = true;
+                            queue.push(c2);
+                        }
+                    }
+                }
+            }
+        }
+        let eqs: Vec<usize> = (0..rows.len())
+            .filter(|&r| seen_r[r])
+            .map(|r| active[r])
+            .collect();
+        let vars: Vec<usize> = (0..cols.len())
+            .filter(|&c| seen_c[c])
+            .map(|c| cols[c])
+            .collect();
+        diags.push(singular_diagnostic(dae, m, &eqs, &vars, false));
+    }
+    Err(diags)
+}
+
+/// The components and nodes behind a set of equations and variables, in file order.
+fn network_terms(dae: &Dae, eqs: &[usize], vars: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let mut comps = Vec::new();
+    let mut nodes = Vec::new();
+    for &e in eqs {
+        match &dae.equations[e].origin {
+            EqOrigin::Component { comp, .. } => comps.push(*comp),
+            EqOrigin::Node(n) => nodes.push(*n),
+            _ => {}
+        }
+    }
+    for &v in vars {
+        match &dae.variables[v].origin {
+            VarOrigin::Component { comp, .. } => comps.push(*comp),
+            VarOrigin::Node(n) => nodes.push(*n),
+            VarOrigin::Derivative(_) => {}
+        }
+    }
+    comps.sort_unstable();
+    comps.dedup();
+    nodes.sort_unstable();
+    nodes.dedup();
+    (comps, nodes)
+}
+
+fn singular_diagnostic(
+    dae: &Dae,
+    m: &Checked,
+    eqs: &[usize],
+    vars: &[usize],
+    over: bool,
+) -> Diagnostic {
+    let (comps, nodes) = network_terms(dae, eqs, vars);
+    let quote = |v: &[String]| {
+        v.iter()
+            .map(|s| format!("`{s}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let comp_names: Vec<String> = comps
+        .iter()
+        .map(|&c| dae.component_names[c].clone())
+        .collect();
+    let node_names: Vec<String> = nodes.iter().map(|&n| dae.node_names[n].clone()).collect();
+    let var_names: Vec<String> = vars
+        .iter()
+        .map(|&v| dae.variables[v].name.clone())
+        .collect();
+    let place = match (comp_names.is_empty(), node_names.is_empty()) {
+        (false, false) => format!(
+            "components {} at nodes {}",
+            quote(&comp_names),
+            quote(&node_names)
+        ),
+        (false, true) => format!("components {}", quote(&comp_names)),
+        (true, false) => format!("nodes {}", quote(&node_names)),
+        (true, true) => "the model".into(),
+    };
+    let message = if over {
+        format!(
+            "the model is over-determined: {} equations of {place} constrain only {} unknowns ({})",
+            eqs.len(),
+            vars.len(),
+            quote(&var_names)
+        )
+    } else {
+        format!(
+            "the model is under-determined: nothing fixes {} of {place} ({} unknowns, {} equations)",
+            quote(&var_names),
+            vars.len(),
+            eqs.len()
+        )
+    };
+    let mut d = Diagnostic::error(Code::StructurallySingular, message);
+    if let Some(&c) = comps.first() {
+        d = d.at_loc(&m.components[c].name_loc);
+    }
+    for &e in eqs.iter().take(8) {
+        let eq = &dae.equations[e];
+        d = d.with_note(format!(
+            "{}: {} = {}",
+            dae.describe_origin(&eq.origin),
+            dae.show(&eq.lhs),
+            dae.show(&eq.rhs)
+        ));
+    }
+    d.help(if over {
+        "two elements impose the same across or through value (for example two sources fixing the same velocity through a transformer): remove one, or put a compliance (spring, resistor) between them"
+    } else {
+        "a part of the network is left free: connect it to a reference through an element that fixes its value, or remove it"
+    })
+}
+
+/// One augmenting search of Pantelides' algorithm from equation `i` over highest derivatives.
+/// Returns whether it succeeded, and the colored variables and equations when it did not.
+fn pantelides_augment(
+    i: usize,
+    inc: &[Vec<usize>],
+    dae: &Dae,
+    alias: &[Option<Expr>],
+    assign: &mut [Option<usize>],
+) -> (bool, Vec<usize>, Vec<usize>) {
+    let highest =
+        |v: usize| dae.variables[v].der.is_none() && alias.get(v).is_none_or(|a| a.is_none());
+    let mut vcol: Vec<usize> = Vec::new();
+    let mut ecol: Vec<usize> = vec![i];
+    let mut vseen = std::collections::BTreeSet::new();
+    let mut stack: Vec<(usize, usize)> = vec![(i, 0)];
+    let mut via: Vec<usize> = Vec::new();
+    while let Some(&mut (e, ref mut pos)) = stack.last_mut() {
+        if *pos == 0 {
+            if let Some(&v) = inc[e].iter().find(|&&v| highest(v) && assign[v].is_none()) {
+                assign[v] = Some(e);
+                for (l, &v) in via.iter().enumerate().rev() {
+                    assign[v] = Some(stack[l].0);
+                }
+                return (true, Vec::new(), Vec::new());
+            }
+        }
+        let mut next = None;
+        while *pos < inc[e].len() {
+            let v = inc[e][*pos];
+            *pos += 1;
+            if highest(v) && vseen.insert(v) {
+                next = Some(v);
+                break;
+            }
+        }
+        match next {
+            Some(v) => {
+                vcol.push(v);
+                if let Some(e2) = assign[v] {
+                    ecol.push(e2);
+                    via.push(v);
+                    stack.push((e2, 0));
+                }
+            }
+            None => {
+                stack.pop();
+                via.pop();
+            }
+        }
+    }
+    vcol.sort_unstable();
+    ecol.sort_unstable();
+    ecol.dedup();
+    (false, vcol, ecol)
+}
+
+/// Chooses, for the differentiated equations `rows`, as many derivatives among `cand` as there
+/// are rows, such that rows and chosen derivatives match; preferred first: a constant nonzero
+/// coefficient, then no user-given start value on the variable, then the larger coefficient.
+fn select_dummies(
+    rows: &[usize],
+    cand: &[usize],
+    residual: &[Expr],
+    with_initial: &[bool],
+    dae: &Dae,
+) -> Option<Vec<(usize, String)>> {
+    struct Scored {
+        var: usize,
+        constant: bool,
+        free: bool,
+        magnitude: f64,
+        coefs: Vec<(usize, Expr)>,
+    }
+    let mut scored: Vec<Scored> = cand
+        .iter()
+        .map(|&v| {
+            let coefs: Vec<(usize, Expr)> = rows
+                .iter()
+                .map(|&r| (r, sym::diff(&residual[r], Wrt::Var(v))))
+                .filter(|(_, d)| sym::as_num(d) != Some(0.0))
+                .collect();
+            let constant = !coefs.is_empty() && coefs.iter().all(|(_, d)| sym::as_num(d).is_some());
+            let magnitude = coefs
+                .iter()
+                .filter_map(|(_, d)| sym::as_num(d))
+                .fold(0.0f64, |a, b| a.max(b.abs()));
+            let base = dae.variables[v].der_of.unwrap_or(v);
+            Scored {
+                var: v,
+                constant,
+                free: !with_initial.get(base).copied().unwrap_or(false),
+                magnitude,
+                coefs,
+            }
+        })
+        .collect();
+    scored.sort_by(|a, b| {
+        b.constant
+            .cmp(&a.constant)
+            .then(b.free.cmp(&a.free))
+            .then(b.magnitude.total_cmp(&a.magnitude))
+            .then(a.var.cmp(&b.var))
+    });
+    // Greedy over the matroid of matchable column sets: keep a column when an augmenting path
+    // from it reaches a free row.
+    let row_pos: BTreeMap<usize, usize> = rows.iter().enumerate().map(|(i, &r)| (r, i)).collect();
+    let col_rows: Vec<Vec<usize>> = scored
+        .iter()
+        .map(|s| {
+            s.coefs
+                .iter()
+                .filter_map(|(r, _)| row_pos.get(r).copied())
+                .collect()
+        })
+        .collect();
+    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.len()];
+    let mut row_of_col: Vec<Option<usize>> = vec![None; scored.len()];
+    let mut chosen = Vec::new();
+    let mut visited = vec![usize::MAX; rows.len()];
+    for c in 0..scored.len() {
+        if chosen.len() == rows.len() {
+            break;
+        }
+        if graph::augment(
+            c,
+            &col_rows,
+            &mut col_of_row,
+            &mut row_of_col,
+            &mut visited,
+            c,
+        ) {
+            chosen.push(c);
+        }
+    }
+    if chosen.len() < rows.len() {
+        return None;
+    }
+    let name = |v: usize| dae.variables[v].name.clone();
+    let mut out = Vec::new();
+    for &c in &chosen {
+        let s = &scored[c];
+        let r = row_of_col[c].map(|i| rows[i]).unwrap_or(rows[0]);
+        let coef = s
+            .coefs
+            .iter()
+            .find(|(row, _)| *row == r)
+            .map(|(_, d)| dae.show(d))
+            .unwrap_or_default();
+        let others: Vec<String> = scored
+            .iter()
+            .enumerate()
+            .filter(|(i, o)| !chosen.contains(i) && o.coefs.iter().any(|(row, _)| *row == r))
+            .map(|(_, o)| {
+                let d = o
+                    .coefs
+                    .iter()
+                    .find(|(row, _)| *row == r)
+                    .map(|(_, d)| dae.show(d))
+                    .unwrap_or_default();
+                format!("{} (coefficient {d})", name(o.var))
+            })
+            .collect();
+        let mut reason = format!(
+            "{} is solved from {} (coefficient {coef}{})",
+            name(s.var),
+            dae.describe_origin(&dae.equations[r].origin),
+            if s.constant {
+                ", a nonzero constant"
+            } else {
+                ""
+            }
+        );
+        if !others.is_empty() {
+            reason.push_str(&format!(
+                "; kept as states: the variables behind {}",
+                others.join(", ")
+            ));
+        }
+        out.push((s.var, reason));
+    }
+    out.sort_by_key(|o| o.0);
+    Some(out)
+}
