@@ -14,6 +14,7 @@ build: deps
 
 demo: build
 	./target/release/bondsim check $(MODEL)
+	./target/release/bondsim run $(MODEL)
 
 # Release build: the solver reference runs are slow unoptimised.
 test: deps

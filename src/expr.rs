@@ -684,14 +684,11 @@ impl Parser {
         let mut factor = 1.0;
         let mut dim = Dim::NONE;
         let mut dividing = false;
-        loop {
-            let Some(Token {
-                kind: Tok::Ident(sym),
-                ..
-            }) = self.tokens.get(self.pos).cloned()
-            else {
-                break;
-            };
+        while let Some(Token {
+            kind: Tok::Ident(sym),
+            ..
+        }) = self.tokens.get(self.pos).cloned()
+        {
             let unit = lookup_unit(&sym).expect("checked by is_unit_at");
             self.pos += 1;
             let mut power = 1i32;

@@ -113,7 +113,15 @@ pub const VARIANT_KEYS: &[&str] = &["remove", "add", "set", "description"];
 /// Analysis types and the settings each accepts (besides `name`, `type`, `outputs`).
 pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[(
     "transient",
-    &["start", "stop", "step", "rtol", "atol", "max_step"],
+    &[
+        "start",
+        "stop",
+        "step",
+        "rtol",
+        "atol",
+        "max_step",
+        "error_test",
+    ],
 )];
 
 /// Reads a model; shape errors go to `report`. Returns None only when the text is not JSON at all.

@@ -174,6 +174,8 @@ pub struct Analysis {
     pub rtol: Option<f64>,
     pub atol: Option<f64>,
     pub max_step: Option<f64>,
+    /// `"error_test": "all"`: algebraic unknowns join IDA's local error test (default: states).
+    pub error_test_all: bool,
     /// (dotted name, component index, variable) of each output.
     pub outputs: Vec<(String, usize, String)>,
     pub loc: Location,
@@ -559,6 +561,9 @@ impl Validator<'_> {
     }
 
     /// Reports unknown names (and references or `t` where they are not allowed). True when all known.
+    // Collapsing the inner `if`s into guards would let `t` and references fall through to the
+    // unknown-name arm.
+    #[allow(clippy::collapsible_match)]
     fn names_known(
         &mut self,
         e: &Expr,
@@ -1621,6 +1626,27 @@ impl Validator<'_> {
             let mut ok = [start, stop, step, rtol, atol, max_step]
                 .iter()
                 .all(Option::is_some);
+            let mut error_test_all = false;
+            if let Some(p) = a.settings.iter().find(|p| p.name.value == "error_test") {
+                match &p.value.value {
+                    ValueSrc::Text(t) if t == "states" => {}
+                    ValueSrc::Text(t) if t == "all" => error_test_all = true,
+                    _ => {
+                        ok = false;
+                        self.push(
+                            Diagnostic::error(
+                                Code::BadAnalysis,
+                                format!(
+                                    "`error_test` of analysis `{}` must be \"states\" or \"all\"",
+                                    a.name.value
+                                ),
+                            )
+                            .at_loc(&p.value.loc)
+                            .help("\"states\" (the default) tests only the states' local errors; \"all\" also the algebraic unknowns'"),
+                        );
+                    }
+                }
+            }
             let start = start.flatten().unwrap_or(0.0);
             let (stop, step) = (stop.flatten(), step.flatten());
             for (key, v) in [("stop", stop), ("step", step)] {
@@ -1704,6 +1730,7 @@ impl Validator<'_> {
                     rtol: rtol.flatten(),
                     atol: atol.flatten(),
                     max_step: max_step.flatten(),
+                    error_test_all,
                     outputs,
                     loc: a.loc.clone(),
                 });

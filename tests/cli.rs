@@ -72,3 +72,80 @@ fn schema_is_json_and_docs_are_markdown() {
     assert_eq!(code, 0);
     assert!(stdout.starts_with("# Components"));
 }
+
+#[test]
+fn run_prints_a_table_writes_csv_and_reports_json_with_measures() {
+    let dir = std::env::temp_dir().join(format!("bondsim-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("rc.csv");
+    let (code, stdout, stderr) =
+        bondsim(&["run", "models/rc.json", "--csv", csv.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("C1.v") && stdout.contains("steps"),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,C1.v,R1.i,source.power"));
+    assert_eq!(lines.count(), 201, "0 to 10 ms every 0.05 ms");
+
+    let (code, stdout, _) = bondsim(&[
+        "run",
+        "models/clipper.json",
+        "--variant",
+        "no_springs",
+        "--set",
+        "V=5.0 V",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(v["measures"].is_object());
+    assert_eq!(v["variant"], "no_springs");
+    assert_eq!(v["set"]["V"], "5.0 V");
+    assert!(v["stats"]["steps"].as_i64().unwrap() > 100);
+    assert!(v["outputs"]["supply.power"]["mean"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn run_usage_and_model_mistakes_have_clear_exits() {
+    let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--analysis", "nope"]);
+    assert_eq!(code, 2);
+    assert!(stderr.contains("`charge`"), "{stderr}");
+    let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "Q=3"]);
+    assert_eq!(code, 1);
+    assert!(
+        stderr.contains("no top-level parameter `Q`") && stderr.contains("`R`"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "R"]);
+    assert_eq!(code, 2, "{stderr}");
+    let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--variant", "x"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("no variant `x`"), "{stderr}");
+    let (code, _, stderr) = bondsim(&["run", "tests/bad/E501-over-determined.json"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("error[E501]"), "{stderr}");
+}
+
+#[test]
+fn equations_shows_where_the_derivative_causality_went() {
+    let (code, stdout, _) = bondsim(&["equations", "models/clipper.json", "--reduced"]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("Pantelides: 1 equation differentiated"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("der(v(cut))")
+            && stdout.contains("states (4): w(rotor), motor.i, yoke.angle, springs.f"),
+        "{stdout}"
+    );
+    let (code, stdout, _) = bondsim(&["equations", "models/rlc.json"]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("node mid: through values sum to zero"),
+        "{stdout}"
+    );
+}

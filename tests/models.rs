@@ -87,6 +87,27 @@ fn components_md_is_generated_from_the_registry() {
 }
 
 #[test]
+fn errors_md_lists_every_code() {
+    let committed = std::fs::read_to_string("docs/errors.md").unwrap_or_default();
+    let generated = bondsim::docs::errors_md();
+    if std::env::var_os("BONDSIM_BLESS").is_some() {
+        std::fs::write("docs/errors.md", &generated).unwrap();
+        return;
+    }
+    assert!(
+        committed == generated,
+        "docs/errors.md is stale: run `make docs` (or BONDSIM_BLESS=1 cargo test)"
+    );
+    for code in bondsim::diagnostics::Code::ALL {
+        assert!(
+            committed.contains(code.id()),
+            "{} is not documented",
+            code.id()
+        );
+    }
+}
+
+#[test]
 fn the_schema_names_every_component_type_and_parameter() {
     let schema = bondsim::schema::schema();
     let text = serde_json::to_string(&schema).unwrap();

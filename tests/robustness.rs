@@ -104,3 +104,52 @@ proptest! {
         let _ = bondsim::expr::parse(&s).map(|e| e.eval(&mut |_| Some(1.0)));
     }
 }
+
+/// Runs every shipped model with each top-level parameter pushed to extremes: the run may be
+/// refused (a value out of bounds) or fail (the solver gives up), but it never panics and a
+/// failure always says when.
+#[test]
+fn extreme_parameter_values_never_panic_a_run() {
+    use bondsim::analysis::transient::{self, Settings};
+    let mut paths: Vec<_> = std::fs::read_dir("models")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    let mut runs = 0;
+    for path in paths {
+        let source = std::fs::read_to_string(&path).unwrap();
+        let Some(base) = bondsim::check_source(&source).base else {
+            continue;
+        };
+        for p in &base.parameters {
+            for value in ["0", "-1", "1e12", "1e-12", "1e300"] {
+                let sets = vec![(p.name.clone(), value.to_string())];
+                let c = bondsim::compile_source(&source, None, &sets);
+                let Some(prepared) = c.prepared else {
+                    assert!(
+                        c.report.has_errors(),
+                        "{}: refused without an error",
+                        path.display()
+                    );
+                    continue;
+                };
+                let mut s = Settings::of(&prepared.model.analyses[0]);
+                s.stop = s.start + (s.stop - s.start).min(20.0 * s.step);
+                let outputs: Vec<String> = prepared.model.analyses[0]
+                    .outputs
+                    .iter()
+                    .map(|o| o.0.clone())
+                    .collect();
+                if let Ok(o) = transient::run(&prepared, &s, &outputs, &[], &mut |_| {}) {
+                    if let Some(f) = &o.failure {
+                        assert!(f.to_string().contains("t ="), "{f}");
+                    }
+                    runs += 1;
+                }
+            }
+        }
+    }
+    assert!(runs > 50, "only {runs} runs");
+}

@@ -102,7 +102,7 @@ impl Prepared {
                             comp.name
                         ),
                     )
-                    .at_loc(&comp.name_loc)
+                    .at_loc(start_value_loc(comp))
                     .help("remove the start value, or give it to a state the constraint drives (run `bondsim equations --reduced` to see the states)"),
                 );
                 continue;
@@ -150,4 +150,14 @@ impl Prepared {
         }
         StartPoint { y, yp, warnings }
     }
+}
+
+/// Where a component's start value is written: its first given `*0` parameter (`v0`, `x0`,
+/// `angle0`), else its name.
+fn start_value_loc(c: &crate::validate::Component) -> &crate::diagnostics::Location {
+    c.params
+        .iter()
+        .filter(|p| !p.defaulted && p.name.ends_with('0'))
+        .find_map(|p| p.loc.as_ref())
+        .unwrap_or(&c.name_loc)
 }

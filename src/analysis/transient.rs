@@ -23,6 +23,10 @@ pub struct Settings {
     pub rtol: f64,
     pub atol: f64,
     pub max_step: Option<f64>,
+    /// Algebraic unknowns in IDA's local error test too (default: only the states; outputs are
+    /// recomputed from the states at consistent points, and friction switches in algebraic
+    /// unknowns would otherwise dictate the step size).
+    pub error_test_all: bool,
 }
 
 pub const DEFAULT_RTOL: f64 = 1e-6;
@@ -37,6 +41,7 @@ impl Settings {
             rtol: a.rtol.unwrap_or(DEFAULT_RTOL),
             atol: a.atol.unwrap_or(DEFAULT_ATOL),
             max_step: a.max_step,
+            error_test_all: a.error_test_all,
         }
     }
 }
@@ -49,6 +54,8 @@ pub struct Failure {
     pub last_good: f64,
     /// The equation whose residual was first non-finite, and when.
     pub nonfinite: Option<(f64, String)>,
+    /// The unknown with the largest local error estimate when IDA gave up.
+    pub limiting: Option<String>,
 }
 
 impl std::fmt::Display for Failure {
@@ -76,6 +83,26 @@ pub struct Outcome {
     pub failure: Option<Failure>,
     /// Samples whose consistent point could not be refined (IDA's interpolated values used).
     pub unrefined_samples: usize,
+    /// Restarts where a non-smooth function (abs, min, max...) changed branch.
+    pub mode_switches: usize,
+}
+
+/// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
+/// solved by the projection (robust at sharp friction switches), IDACalcIC only if that fails.
+fn restart(
+    ida: &mut Ida<CompiledDae>,
+    t: f64,
+    mut y: Vec<f64>,
+    mut yp: Vec<f64>,
+    tout1: f64,
+) -> Result<(), IdaError> {
+    let projected = ida.system().project(t, &mut y, &mut yp).is_some();
+    ida.reinit(t, &y, &yp)?;
+    if projected {
+        Ok(())
+    } else {
+        ida.calc_ic(tout1)
+    }
 }
 
 /// Projection costs n^3 per sample; beyond this size samples use IDA's interpolated values.
@@ -103,11 +130,26 @@ pub fn run(
     let (mut y, mut yp) = (start.y, start.yp);
     let t0 = s.start;
     let mut unrefined = 0;
+    // Branches of abs/sign/min/max from the start point, made consistent, then checked again.
+    system.init_modes(t0, &y, &yp);
     if system.project(t0, &mut y, &mut yp).is_none() {
         unrefined += 1;
     }
+    system.init_modes(t0, &y, &yp);
+    let _ = system.project(t0, &mut y, &mut yp);
+    let modes = system.mode_count();
     let mut opts = Options::new(n, s.rtol, s.atol);
     opts.max_step = s.max_step;
+    opts.suppress_algebraic = !s.error_test_all;
+    // Angles wind up to thousands of radians; their error is measured against one radian.
+    opts.scale = r
+        .y_vars
+        .iter()
+        .zip(&r.differential)
+        .map(|(&k, &state)| {
+            (state && r.dae.variables[k].dim == Some(crate::units::Dim::NONE)).then_some(1.0)
+        })
+        .collect();
     let first_out = (t0 + s.step).min(s.stop);
     let mut ida =
         Ida::new(system, t0, &y, &yp, &r.differential, &opts, true).map_err(|e| e.to_string())?;
@@ -125,18 +167,24 @@ pub fn run(
         events: Vec::new(),
         failure: None,
         unrefined_samples: 0,
+        mode_switches: 0,
     };
     let fail = |ida: &mut Ida<CompiledDae>, error: IdaError, outcome: &mut Outcome| {
         let nonfinite = ida
             .system()
             .nonfinite
             .map(|(t, row)| (t, describe_row(row)));
+        let limiting = ida
+            .worst_local_error()
+            .and_then(|i| r.y_vars.get(i))
+            .map(|&k| r.dae.variables[k].name.clone());
         outcome.failure = Some(Failure {
             error,
             last_good: outcome.times.last().copied().unwrap_or(t0),
             nonfinite,
+            limiting,
         });
-        outcome.stats = ida.stats();
+        outcome.stats = outcome.stats.plus(&ida.stats());
     };
     if let Err(e) = ida.calc_ic(first_out) {
         fail(&mut ida, e, &mut outcome);
@@ -167,6 +215,7 @@ pub fn run(
         .filter(|&b| b > t0 && b <= s.stop)
         .collect();
     let mut next_bp = 0;
+    let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
     let steps = ((s.stop - t0) / s.step).round().max(1.0) as usize;
     let mut t = t0;
     for k in 1..=steps {
@@ -191,9 +240,43 @@ pub fn run(
                 t = t.max(tout);
             }
             if reached.root {
+                let mut switched = false;
                 for (i, dir) in ida.root_info().into_iter().enumerate() {
-                    if dir != 0 {
-                        outcome.events.push((t, i, dir));
+                    if dir == 0 {
+                        continue;
+                    }
+                    if i < modes {
+                        ida.system().set_mode(i, dir);
+                        switched = true;
+                    } else {
+                        outcome.events.push((t, i - modes, dir));
+                    }
+                }
+                if switched {
+                    outcome.mode_switches += 1;
+                    burst = if t - last_switch < 1e-12 * (1.0 + t.abs()) {
+                        burst + 1
+                    } else {
+                        0
+                    };
+                    last_switch = t;
+                    if burst > 100 {
+                        let e = IdaError::Failed {
+                            flag: "chattering".into(),
+                            meaning: "a non-smooth function (abs, sign, min, max) keeps switching at the same instant",
+                            t,
+                            h: 0.0,
+                        };
+                        fail(&mut ida, e, &mut outcome);
+                        return Ok(outcome);
+                    }
+                    // Restart on the new branch: fresh algebraic values and derivatives.
+                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                    outcome.stats = outcome.stats.plus(&ida.stats());
+                    let restarted = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step));
+                    if let Err(e) = restarted {
+                        fail(&mut ida, e, &mut outcome);
+                        return Ok(outcome);
                     }
                 }
                 continue;
@@ -204,7 +287,9 @@ pub fn run(
                     // The input jumps here: restart from the states with fresh algebraic values.
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                     let next = (b + s.step).min(s.stop.max(b + s.step));
-                    let restarted = ida.reinit(b, &y, &yp).and_then(|_| ida.calc_ic(next));
+                    ida.system().init_modes(b, &y, &yp);
+                    outcome.stats = outcome.stats.plus(&ida.stats());
+                    let restarted = restart(&mut ida, b, y, yp, next);
                     if let Err(e) = restarted {
                         fail(&mut ida, e, &mut outcome);
                         return Ok(outcome);
@@ -213,9 +298,20 @@ pub fn run(
                 }
             }
         }
+        // A branch that disagrees with its argument (a crossing the root finder missed, or a
+        // function that started at its kink) is corrected before the sample is taken.
+        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+        if ida.system().check_modes(tout, &y, &yp) {
+            outcome.mode_switches += 1;
+            outcome.stats = outcome.stats.plus(&ida.stats());
+            if let Err(e) = restart(&mut ida, tout, y, yp, tout + s.step) {
+                fail(&mut ida, e, &mut outcome);
+                return Ok(outcome);
+            }
+        }
         sample(&mut ida, tout, &mut outcome);
         progress(tout);
     }
-    outcome.stats = ida.stats();
+    outcome.stats = outcome.stats.plus(&ida.stats());
     Ok(outcome)
 }

@@ -123,7 +123,8 @@ impl Dae {
 
     /// An expression with variable names in place of indices, for people.
     pub fn show(&self, e: &Expr) -> String {
-        sym::map_vars(e, &mut |k| {
+        let rounded = round_numbers(e);
+        sym::map_vars(&rounded, &mut |k| {
             Expr::Name(
                 self.variables
                     .get(k)
@@ -164,6 +165,26 @@ impl Dae {
                 .and_then(|eq| self.origin_component(&eq.origin)),
             _ => None,
         }
+    }
+}
+
+/// Numbers to 12 significant digits, so unit conversions read as written (45 uH, not
+/// 4.4999999999999996e-5).
+fn round_numbers(e: &Expr) -> Expr {
+    match e {
+        Expr::Num { value, dim } => {
+            let r = format!("{value:.11e}").parse::<f64>().unwrap_or(*value);
+            Expr::Num {
+                value: r,
+                dim: *dim,
+            }
+        }
+        Expr::Neg(a) => Expr::Neg(Box::new(round_numbers(a))),
+        Expr::Bin(op, a, b) => {
+            Expr::Bin(*op, Box::new(round_numbers(a)), Box::new(round_numbers(b)))
+        }
+        Expr::Call(f, args) => Expr::Call(*f, args.iter().map(round_numbers).collect()),
+        other => other.clone(),
     }
 }
 

@@ -8,6 +8,9 @@
 //! `sign`) have derivative 0, `abs` has `sign`. Variables are `Expr::Var(k)`; `Expr::Der` must
 //! already have been replaced by derivative variables (the equations stage does that).
 
+// Guards such as `if x == 0.0` read as the algebra they state (and match -0.0 too).
+#![allow(clippy::redundant_guards)]
+
 use crate::expr::{BinOp, Expr, Func};
 
 pub fn num(v: f64) -> Expr {

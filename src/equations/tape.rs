@@ -32,6 +32,32 @@ enum Op {
     PowI(usize, i32),
     Pow(usize, usize),
     Call(Func, usize, usize),
+    /// A non-smooth function of the unknowns, evaluated on the branch its mode holds (see
+    /// [`ModeTable`]): abs = s*x, sign = s, step = (s > 0), min/max pick by s.
+    Locked(Func, usize, usize, usize),
+}
+
+/// The non-smooth functions of the unknowns (`abs(yoke.fx)`), each with the argument whose sign
+/// selects its branch. Between events every tape evaluates them on a fixed branch, so the
+/// residual stays smooth while IDA steps; the argument is an event function, and when it
+/// crosses zero the analysis flips the mode and restarts IDA there (Modelica's discontinuity
+/// locking). Functions of time alone are left alone: waveform breakpoints handle them.
+#[derive(Clone, Debug, Default)]
+pub struct ModeTable {
+    /// The sign-deciding argument of each mode (for min/max: a - b).
+    pub arguments: Vec<Expr>,
+}
+
+impl ModeTable {
+    fn index_of(&mut self, arg: &Expr) -> usize {
+        match self.arguments.iter().position(|a| a == arg) {
+            Some(i) => i,
+            None => {
+                self.arguments.push(arg.clone());
+                self.arguments.len() - 1
+            }
+        }
+    }
 }
 
 /// Hashable form of an op, for sharing common subexpressions (the f64 by its bits).
@@ -55,6 +81,13 @@ struct Compiler<'a> {
     ops: Vec<Op>,
     seen: HashMap<Key, usize>,
     slot: &'a dyn Fn(usize) -> Slot,
+    modes: Option<&'a mut ModeTable>,
+}
+
+fn depends_on_unknowns(e: &Expr) -> bool {
+    let mut any = false;
+    super::symbolic::visit_vars(e, &mut |_| any = true);
+    any
 }
 
 impl Compiler<'_> {
@@ -72,6 +105,7 @@ impl Compiler<'_> {
             Op::PowI(a, n) => Key::Un(5, a, 0, n),
             Op::Pow(a, b) => Key::Un(6, a, b, 0),
             Op::Call(f, a, b) => Key::Un(7 + f as u8, a, b, 0),
+            Op::Locked(f, m, a, b) => Key::Un(100 + f as u8, a, b, m as i32),
         };
         if let Some(&r) = self.seen.get(&key) {
             return r;
@@ -111,6 +145,33 @@ impl Compiler<'_> {
                     BinOp::Pow => Op::Pow(a, b),
                 })
             }
+            Expr::Call(f, args)
+                if self.modes.is_some()
+                    && matches!(
+                        f,
+                        Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
+                    )
+                    && args.iter().any(depends_on_unknowns) =>
+            {
+                let first = args.first().cloned().unwrap_or_else(|| Expr::num(0.0));
+                let decider = match (f, args.get(1)) {
+                    (Func::Min | Func::Max, Some(b)) => super::symbolic::sub(first, b.clone()),
+                    _ => first,
+                };
+                let mode = match self.modes.as_deref_mut() {
+                    Some(table) => table.index_of(&decider),
+                    None => 0,
+                };
+                let a = match args.first() {
+                    Some(a) => self.expr(a)?,
+                    None => return Err(format!("{} without an argument", f.name())),
+                };
+                let b = match args.get(1) {
+                    Some(b) => self.expr(b)?,
+                    None => a,
+                };
+                self.push(Op::Locked(*f, mode, a, b))
+            }
             Expr::Call(f, args) => {
                 let a = match args.first() {
                     Some(a) => self.expr(a)?,
@@ -129,11 +190,30 @@ impl Compiler<'_> {
 }
 
 impl Tape {
+    /// Compiles with every function evaluated as written (no modes).
     pub fn compile(exprs: &[Expr], slot: &dyn Fn(usize) -> Slot) -> Result<Tape, String> {
+        Tape::build(exprs, slot, None)
+    }
+
+    /// Compiles with the non-smooth functions of the unknowns locked to modes of `modes`.
+    pub fn compile_locked(
+        exprs: &[Expr],
+        slot: &dyn Fn(usize) -> Slot,
+        modes: &mut ModeTable,
+    ) -> Result<Tape, String> {
+        Tape::build(exprs, slot, Some(modes))
+    }
+
+    fn build(
+        exprs: &[Expr],
+        slot: &dyn Fn(usize) -> Slot,
+        modes: Option<&mut ModeTable>,
+    ) -> Result<Tape, String> {
         let mut c = Compiler {
             ops: Vec::new(),
             seen: HashMap::new(),
             slot,
+            modes,
         };
         let mut outputs = Vec::with_capacity(exprs.len());
         for e in exprs {
@@ -160,6 +240,12 @@ impl Tape {
 
     /// Evaluates every expression; `out` has one entry per compiled expression.
     pub fn eval(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
+        self.eval_in_modes(t, y, yp, &[], out)
+    }
+
+    /// Evaluates with the locked functions on the branches `modes` gives (+1 or -1 each; a mode
+    /// that is 0, or out of range, evaluates the function as written).
+    pub fn eval_in_modes(&mut self, t: f64, y: &[f64], yp: &[f64], modes: &[f64], out: &mut [f64]) {
         let r = &mut self.regs;
         for (k, op) in self.ops.iter().enumerate() {
             let v = match *op {
@@ -175,6 +261,35 @@ impl Tape {
                 Op::PowI(a, n) => r[a].powi(n),
                 Op::Pow(a, b) => r[a].powf(r[b]),
                 Op::Call(f, a, b) => f.apply(r[a], r[b]),
+                Op::Locked(f, m, a, b) => match modes.get(m) {
+                    Some(&s) if s != 0.0 => match f {
+                        Func::Abs => s * r[a],
+                        Func::Sign => s,
+                        Func::Step => {
+                            if s > 0.0 {
+                                1.0
+                            } else {
+                                0.0
+                            }
+                        }
+                        Func::Min => {
+                            if s > 0.0 {
+                                r[b]
+                            } else {
+                                r[a]
+                            }
+                        }
+                        Func::Max => {
+                            if s > 0.0 {
+                                r[a]
+                            } else {
+                                r[b]
+                            }
+                        }
+                        _ => f.apply(r[a], r[b]),
+                    },
+                    _ => f.apply(r[a], r[b]),
+                },
             };
             r[k] = v;
         }
@@ -216,6 +331,27 @@ mod tests {
             .filter(|o| matches!(o, Op::Call(Func::Sin, ..)))
             .count();
         assert_eq!(sins, 1);
+    }
+
+    #[test]
+    fn locked_functions_follow_their_mode_not_their_argument() {
+        // abs(x0) and max(x0, 1) share nothing but the variable; each gets a mode.
+        let e = parse("abs(x) + max(x, 1)")
+            .unwrap()
+            .substitute(&mut |n| match n {
+                Expr::Name(s) if s == "x" => Some(Expr::Var(0)),
+                _ => None,
+            });
+        let mut modes = ModeTable::default();
+        let mut tape = Tape::compile_locked(&[e], &|_| Slot::Y(0), &mut modes).unwrap();
+        assert_eq!(modes.arguments.len(), 2);
+        let mut out = [0.0];
+        // On the branches x > 0 and x > 1, evaluated at x = -2: the smooth continuations.
+        tape.eval_in_modes(0.0, &[-2.0], &[], &[1.0, 1.0], &mut out);
+        assert_eq!(out[0], -2.0 + -2.0);
+        // Free modes (0) evaluate as written.
+        tape.eval_in_modes(0.0, &[-2.0], &[], &[0.0, 0.0], &mut out);
+        assert_eq!(out[0], 2.0 + 1.0);
     }
 
     #[test]

@@ -42,10 +42,50 @@ pub struct Reached {
     pub root: bool,
 }
 
+impl Stats {
+    /// The sum of two runs' counts (IDAReInit restarts IDA's counters).
+    pub fn plus(&self, o: &Stats) -> Stats {
+        Stats {
+            steps: self.steps + o.steps,
+            residual_evals: self.residual_evals + o.residual_evals,
+            jacobian_evals: self.jacobian_evals + o.jacobian_evals,
+            nonlinear_iters: self.nonlinear_iters + o.nonlinear_iters,
+            error_test_fails: self.error_test_fails + o.error_test_fails,
+            nonlinear_conv_fails: self.nonlinear_conv_fails + o.nonlinear_conv_fails,
+            linear_setups: self.linear_setups + o.linear_setups,
+        }
+    }
+}
+
 struct Callback<S: Dae> {
     system: S,
     n: usize,
     panic: Option<Box<dyn Any + Send>>,
+    /// rtol, atol and the fixed scales of the error weights (see `Options::scale`).
+    rtol: f64,
+    atol: Vec<f64>,
+    scale: Vec<Option<f64>>,
+}
+
+extern "C" fn weights_cb<S: Dae>(y: sys::N_Vector, ewt: sys::N_Vector, data: *mut c_void) -> c_int {
+    // SAFETY: as in residual_cb; `y` and `ewt` are serial vectors of length n.
+    let cb = unsafe { &mut *(data as *mut Callback<S>) };
+    let n = cb.n;
+    let (y, w) = unsafe {
+        (
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n),
+            std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ewt), n),
+        )
+    };
+    for i in 0..n {
+        let size = cb.scale[i].unwrap_or(y[i].abs());
+        let d = cb.rtol * size + cb.atol[i];
+        if d.is_nan() || d <= 0.0 {
+            return -1;
+        }
+        w[i] = 1.0 / d;
+    }
+    0
 }
 
 /// An IDA integrator over a dense matrix with SUNDIALS' dense LU.
@@ -225,10 +265,15 @@ impl<S: Dae> Ida<S> {
         if n == 0 {
             return Err(IdaError::Setup("the system has no unknowns".into()));
         }
+        let mut scale = opts.scale.clone();
+        scale.resize(n, None);
         let callback = Box::new(Callback {
             system,
             n,
             panic: None,
+            rtol: opts.rtol,
+            atol: opts.atol.clone(),
+            scale,
         });
         let mut ida = Ida {
             ctx: std::ptr::null_mut(),
@@ -282,7 +327,17 @@ impl<S: Dae> Ida<S> {
                     &mut rc,
                     sys::IDAInit(ida.mem, Some(residual_cb::<S>), t0, ida.y, ida.yp),
                 );
-                step(&mut rc, sys::IDASVtolerances(ida.mem, opts.rtol, atol));
+                if opts.scale.iter().any(Option::is_some) {
+                    step(
+                        &mut rc,
+                        sys::IDAWFtolerances(ida.mem, Some(weights_cb::<S>)),
+                    );
+                } else {
+                    step(&mut rc, sys::IDASVtolerances(ida.mem, opts.rtol, atol));
+                }
+                if opts.suppress_algebraic {
+                    step(&mut rc, sys::IDASetSuppressAlg(ida.mem, 1));
+                }
                 step(
                     &mut rc,
                     sys::IDASetUserData(
@@ -323,6 +378,11 @@ impl<S: Dae> Ida<S> {
             let roots = ida.callback.system.root_count();
             if rc == 0 && roots > 0 {
                 rc = sys::IDARootInit(ida.mem, roots as c_int, Some(root_cb::<S>));
+                // An event function that stays zero (a friction force in a model at rest) is
+                // expected; SUNDIALS would otherwise print a warning.
+                if rc == 0 {
+                    rc = sys::IDASetNoInactiveRootWarn(ida.mem);
+                }
             }
             if rc != 0 {
                 return Err(IdaError::Setup(format!(
@@ -401,6 +461,8 @@ impl<S: Dae> Ida<S> {
             // SAFETY: valid handle; `info` has room for the m roots registered.
             unsafe { sys::IDAGetRootInfo(self.mem, info.as_mut_ptr()) };
         }
+        // c_int is i32 here, not on every target.
+        #[allow(clippy::unnecessary_cast)]
         info.into_iter().map(|x| x as i32).collect()
     }
 
@@ -429,6 +491,44 @@ impl<S: Dae> Ida<S> {
             t: tret,
             root: rc == sys::IDA_ROOT_RETURN as c_int,
         })
+    }
+
+    /// The unknown with the largest weighted local error estimate of the last step: after an
+    /// error-test failure, the variable that forced the step down.
+    pub fn worst_local_error(&self) -> Option<usize> {
+        let n = self.n;
+        // SAFETY: valid handle and context; the two vectors are created here, filled by IDA,
+        // read within bounds and destroyed before returning.
+        unsafe {
+            let ele = sys::N_VNew_Serial(n as i64, self.ctx);
+            let ewt = sys::N_VNew_Serial(n as i64, self.ctx);
+            if ele.is_null() || ewt.is_null() {
+                for v in [ele, ewt] {
+                    if !v.is_null() {
+                        sys::N_VDestroy(v);
+                    }
+                }
+                return None;
+            }
+            let ok = sys::IDAGetEstLocalErrors(self.mem, ele) == 0
+                && sys::IDAGetErrWeights(self.mem, ewt) == 0;
+            let mut worst = None;
+            if ok {
+                let e = std::slice::from_raw_parts(sys::N_VGetArrayPointer(ele), n);
+                let w = std::slice::from_raw_parts(sys::N_VGetArrayPointer(ewt), n);
+                let mut best = 0.0;
+                for i in 0..n {
+                    let v = (e[i] * w[i]).abs();
+                    if v > best {
+                        best = v;
+                        worst = Some(i);
+                    }
+                }
+            }
+            sys::N_VDestroy(ele);
+            sys::N_VDestroy(ewt);
+            worst
+        }
     }
 
     pub fn y(&self) -> &[f64] {

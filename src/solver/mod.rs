@@ -51,6 +51,11 @@ pub struct Options {
     pub atol: Vec<f64>,
     pub max_steps: i64,
     pub max_step: Option<f64>,
+    /// Per unknown, a fixed size that replaces |y| in the error weight `rtol*|y| + atol`: an
+    /// angle is accurate to rtol of a radian, not of the many radians it has turned.
+    pub scale: Vec<Option<f64>>,
+    /// Leave the algebraic unknowns out of the local error test (IDASetSuppressAlg).
+    pub suppress_algebraic: bool,
 }
 
 impl Options {
@@ -60,6 +65,8 @@ impl Options {
             atol: vec![atol; n],
             max_steps: 1_000_000,
             max_step: None,
+            scale: Vec::new(),
+            suppress_algebraic: false,
         }
     }
 }

@@ -8,9 +8,8 @@
 //! through-sums, to rounding rather than to the integration tolerance.
 
 use super::{Dae, Recoverable};
-use crate::equations::tape::{Slot, Tape};
+use crate::equations::tape::{ModeTable, Slot, Tape};
 use crate::structure::Reduced;
-use faer::linalg::solvers::Solve;
 
 pub struct CompiledDae {
     n: usize,
@@ -20,6 +19,9 @@ pub struct CompiledDae {
     layout: Vec<(usize, usize, Option<usize>, Option<usize>)>,
     jac_values: Vec<f64>,
     differential: Vec<bool>,
+    /// Branch of each non-smooth function (+1/-1), and the arguments that decide them.
+    modes: Vec<f64>,
+    mode_arguments: Tape,
     events: Tape,
     /// First non-finite residual: (time, row).
     pub nonfinite: Option<(f64, usize)>,
@@ -30,7 +32,8 @@ impl CompiledDae {
     /// Compiles the residuals, the Jacobian entries and the event functions (over the same slots).
     pub fn new(r: &Reduced, events: &[crate::expr::Expr]) -> Result<CompiledDae, String> {
         let slot = |k: usize| r.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
-        let residual = Tape::compile(&r.residuals, &slot)?;
+        let mut table = ModeTable::default();
+        let residual = Tape::compile_locked(&r.residuals, &slot, &mut table)?;
         let mut exprs = Vec::new();
         let mut layout = Vec::new();
         for e in &r.jacobian {
@@ -44,7 +47,8 @@ impl CompiledDae {
             });
             layout.push((e.row, e.col, dy, dyp));
         }
-        let jac = Tape::compile(&exprs, &slot)?;
+        let jac = Tape::compile_locked(&exprs, &slot, &mut table)?;
+        let mode_arguments = Tape::compile(&table.arguments, &slot)?;
         let events: Vec<_> = events.iter().map(|e| r.substitute_aliases(e)).collect();
         let events = Tape::compile(&events, &slot)?;
         let n = r.y_vars.len();
@@ -55,10 +59,67 @@ impl CompiledDae {
             jac,
             layout,
             differential: r.differential.clone(),
+            modes: vec![1.0; table.arguments.len()],
+            mode_arguments,
             events,
             nonfinite: None,
             projection: ProjectionBuffers::default(),
         })
+    }
+
+    /// Number of non-smooth functions locked to modes (their arguments come first among the
+    /// event functions).
+    pub fn mode_count(&self) -> usize {
+        self.modes.len()
+    }
+
+    /// Sets every mode from the sign of its argument at a point (a start or a restart). An
+    /// argument exactly at zero (a model at rest) leaves its function free, evaluated as
+    /// written, until [`CompiledDae::check_modes`] sees which way it went.
+    pub fn init_modes(&mut self, t: f64, y: &[f64], yp: &[f64]) {
+        let mut v = vec![0.0; self.modes.len()];
+        self.mode_arguments.eval(t, y, yp, &mut v);
+        for (m, x) in self.modes.iter_mut().zip(v) {
+            *m = if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Locks free modes whose argument has left zero, and corrects locked modes whose argument
+    /// has the other sign (a crossing the root finder could not see). True when a locked mode
+    /// changed: the integrator must restart.
+    pub fn check_modes(&mut self, t: f64, y: &[f64], yp: &[f64]) -> bool {
+        let mut v = vec![0.0; self.modes.len()];
+        self.mode_arguments.eval(t, y, yp, &mut v);
+        let mut changed = false;
+        for (m, x) in self.modes.iter_mut().zip(v) {
+            let sign = if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                continue;
+            };
+            if *m == 0.0 {
+                *m = sign;
+            } else if *m != sign {
+                *m = sign;
+                changed = true;
+            }
+        }
+        changed
+    }
+
+    /// After the argument of mode `i` crossed zero in direction `dir`.
+    pub fn set_mode(&mut self, i: usize, dir: i32) {
+        if let Some(m) = self.modes.get_mut(i) {
+            *m = if dir > 0 { 1.0 } else { -1.0 };
+        }
     }
 
     pub fn residual_ops(&self) -> usize {
@@ -70,7 +131,8 @@ impl CompiledDae {
 
     /// Fills `dy` and `dyp` (dense, column-major n*n) with the two parts of the Jacobian.
     fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        self.jac.eval(t, y, yp, &mut self.jac_values);
+        self.jac
+            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
         dy.fill(0.0);
         dyp.fill(0.0);
         let n = self.n;
@@ -89,46 +151,65 @@ impl CompiledDae {
     /// chord iteration stops contracting. Returns the final residual norm, or None when the
     /// iteration failed.
     pub fn project(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
+        self.projection.resize(self.n);
+        // The factorization of the previous sample usually still converges (a chord iteration);
+        // when it does not, start again from the same point with Newton proper.
+        if self.projection.lu.factored {
+            let (y0, yp0) = (y.to_vec(), yp.to_vec());
+            if let Some(norm) = self.newton(t, y, yp, false) {
+                return Some(norm);
+            }
+            y.copy_from_slice(&y0);
+            yp.copy_from_slice(&yp0);
+        }
+        self.newton(t, y, yp, true)
+    }
+
+    /// Newton on the consistent-point equations; `refactor`: a fresh Jacobian at every
+    /// iteration, otherwise the stored factorization, abandoned as soon as it fails to contract.
+    fn newton(&mut self, t: f64, y: &mut [f64], yp: &mut [f64], refactor: bool) -> Option<f64> {
         let n = self.n;
-        // Tiny systems: threads cost more than they save.
-        faer::set_global_parallelism(faer::Par::Seq);
         let mut p = std::mem::take(&mut self.projection);
-        p.resize(n);
-        let mut lu: Option<faer::linalg::solvers::PartialPivLu<f64>> = None;
-        let mut last_step = f64::INFINITY;
         let mut result = None;
-        let mut last_norm = f64::INFINITY;
-        for _ in 0..12 {
-            self.residual.eval(t, y, yp, &mut p.r);
+        let (mut last_norm, mut last_step) = (f64::INFINITY, f64::INFINITY);
+        for _it in 0..12 {
+            self.residual.eval_in_modes(t, y, yp, &self.modes, &mut p.r);
             let norm = p.r.iter().fold(0.0f64, |a, b| a.max(b.abs()));
             if !norm.is_finite() {
                 break;
             }
-            // Converged, or stalled at rounding level with a fresh Jacobian.
-            if norm == 0.0 || (norm > 0.5 * last_norm && lu.is_none() && last_step < 1e-8) {
-                result = Some(norm);
+            if norm == 0.0 {
+                result = Some(0.0);
+                break;
+            }
+            // A stale factorization must contract quickly to be worth keeping.
+            if norm > if refactor { 0.5 } else { 0.2 } * last_norm {
+                // Not contracting: at rounding level after tiny steps, or failing.
+                if last_step < 1e-8 {
+                    result = Some(norm.min(last_norm));
+                }
                 break;
             }
             last_norm = norm;
-            if lu.is_none() {
+            if refactor || !p.lu.factored {
                 self.jacobian_parts(t, y, yp, &mut p.dy, &mut p.dyp);
-                let a = faer::Mat::<f64>::from_fn(n, n, |i, j| {
-                    if self.differential[j] {
-                        p.dyp[j * n + i]
+                let (dy, dyp, differential) = (&p.dy, &p.dyp, &self.differential);
+                p.lu.factor(|i, j| {
+                    if differential[j] {
+                        dyp[j * n + i]
                     } else {
-                        p.dy[j * n + i]
+                        dy[j * n + i]
                     }
                 });
-                lu = Some(a.partial_piv_lu());
             }
-            let mut rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| -p.r[i]);
-            if let Some(lu) = &lu {
-                lu.solve_in_place(&mut rhs);
+            for i in 0..n {
+                p.rhs[(i, 0)] = -p.r[i];
             }
+            p.lu.solve(&mut p.rhs);
             let mut step = 0.0f64;
             let mut finite = true;
             for j in 0..n {
-                let d = rhs[(j, 0)];
+                let d = p.rhs[(j, 0)];
                 finite &= d.is_finite();
                 let z = if self.differential[j] {
                     &mut yp[j]
@@ -139,39 +220,122 @@ impl CompiledDae {
                 *z += d;
             }
             if !finite {
+                p.lu.factored = false;
                 break;
             }
-            if step < 1e-14 {
-                self.residual.eval(t, y, yp, &mut p.r);
+            last_step = step;
+            if step < 1e-11 {
+                self.residual.eval_in_modes(t, y, yp, &self.modes, &mut p.r);
                 result = Some(p.r.iter().fold(0.0f64, |a, b| a.max(b.abs())));
                 break;
             }
-            if step > 0.5 * last_step {
-                lu = None;
-            }
-            last_step = step;
         }
         self.projection = p;
         result
     }
 
     pub fn residual_into(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) {
-        self.residual.eval(t, y, yp, r);
+        self.residual.eval_in_modes(t, y, yp, &self.modes, r);
     }
 }
 
-#[derive(Default)]
 struct ProjectionBuffers {
+    lu: DenseLu,
+    rhs: faer::Mat<f64>,
     r: Vec<f64>,
     dy: Vec<f64>,
     dyp: Vec<f64>,
 }
 
+impl Default for ProjectionBuffers {
+    fn default() -> Self {
+        ProjectionBuffers {
+            lu: DenseLu::new(0),
+            rhs: faer::Mat::zeros(0, 1),
+            r: Vec::new(),
+            dy: Vec::new(),
+            dyp: Vec::new(),
+        }
+    }
+}
+
 impl ProjectionBuffers {
+    fn perm_len(&self) -> usize {
+        self.lu.perm.len()
+    }
     fn resize(&mut self, n: usize) {
+        if self.perm_len() != n {
+            self.lu = DenseLu::new(n);
+            self.rhs = faer::Mat::zeros(n, 1);
+        }
         self.r.resize(n, 0.0);
         self.dy.resize(n * n, 0.0);
         self.dyp.resize(n * n, 0.0);
+    }
+}
+
+/// faer's partial-pivoting LU with every buffer allocated once: the projection factors and
+/// solves thousands of tiny systems per run, where allocation would cost more than arithmetic.
+struct DenseLu {
+    lu: faer::Mat<f64>,
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+    scratch: faer::dyn_stack::MemBuffer,
+    factored: bool,
+}
+
+impl Default for DenseLu {
+    fn default() -> Self {
+        DenseLu::new(0)
+    }
+}
+
+impl DenseLu {
+    fn new(n: usize) -> DenseLu {
+        use faer::linalg::lu::partial_pivoting::{factor, solve};
+        let req =
+            factor::lu_in_place_scratch::<usize, f64>(n, n, faer::Par::Seq, Default::default()).or(
+                solve::solve_in_place_scratch::<usize, f64>(n, 1, faer::Par::Seq),
+            );
+        DenseLu {
+            lu: faer::Mat::zeros(n, n),
+            perm: vec![0; n],
+            perm_inv: vec![0; n],
+            scratch: faer::dyn_stack::MemBuffer::new(req),
+            factored: false,
+        }
+    }
+
+    fn factor(&mut self, a: impl Fn(usize, usize) -> f64) {
+        let n = self.perm.len();
+        for j in 0..n {
+            for i in 0..n {
+                self.lu[(i, j)] = a(i, j);
+            }
+        }
+        faer::linalg::lu::partial_pivoting::factor::lu_in_place(
+            self.lu.as_mut(),
+            &mut self.perm,
+            &mut self.perm_inv,
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut self.scratch),
+            Default::default(),
+        );
+        self.factored = true;
+    }
+
+    /// Solves in place; the in-place factor holds L (unit lower) and U (upper) together.
+    fn solve(&mut self, rhs: &mut faer::Mat<f64>) {
+        let n = self.perm.len();
+        let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
+        faer::linalg::lu::partial_pivoting::solve::solve_in_place(
+            self.lu.as_ref(),
+            self.lu.as_ref(),
+            perm,
+            rhs.as_mut(),
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut self.scratch),
+        );
     }
 }
 
@@ -186,7 +350,7 @@ impl Dae for CompiledDae {
         yp: &[f64],
         r: &mut [f64],
     ) -> Result<(), Recoverable> {
-        self.residual.eval(t, y, yp, r);
+        self.residual.eval_in_modes(t, y, yp, &self.modes, r);
         if let Some(row) = r.iter().position(|x| !x.is_finite()) {
             if self.nonfinite.is_none() {
                 self.nonfinite = Some((t, row));
@@ -203,7 +367,8 @@ impl Dae for CompiledDae {
         yp: &[f64],
         jac: &mut [f64],
     ) -> Option<Result<(), Recoverable>> {
-        self.jac.eval(t, y, yp, &mut self.jac_values);
+        self.jac
+            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
         jac.fill(0.0);
         let n = self.n;
         for &(row, col, a, b) in &self.layout {
@@ -223,9 +388,11 @@ impl Dae for CompiledDae {
         }
     }
     fn root_count(&self) -> usize {
-        self.events.len()
+        self.modes.len() + self.events.len()
     }
     fn roots(&mut self, t: f64, y: &[f64], yp: &[f64], g: &mut [f64]) {
-        self.events.eval(t, y, yp, g);
+        let m = self.modes.len();
+        self.mode_arguments.eval(t, y, yp, &mut g[..m]);
+        self.events.eval(t, y, yp, &mut g[m..]);
     }
 }

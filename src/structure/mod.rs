@@ -603,7 +603,11 @@ fn check_structure(
             .filter(|&c| seen_c[c])
             .map(|c| cols[c])
             .collect();
-        diags.push(singular_diagnostic(dae, m, &eqs, &vars, false));
+        let mut d = singular_diagnostic(dae, m, &eqs, &vars, false);
+        if !unmatched_rows.is_empty() {
+            d = d.help("this is the other side of the over-determination above: removing the extra constraint gives these unknowns their equation back");
+        }
+        diags.push(d);
     }
     Err(diags)
 }

@@ -2,6 +2,8 @@
 //!
 //! Contract: pure formatting, deterministic, no I/O. Files and plots arrive with later stages.
 
+pub mod equations;
+
 /// `0.003, "F"` -> `3 mF`; `1184, "N/m"` -> `1.184 kN/m`. Units that take no prefix (`1`, `rad/s`
 /// and compound units whose first symbol would read wrongly) print the number in plain form.
 pub fn format_si(value: f64, unit: &str) -> String {

@@ -1,0 +1,65 @@
+//! The clipper's 0.6 s run at 5.2 V (issue 3's performance figure), and the compile stages.
+//! Results go to benches/README.md with the machine and the date.
+
+use bondsim::analysis::transient::{self, Settings};
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn prepared(path: &str) -> bondsim::analysis::Prepared {
+    let source = std::fs::read_to_string(path).expect("run from the crate root");
+    bondsim::compile_source(&source, None, &[])
+        .prepared
+        .expect("the model compiles")
+}
+
+fn bench(c: &mut Criterion) {
+    let source = std::fs::read_to_string("models/clipper.json").unwrap();
+    c.bench_function(
+        "compile clipper (read, validate, network, equations, reduce)",
+        |b| {
+            b.iter(|| {
+                bondsim::compile_source(&source, None, &[])
+                    .prepared
+                    .is_some()
+            })
+        },
+    );
+    let p = prepared("models/clipper.json");
+    let outputs: Vec<String> = p.model.analyses[0]
+        .outputs
+        .iter()
+        .map(|o| o.0.clone())
+        .collect();
+    let mut g = c.benchmark_group("clipper 0.6 s");
+    g.sample_size(20);
+    for (label, rtol, all, step) in [
+        (
+            "default (rtol 1e-6, states), 6001 samples",
+            1e-6,
+            false,
+            1e-4,
+        ),
+        ("default, 61 samples", 1e-6, false, 1e-2),
+        ("rtol 1e-8, states, 6001 samples", 1e-8, false, 1e-4),
+        ("rtol 1e-6, error_test all, 6001 samples", 1e-6, true, 1e-4),
+    ] {
+        let mut s = Settings::of(&p.model.analyses[0]);
+        s.rtol = rtol;
+        s.atol = rtol * 1e-3;
+        s.error_test_all = all;
+        s.step = step;
+        let o = transient::run(&p, &s, &outputs, &[], &mut |_| {}).unwrap();
+        eprintln!("{label}: {:?}", o.stats);
+        g.bench_function(label, |b| {
+            b.iter(|| {
+                transient::run(&p, &s, &outputs, &[], &mut |_| {})
+                    .unwrap()
+                    .stats
+                    .steps
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,155 @@
+//! The DAE in readable form, with the users' names: as assembled, and through index reduction.
+//!
+//! Contract: deterministic text (variables and equations in their numbered order), numbers shown
+//! to 12 significant digits; pure formatting, no I/O.
+
+use crate::analysis::Prepared;
+use crate::equations::tape::Slot;
+use std::fmt::Write as _;
+
+/// The equations as assembled from the components and nodes.
+pub fn assembled(p: &Prepared) -> String {
+    let d = &p.assembled;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{}: {} equations in {} unknowns, as the components and nodes state them",
+        p.model.name,
+        d.equations.len(),
+        d.variables.iter().filter(|v| v.der_of.is_none()).count()
+    );
+    let _ = writeln!(
+        out,
+        "\nunknowns (a `der(...)` is the time derivative of one):"
+    );
+    for v in d.variables.iter().filter(|v| v.der_of.is_none()) {
+        let unit = v.dim.map(|x| x.unit()).unwrap_or_default();
+        let differentiated = if v.der.is_some() {
+            "  (appears differentiated)"
+        } else {
+            ""
+        };
+        let _ = writeln!(out, "  {:<24} [{}]{differentiated}", v.name, unit);
+    }
+    let _ = writeln!(out, "\nequations:");
+    for (i, e) in d.equations.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "  ({:>2}) {} = {}",
+            i + 1,
+            d.show(&e.lhs),
+            d.show(&e.rhs)
+        );
+        let _ = writeln!(out, "       {}", d.describe_origin(&e.origin));
+    }
+    out
+}
+
+/// The reduction step by step, and the index-1 system IDA solves.
+pub fn reduced(p: &Prepared) -> String {
+    let r = &p.reduced;
+    let d = &r.dae;
+    let mut out = String::new();
+    let _ = writeln!(out, "{}: index reduction", p.model.name);
+    let _ = writeln!(
+        out,
+        "\n1. alias elimination removed {} equations (a = b or a = -b):",
+        r.alias_equations.len()
+    );
+    for (k, a) in r.alias.iter().enumerate() {
+        if let Some(a) = a {
+            if d.variables[k].der_of.is_none() {
+                let _ = writeln!(out, "  {} := {}", d.variables[k].name, d.show(a));
+            }
+        }
+    }
+    let _ = writeln!(
+        out,
+        "\n2. Pantelides: {} equation{} differentiated",
+        r.differentiated.len(),
+        if r.differentiated.len() == 1 { "" } else { "s" }
+    );
+    if r.differentiated.is_empty() {
+        let _ = writeln!(
+            out,
+            "  none: every storage element is in integral causality (the DAE is index 1 as written)"
+        );
+    }
+    for &e in &r.differentiated {
+        let eq = &d.equations[e];
+        if let crate::equations::EqOrigin::Differentiated(parent) = eq.origin {
+            let pe = &d.equations[parent];
+            let _ = writeln!(
+                out,
+                "  {} = {}\n    constrains variables whose derivatives the system also needs (a storage\n    element in derivative causality), so its time derivative joins the system:\n    0 = {}",
+                d.show(&pe.lhs),
+                d.show(&pe.rhs),
+                d.show(&eq.residual)
+            );
+            let _ = writeln!(out, "    ({})", d.describe_origin(&pe.origin));
+        }
+    }
+    let _ = writeln!(out, "\n3. dummy derivatives (become algebraic unknowns):");
+    if r.dummies.is_empty() {
+        let _ = writeln!(out, "  none");
+    }
+    for dm in &r.dummies {
+        let _ = writeln!(out, "  {}\n    {}", d.variables[dm.var].name, dm.reason);
+    }
+    let states: Vec<String> = r.states().map(|k| d.variables[k].name.clone()).collect();
+    let _ = writeln!(out, "\n4. states ({}): {}", states.len(), states.join(", "));
+    let algebraic: Vec<String> = r
+        .y_vars
+        .iter()
+        .zip(&r.differential)
+        .filter(|(_, s)| !**s)
+        .map(|(k, _)| d.variables[*k].name.clone())
+        .collect();
+    let _ = writeln!(
+        out,
+        "   algebraic ({}): {}",
+        algebraic.len(),
+        algebraic.join(", ")
+    );
+    let _ = writeln!(
+        out,
+        "\n5. the index-1 system: {} equations, {} unknowns, {} Jacobian nonzeros, {} blocks in solving order:",
+        r.equations.len(),
+        r.y_vars.len(),
+        r.jacobian.len(),
+        r.blocks.len()
+    );
+    let solved = |col: usize| {
+        let k = r.y_vars[col];
+        if r.differential[col] {
+            // The derivative of the state is what the block determines.
+            d.variables[k]
+                .der
+                .filter(|&dv| r.slots.get(dv) == Some(&Slot::Yp(col)))
+                .map(|dv| d.variables[dv].name.clone())
+                .unwrap_or_else(|| format!("der({})", d.variables[k].name))
+        } else {
+            d.variables[k].name.clone()
+        }
+    };
+    for (i, (rows, cols)) in r.blocks.iter().enumerate() {
+        let names: Vec<String> = cols.iter().map(|&c| solved(c)).collect();
+        let _ = writeln!(
+            out,
+            "  block {} solves {}{}:",
+            i + 1,
+            names.join(", "),
+            if rows.len() > 1 {
+                " together (an algebraic loop)"
+            } else {
+                ""
+            }
+        );
+        for &row in rows {
+            let e = r.equations[row];
+            let _ = writeln!(out, "    0 = {}", d.show(&r.residuals[row]));
+            let _ = writeln!(out, "        {}", d.describe_origin(&d.equations[e].origin));
+        }
+    }
+    out
+}
