@@ -115,17 +115,27 @@ pub fn run(args: Args) -> ExitCode {
             serde_json::to_string_pretty(&report).unwrap_or_default()
         );
     } else {
-        print!(
-            "{}",
-            text_report(
-                &p.model.name,
-                analysis,
-                &settings,
-                variant.as_deref(),
-                &outcome,
-                wall
-            )
+        let units: Vec<String> = outputs
+            .iter()
+            .map(|o| {
+                let (comp, var) = o.split_once('.').unwrap_or((o, ""));
+                let dim = p
+                    .model
+                    .component(comp)
+                    .and_then(|(_, c)| c.variable_dim(var));
+                bondsim::output::unit_of(dim)
+            })
+            .collect();
+        let text = text_report(
+            &p.model.name,
+            analysis,
+            &settings,
+            variant.as_deref(),
+            &outcome,
+            &units,
+            wall,
         );
+        print!("{text}");
     }
     if let Some(f) = &outcome.failure {
         eprintln!(
@@ -194,10 +204,12 @@ fn json_report(
         "analysis": {
             "name": a.name, "type": a.kind, "start": s.start, "stop": s.stop, "step": s.step,
             "rtol": s.rtol, "atol": s.atol, "max_step": s.max_step,
+            "error_test": if s.error_test_all { "all" } else { "states" },
         },
         "variant": variant,
         "set": set,
         "samples": o.times.len(),
+        "mode_switches": o.mode_switches,
         "unrefined_samples": o.unrefined_samples,
         "stats": o.stats,
         "wall_time_s": wall.as_secs_f64(),
@@ -215,6 +227,7 @@ fn text_report(
     s: &Settings,
     variant: Option<&str>,
     o: &Outcome,
+    units: &[String],
     wall: Duration,
 ) -> String {
     use std::fmt::Write as _;
@@ -248,16 +261,27 @@ fn text_report(
     let w = o.columns.iter().map(|c| c.len()).max().unwrap_or(6).max(6);
     let _ = writeln!(
         out,
-        "\n{:<w$}  {:>14} {:>14} {:>14} {:>14}",
+        "\n{:<w$}  {:>16} {:>16} {:>16} {:>16}",
         "output", "final", "mean", "min", "max"
     );
     for (c, name) in o.columns.iter().enumerate() {
         let (mean, min, max, last) = column_summary(o, c);
+        let unit = units.get(c).map(String::as_str).unwrap_or("");
+        let f = |v: f64| bondsim::output::format_sig(v, unit, 6);
         let _ = writeln!(
             out,
-            "{name:<w$}  {last:>14.6e} {mean:>14.6e} {min:>14.6e} {max:>14.6e}"
+            "{name:<w$}  {:>16} {:>16} {:>16} {:>16}",
+            f(last),
+            f(mean),
+            f(min),
+            f(max)
         );
     }
+    let _ = writeln!(
+        out,
+        "(mean, min and max over the {} samples)",
+        o.times.len()
+    );
     out
 }
 

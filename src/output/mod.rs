@@ -64,9 +64,37 @@ pub fn format_si(value: f64, unit: &str) -> String {
     plain(value)
 }
 
+/// `format_si` of the value rounded to `digits` significant digits: `1.80248 W`.
+pub fn format_sig(value: f64, unit: &str, digits: usize) -> String {
+    if !value.is_finite() || value == 0.0 {
+        return format_si(value, unit);
+    }
+    let rounded: f64 = format!("{:.*e}", digits.saturating_sub(1), value)
+        .parse()
+        .unwrap_or(value);
+    format_si(rounded, unit)
+}
+
+/// The unit a model variable prints in: angular velocities in rad/s rather than 1/s.
+pub fn unit_of(dim: Option<crate::units::Dim>) -> String {
+    match dim {
+        Some(d) if d == crate::units::Dim::FREQUENCY => "rad/s".into(),
+        Some(d) if d.is_none() => String::new(),
+        Some(d) => d.unit(),
+        None => String::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::format_si;
+    use super::{format_si, format_sig};
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(format_sig(1.8024793873551057, "W", 6), "1.80248 W");
+        assert_eq!(format_sig(0.0060376, "m/s", 4), "6.038 mm/s");
+        assert_eq!(format_sig(-628.85093, "rad/s", 6), "-628.851 rad/s");
+    }
 
     #[test]
     fn si_prefixes_read_naturally() {
