@@ -78,9 +78,43 @@ pub struct Variant {
 pub struct AnalysisDecl {
     pub name: Spanned<String>,
     pub kind: Spanned<String>,
-    /// Numeric settings (`stop`, `step`, `rtol`, ...), as written.
+    /// Scalar settings (`stop`, `step`, `rtol`, `analysis`, `parameter`...), as written.
     pub settings: Vec<Param>,
     pub outputs: Vec<Spanned<String>>,
+    /// `measures` of a transient: name -> its fields (`{ "mean": "supply.power", "periods": 10 }`).
+    pub measures: Vec<MeasureDecl>,
+    /// `periodic` of a transient: run until periodic (`{ "angle": "yoke.angle", "rtol": 1e-5 }`).
+    pub periodic: Option<Block>,
+    /// `parameters` of a sweep: name -> a range object or a list of values.
+    pub sweep: Vec<SweepParamDecl>,
+    /// String lists: `variants` (sweep, target), `measures` (sweep: which to report).
+    pub lists: Vec<(Spanned<String>, Vec<Spanned<String>>)>,
+    /// `bracket` of a target: two values.
+    pub bracket: Option<(Vec<Spanned<ValueSrc>>, Location)>,
+    pub loc: Location,
+}
+
+/// An object of scalar fields, with where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Block {
+    pub fields: Vec<Param>,
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeasureDecl {
+    pub name: Spanned<String>,
+    pub fields: Vec<Param>,
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepParamDecl {
+    pub name: Spanned<String>,
+    /// `{ "from": ..., "to": ..., "step": ... }` (or `"count"`).
+    pub range: Option<Block>,
+    /// `[v1, v2, ...]`.
+    pub values: Vec<Spanned<ValueSrc>>,
     pub loc: Location,
 }
 
@@ -110,19 +144,48 @@ pub const TOP_KEYS: &[&str] = &[
 pub const COMPONENT_KEYS: &[&str] = &["name", "type", "ports", "description"];
 pub const VARIANT_KEYS: &[&str] = &["remove", "add", "set", "description"];
 
-/// Analysis types and the settings each accepts (besides `name`, `type`, `outputs`).
-pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[(
-    "transient",
-    &[
-        "start",
-        "stop",
-        "step",
-        "rtol",
-        "atol",
-        "max_step",
-        "error_test",
-    ],
-)];
+/// Analysis types and the keys each accepts (besides `name` and `type`).
+pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[
+    (
+        "transient",
+        &[
+            "start",
+            "stop",
+            "step",
+            "rtol",
+            "atol",
+            "max_step",
+            "error_test",
+            "outputs",
+            "measures",
+            "periodic",
+        ],
+    ),
+    ("sweep", &["analysis", "parameters", "variants", "measures"]),
+    (
+        "target",
+        &[
+            "analysis",
+            "parameter",
+            "measure",
+            "value",
+            "bracket",
+            "tol",
+            "max_iter",
+            "variants",
+        ],
+    ),
+];
+
+/// Keys of an analysis whose values are not scalars.
+const STRUCTURED_KEYS: &[&str] = &[
+    "outputs",
+    "measures",
+    "periodic",
+    "parameters",
+    "variants",
+    "bracket",
+];
 
 /// Reads a model; shape errors go to `report`. Returns None only when the text is not JSON at all.
 pub fn read(source: &str, report: &mut Report) -> Option<Model> {
@@ -631,6 +694,11 @@ impl Reader<'_> {
         let mut kind = None;
         let mut settings = Vec::new();
         let mut outputs = Vec::new();
+        let mut measures = Vec::new();
+        let mut periodic = None;
+        let mut sweep = Vec::new();
+        let mut lists = Vec::new();
+        let mut bracket = None;
         let props = self.props(o, path);
         for p in &props {
             if p.name.as_str() == "type" {
@@ -648,20 +716,149 @@ impl Reader<'_> {
             match key {
                 "name" => name = self.string(&p.value, &kpath),
                 "type" => {}
-                "outputs" => match &p.value {
-                    Value::Array(a) => {
-                        for (i, e) in a.elements.iter().enumerate() {
-                            if let Some(s) = self.string(e, &format!("{kpath}[{i}]")) {
-                                outputs.push(s);
+                _ if allowed.contains(&key) && STRUCTURED_KEYS.contains(&key) => {
+                    let kname = Spanned {
+                        value: key.to_string(),
+                        loc: Location {
+                            path: kpath.clone(),
+                            span: key_range(p),
+                        },
+                    };
+                    match (key, &p.value) {
+                        ("outputs", _) | ("variants", _) | ("measures", Value::Array(_)) => {
+                            let what = match key {
+                                "outputs" => "an array of variable names such as \"cutter.v\"",
+                                "variants" => "an array of variant names",
+                                _ => "an array of measure names",
+                            };
+                            let items = self.string_array(&p.value, &kpath, what);
+                            if key == "outputs" {
+                                outputs = items;
+                            } else {
+                                lists.push((kname, items));
                             }
                         }
+                        ("measures", Value::Object(mo)) => {
+                            for q in self.props(mo, &kpath) {
+                                let mpath = join(&kpath, q.name.as_str());
+                                let mloc = Location {
+                                    path: mpath.clone(),
+                                    span: range(&q.value),
+                                };
+                                let mname = Spanned {
+                                    value: q.name.as_str().to_string(),
+                                    loc: Location {
+                                        path: mpath.clone(),
+                                        span: key_range(q),
+                                    },
+                                };
+                                if matches!(q.value, Value::Object(_)) {
+                                    let fields = self.params_object(&q.value, &mpath);
+                                    measures.push(MeasureDecl {
+                                        name: mname,
+                                        fields,
+                                        loc: mloc,
+                                    });
+                                } else {
+                                    self.wrong_type(
+                                        &q.value,
+                                        &mpath,
+                                        "a measure object such as { \"mean\": \"supply.power\", \"periods\": 10 }",
+                                    );
+                                }
+                            }
+                        }
+                        ("measures", other) => self.wrong_type(
+                            other,
+                            &kpath,
+                            "an object of named measures (transient) or an array of measure names (sweep)",
+                        ),
+                        ("periodic", Value::Object(po)) => {
+                            periodic = Some(Block {
+                                fields: self.params_object(&p.value, &kpath),
+                                loc: Location {
+                                    path: kpath.clone(),
+                                    span: po.range.start..po.range.end,
+                                },
+                            })
+                        }
+                        ("periodic", other) => self.wrong_type(
+                            other,
+                            &kpath,
+                            "an object such as { \"angle\": \"yoke.angle\", \"rtol\": 1e-5 }",
+                        ),
+                        ("parameters", Value::Object(so)) => {
+                            for q in self.props(so, &kpath) {
+                                let ppath = join(&kpath, q.name.as_str());
+                                let pname = Spanned {
+                                    value: q.name.as_str().to_string(),
+                                    loc: Location {
+                                        path: ppath.clone(),
+                                        span: key_range(q),
+                                    },
+                                };
+                                let ploc = Location {
+                                    path: ppath.clone(),
+                                    span: range(&q.value),
+                                };
+                                match &q.value {
+                                    Value::Object(ro) => sweep.push(SweepParamDecl {
+                                        name: pname,
+                                        range: Some(Block {
+                                            fields: self.params_object(&q.value, &ppath),
+                                            loc: Location {
+                                                path: ppath.clone(),
+                                                span: ro.range.start..ro.range.end,
+                                            },
+                                        }),
+                                        values: Vec::new(),
+                                        loc: ploc,
+                                    }),
+                                    Value::Array(a) => {
+                                        let mut values = Vec::new();
+                                        for (i, e) in a.elements.iter().enumerate() {
+                                            if let Some(v) = self.value_src(e, &format!("{ppath}[{i}]")) {
+                                                values.push(v);
+                                            }
+                                        }
+                                        sweep.push(SweepParamDecl {
+                                            name: pname,
+                                            range: None,
+                                            values,
+                                            loc: ploc,
+                                        });
+                                    }
+                                    other => self.wrong_type(
+                                        other,
+                                        &ppath,
+                                        "a range { \"from\": ..., \"to\": ..., \"step\": ... } or a list of values",
+                                    ),
+                                }
+                            }
+                        }
+                        ("parameters", other) => self.wrong_type(
+                            other,
+                            &kpath,
+                            "an object: parameter name -> range or list of values",
+                        ),
+                        ("bracket", Value::Array(a)) => {
+                            let mut values = Vec::new();
+                            for (i, e) in a.elements.iter().enumerate() {
+                                if let Some(v) = self.value_src(e, &format!("{kpath}[{i}]")) {
+                                    values.push(v);
+                                }
+                            }
+                            bracket = Some((
+                                values,
+                                Location {
+                                    path: kpath.clone(),
+                                    span: a.range.start..a.range.end,
+                                },
+                            ));
+                        }
+                        (_, other) => self.wrong_type(other, &kpath, "a list of two values, such as [\"3 V\", \"8 V\"]"),
                     }
-                    other => self.wrong_type(
-                        other,
-                        &kpath,
-                        "an array of variable names such as \"cutter.v\"",
-                    ),
-                },
+                }
                 _ if allowed.contains(&key) => {
                     let pname = Spanned {
                         value: key.to_string(),
@@ -675,7 +872,7 @@ impl Reader<'_> {
                     }
                 }
                 _ if kind.is_some() && !allowed.is_empty() => {
-                    let mut known = vec!["name", "type", "outputs"];
+                    let mut known = vec!["name", "type"];
                     known.extend_from_slice(allowed);
                     self.unknown_key(
                         p,
@@ -726,8 +923,28 @@ impl Reader<'_> {
             kind: kind?,
             settings,
             outputs,
+            measures,
+            periodic,
+            sweep,
+            lists,
+            bracket,
             loc,
         })
+    }
+
+    fn string_array(&mut self, v: &Value, path: &str, what: &str) -> Vec<Spanned<String>> {
+        let mut out = Vec::new();
+        match v {
+            Value::Array(a) => {
+                for (i, e) in a.elements.iter().enumerate() {
+                    if let Some(s) = self.string(e, &format!("{path}[{i}]")) {
+                        out.push(s);
+                    }
+                }
+            }
+            other => self.wrong_type(other, path, what),
+        }
+        out
     }
 }
 

@@ -57,9 +57,20 @@ pub fn schema() -> Value {
             let mut props = Map::new();
             props.insert("name".into(), json!({ "type": "string" }));
             props.insert("type".into(), json!({ "const": t }));
-            props.insert("outputs".into(), json!({ "type": "array", "items": { "type": "string", "description": "component.variable" } }));
             for k in *keys {
-                props.insert((*k).into(), json!({ "$ref": "#/$defs/value" }));
+                let v = match *k {
+                    "outputs" => json!({ "type": "array", "items": { "type": "string", "description": "component.variable" } }),
+                    "variants" => json!({ "type": "array", "items": { "type": "string" } }),
+                    "measures" => json!({ "oneOf": [
+                        { "type": "object", "additionalProperties": { "type": "object" }, "description": "name -> measure, see docs/model-format.md" },
+                        { "type": "array", "items": { "type": "string" }, "description": "names of the measures to report" }
+                    ] }),
+                    "periodic" => json!({ "type": "object", "description": "run until periodic: angle, rtol, periods" }),
+                    "parameters" => json!({ "type": "object", "description": "parameter -> range { from, to, step | count } or list of values" }),
+                    "bracket" => json!({ "type": "array", "minItems": 2, "maxItems": 2, "items": { "$ref": "#/$defs/value" } }),
+                    _ => json!({ "$ref": "#/$defs/value" }),
+                };
+                props.insert((*k).into(), v);
             }
             json!({ "type": "object", "properties": props, "required": ["name", "type"], "additionalProperties": false })
         })

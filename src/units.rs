@@ -93,6 +93,33 @@ impl Dim {
         }
     }
 
+    /// `value` (SI) written so that the expression parser reads it back with this dimension:
+    /// `5.2*(1 kg)*(1 m)^2/((1 s)^3*(1 A))`.
+    pub fn si_text(self, value: f64) -> String {
+        const SYM: [&str; 4] = ["kg", "m", "s", "A"];
+        let mut text = format!("{value:e}");
+        let mut den = Vec::new();
+        for (k, &e) in self.0.iter().enumerate() {
+            let part = |e: i8| {
+                if e == 1 {
+                    format!("(1 {})", SYM[k])
+                } else {
+                    format!("(1 {})^{}", SYM[k], e)
+                }
+            };
+            if e > 0 {
+                text.push('*');
+                text.push_str(&part(e));
+            } else if e < 0 {
+                den.push(part(-e));
+            }
+        }
+        if !den.is_empty() {
+            text.push_str(&format!("/({})", den.join("*")));
+        }
+        text
+    }
+
     /// A conventional unit for this dimension, for messages and docs (`N/m`, `ohm`).
     pub fn unit(self) -> String {
         if self.is_none() {

@@ -5,7 +5,7 @@
 
 #[test]
 fn every_model_before_and_after_index_reduction() {
-    insta::glob!("..", "models/*.json", |path| {
+    insta::glob!("..", "models/**/*.json", |path| {
         let source = std::fs::read_to_string(path).unwrap();
         let checked = bondsim::check_source(&source);
         let variants: Vec<Option<String>> = std::iter::once(None)

@@ -7,6 +7,7 @@
 //! starts at zero (the model at rest), and a start value that no state can carry is a warning,
 //! never silently dropped. [`transient`] runs IDA. This module does not print.
 
+pub mod study;
 pub mod transient;
 
 use crate::diagnostics::{Code, Diagnostic};
@@ -66,6 +67,26 @@ impl Prepared {
             )
         })?;
         Ok(self.reduced.substitute_aliases(e))
+    }
+
+    /// An expression over `comp.var` references (a measure) as an expression of the reduced
+    /// system's variables.
+    pub fn resolve(&self, e: &Expr) -> Result<Expr, String> {
+        let mut err = None;
+        let out = e.substitute(&mut |n| match n {
+            Expr::Ref(r) => match self.expr_of(r) {
+                Ok(x) => Some(x),
+                Err(m) => {
+                    err = Some(m);
+                    None
+                }
+            },
+            _ => None,
+        });
+        match err {
+            Some(m) => Err(m),
+            None => Ok(sym::simplify(&out)),
+        }
     }
 
     /// The state values the components ask for, zero for the others.

@@ -1,18 +1,24 @@
-//! Transient analysis: IDA from the start point to the stop time, sampled every `step`.
+//! Transient analysis: IDA from the start point to the stop time, sampled every `step`, with the
+//! analysis's measures and, when asked, a stop at periodic steady state.
 //!
 //! Contract: the run starts from a consistent point (the states from [`Prepared::start_point`],
 //! the rest solved, then IDACalcIC), stops exactly at every waveform breakpoint and restarts
-//! there with fresh consistent values (a staircase step is not smeared), and samples the
-//! outputs at consistent points. When IDA fails the outcome keeps every sample taken so far
-//! and says when, and which equation went non-finite if one did. Never panics on a model that
-//! `prepare` accepted.
+//! there with fresh consistent values (a staircase step is not smeared), and samples at
+//! consistent points. Means and RMS values are integrals that IDA carries as extra states under
+//! its own error control, read at the exact instants a window starts and ends (a revolution is
+//! located by root-finding on the angle), so they do not depend on the sampling step. A
+//! `periodic` run stops when every measure, taken per revolution, has changed by less than its
+//! `rtol` over `periods` consecutive revolutions, or at `stop`, whichever comes first, and says
+//! which. When IDA fails the outcome keeps every sample taken so far and says when, and which
+//! equation went non-finite if one did. Never panics on a model that `prepare` accepted.
 
 use super::Prepared;
+use crate::equations::symbolic as sym;
 use crate::equations::tape::{Slot, Tape};
-use crate::expr::Expr;
+use crate::expr::{Expr, Func};
 use crate::solver::system::CompiledDae;
 use crate::solver::{Ida, IdaError, Options, Stats};
-use crate::validate::Analysis;
+use crate::validate::{Analysis, Measure, Periodic, Stat, Window};
 
 /// Integration settings of one transient run, in SI units.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,8 +73,36 @@ impl std::fmt::Display for Failure {
                 "; the residual of `{eq}` was not finite at t = {t:.6e} s"
             )?;
         }
+        if let Some(v) = &self.limiting {
+            write!(f, "; the step was limited by the local error of `{v}`")?;
+        }
         write!(f, "; samples up to t = {:.6e} s are kept", self.last_good)
     }
+}
+
+/// A measure's value at the end of a run.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct MeasureValue {
+    pub name: String,
+    pub stat: Stat,
+    /// In SI units (Hz for a frequency); NaN when its window was never complete.
+    pub value: f64,
+    /// Display unit of the value.
+    pub unit: String,
+    /// The window it was taken over, in seconds.
+    pub from: f64,
+    pub to: f64,
+}
+
+/// How a periodic run ended.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Settle {
+    /// False: `stop` came first.
+    pub settled: bool,
+    /// When the run stopped.
+    pub time: f64,
+    /// Whole revolutions of the periodic angle completed.
+    pub periods: usize,
 }
 
 #[derive(Clone, Debug)]
@@ -85,6 +119,36 @@ pub struct Outcome {
     pub unrefined_samples: usize,
     /// Restarts where a non-smooth function (abs, min, max...) changed branch.
     pub mode_switches: usize,
+    pub measures: Vec<MeasureValue>,
+    pub settle: Option<Settle>,
+    /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
+    /// a warm start for a neighbouring run.
+    pub final_state: Vec<f64>,
+}
+
+impl Outcome {
+    pub fn measure(&self, name: &str) -> Option<f64> {
+        self.measures
+            .iter()
+            .find(|m| m.name == name)
+            .map(|m| m.value)
+    }
+}
+
+/// What a run computes besides integrating.
+#[derive(Clone, Copy, Default)]
+pub struct Request<'a> {
+    /// Dotted names sampled every `step` into `rows`.
+    pub outputs: &'a [String],
+    /// Expressions over the reduced system's variables whose zero crossings are reported.
+    pub events: &'a [Expr],
+    pub measures: &'a [Measure],
+    pub periodic: Option<&'a Periodic>,
+    /// Sample every `step` even without outputs (false: only what the measures need).
+    pub keep_samples: bool,
+    /// Start from this state (a previous run's `final_state` of the same model, perhaps with
+    /// other parameter values) instead of the components' start values.
+    pub warm_start: Option<&'a [f64]>,
 }
 
 /// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
@@ -108,8 +172,7 @@ fn restart(
 /// Projection costs n^3 per sample; beyond this size samples use IDA's interpolated values.
 const PROJECT_LIMIT: usize = 400;
 
-/// Runs one transient. `outputs` are dotted names (`cutter.v`); `events` are expressions whose
-/// zero crossings are located and reported; `progress` is called with the time reached.
+/// Runs one transient with outputs and events only (no measures).
 pub fn run(
     p: &Prepared,
     s: &Settings,
@@ -117,17 +180,178 @@ pub fn run(
     events: &[Expr],
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
-    let r = &p.reduced;
-    let exprs = outputs
+    let req = Request {
+        outputs,
+        events,
+        keep_samples: true,
+        ..Request::default()
+    };
+    run_request(p, s, &req, progress)
+}
+
+/// Runs the analysis as the model declares it: its outputs, measures and periodic stop.
+pub fn run_analysis(
+    p: &Prepared,
+    a: &Analysis,
+    s: &Settings,
+    keep_samples: bool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
+    run_analysis_from(p, a, s, keep_samples, None, progress)
+}
+
+/// [`run_analysis`] from a warm start.
+pub fn run_analysis_from(
+    p: &Prepared,
+    a: &Analysis,
+    s: &Settings,
+    keep_samples: bool,
+    warm_start: Option<&[f64]>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
+    let outputs: Vec<String> = a.outputs.iter().map(|o| o.0.clone()).collect();
+    let req = Request {
+        outputs: &outputs,
+        events: &[],
+        measures: &a.measures,
+        periodic: a.periodic.as_ref(),
+        keep_samples,
+        warm_start,
+    };
+    run_request(p, s, &req, progress)
+}
+
+/// A point where the run records the integrals and the angles: the start, a revolution of an
+/// angle, a window's edge, the end.
+#[derive(Clone, Debug)]
+struct Mark {
+    t: f64,
+    q: Vec<f64>,
+    angles: Vec<f64>,
+    /// Some(a): the end of a revolution of angle a.
+    revolution_of: Option<usize>,
+}
+
+/// The measures' plan: which integral, angle and pointwise expression each uses.
+struct Plan {
+    /// Per measure: index of its integral (mean, rms), angle (frequency, periods window), and
+    /// pointwise expression (min, max, peak-to-peak, final).
+    quad: Vec<Option<usize>>,
+    /// The angle bounding the window (revolution windows).
+    angle: Vec<Option<usize>>,
+    /// The angle whose frequency is measured.
+    freq: Vec<Option<usize>>,
+    point: Vec<Option<usize>>,
+    /// The periodic angle's index.
+    periodic_angle: Option<usize>,
+}
+
+pub fn run_request(
+    p: &Prepared,
+    s: &Settings,
+    req: &Request,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
+    // ----- the measures' plan -----
+    let mut integrands: Vec<Expr> = Vec::new();
+    let mut integrand_names: Vec<String> = Vec::new();
+    let mut angles: Vec<Expr> = Vec::new();
+    let mut points: Vec<Expr> = Vec::new();
+    let mut plan = Plan {
+        quad: Vec::new(),
+        angle: Vec::new(),
+        freq: Vec::new(),
+        point: Vec::new(),
+        periodic_angle: None,
+    };
+    let angle_index = |e: Expr, angles: &mut Vec<Expr>| match angles.iter().position(|a| *a == e) {
+        Some(i) => i,
+        None => {
+            angles.push(e);
+            angles.len() - 1
+        }
+    };
+    if let Some(per) = req.periodic {
+        let a = p.resolve(&per.angle)?;
+        plan.periodic_angle = Some(angle_index(a, &mut angles));
+    }
+    for m in req.measures {
+        let e = p.resolve(&m.expr)?;
+        let (mut q, mut a, mut pt) = (None, None, None);
+        match m.stat {
+            Stat::Mean | Stat::Rms => {
+                let f = if m.stat == Stat::Rms {
+                    sym::mul(e.clone(), e)
+                } else {
+                    e
+                };
+                integrands.push(f);
+                integrand_names.push(m.name.clone());
+                q = Some(integrands.len() - 1);
+            }
+            Stat::Frequency => a = Some(angle_index(e, &mut angles)),
+            Stat::Min | Stat::Max | Stat::PeakToPeak | Stat::Final => {
+                points.push(e);
+                pt = Some(points.len() - 1);
+            }
+        }
+        // The angle whose revolutions bound the window.
+        let window_angle = match &m.window {
+            Window::Periods { angle: Some(x), .. } => {
+                let x = p.resolve(x)?;
+                Some(angle_index(x, &mut angles))
+            }
+            Window::Periods { angle: None, .. } => plan.periodic_angle,
+            Window::Default if req.periodic.is_some() => plan.periodic_angle,
+            _ => None,
+        };
+        plan.freq.push(a);
+        a = window_angle;
+        plan.quad.push(q);
+        plan.angle.push(a);
+        plan.point.push(pt);
+    }
+    let base = &p.reduced;
+    let owned;
+    let r = if integrands.is_empty() {
+        base
+    } else {
+        owned = base.with_quadratures(&integrand_names, &integrands);
+        &owned
+    };
+    let n_model = base.y_vars.len();
+    let quad_cols: Vec<usize> = (0..integrands.len()).map(|k| n_model + k).collect();
+
+    // ----- compile -----
+    let exprs = req
+        .outputs
         .iter()
         .map(|o| p.expr_of(o))
         .collect::<Result<Vec<_>, _>>()?;
     let slot = |k: usize| r.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
     let mut out_tape = Tape::compile(&exprs, &slot)?;
-    let mut system = CompiledDae::new(r, events)?;
+    let angle_exprs: Vec<Expr> = angles.iter().map(|a| r.substitute_aliases(a)).collect();
+    let mut angle_tape = Tape::compile(&angle_exprs, &slot)?;
+    let point_exprs: Vec<Expr> = points.iter().map(|a| r.substitute_aliases(a)).collect();
+    let mut point_tape = Tape::compile(&point_exprs, &slot)?;
+    // Revolutions: sin(angle/2) crosses zero at every multiple of 2*pi.
+    let mut events: Vec<Expr> = req.events.to_vec();
+    let user_events = events.len();
+    for a in &angles {
+        events.push(Expr::Call(
+            Func::Sin,
+            vec![sym::mul(sym::num(0.5), a.clone())],
+        ));
+    }
+    let mut system = CompiledDae::new(r, &events)?;
     let n = r.y_vars.len();
     let start = p.start_point();
     let (mut y, mut yp) = (start.y, start.yp);
+    if let Some(w) = req.warm_start.filter(|w| w.len() == n_model) {
+        y[..n_model].copy_from_slice(w);
+    }
+    y.resize(n, 0.0);
+    yp.resize(n, 0.0);
     let t0 = s.start;
     let mut unrefined = 0;
     // Branches of abs/sign/min/max from the start point, made consistent, then checked again.
@@ -142,12 +366,15 @@ pub fn run(
     opts.max_step = s.max_step;
     opts.suppress_algebraic = !s.error_test_all;
     // Angles wind up to thousands of radians; their error is measured against one radian.
+    // Integrals grow without bound; their error is relative.
     opts.scale = r
         .y_vars
         .iter()
         .zip(&r.differential)
-        .map(|(&k, &state)| {
-            (state && r.dae.variables[k].dim == Some(crate::units::Dim::NONE)).then_some(1.0)
+        .enumerate()
+        .map(|(i, (&k, &state))| {
+            (state && i < n_model && r.dae.variables[k].dim == Some(crate::units::Dim::NONE))
+                .then_some(1.0)
         })
         .collect();
     let first_out = (t0 + s.step).min(s.stop);
@@ -160,7 +387,7 @@ pub fn run(
             .unwrap_or_else(|| format!("row {row}"))
     };
     let mut outcome = Outcome {
-        columns: outputs.to_vec(),
+        columns: req.outputs.to_vec(),
         times: Vec::new(),
         rows: Vec::new(),
         stats: Stats::default(),
@@ -168,8 +395,11 @@ pub fn run(
         failure: None,
         unrefined_samples: 0,
         mode_switches: 0,
+        measures: Vec::new(),
+        settle: None,
+        final_state: Vec::new(),
     };
-    let fail = |ida: &mut Ida<CompiledDae>, error: IdaError, outcome: &mut Outcome| {
+    let fail = |ida: &mut Ida<CompiledDae>, error: IdaError, outcome: &mut Outcome, t_last: f64| {
         let nonfinite = ida
             .system()
             .nonfinite
@@ -180,58 +410,131 @@ pub fn run(
             .map(|&k| r.dae.variables[k].name.clone());
         outcome.failure = Some(Failure {
             error,
-            last_good: outcome.times.last().copied().unwrap_or(t0),
+            last_good: outcome.times.last().copied().unwrap_or(t_last),
             nonfinite,
             limiting,
         });
         outcome.stats = outcome.stats.plus(&ida.stats());
     };
     if let Err(e) = ida.calc_ic(first_out) {
-        fail(&mut ida, e, &mut outcome);
+        fail(&mut ida, e, &mut outcome, t0);
         return Ok(outcome);
     }
-    let mut values = vec![0.0; outputs.len()];
-    let mut sample = |ida: &mut Ida<CompiledDae>, t: f64, outcome: &mut Outcome| {
+
+    // ----- recording -----
+    // Samples every `step`: for the rows asked for, and for minima and maxima.
+    let sampling = req.keep_samples || plan.point.iter().any(Option::is_some);
+    let keep_rows = req.keep_samples;
+    let mut values = vec![0.0; req.outputs.len()];
+    let mut angle_vals = vec![0.0; angles.len()];
+    let mut point_vals = vec![0.0; points.len()];
+    // (t, pointwise values) at every sample and mark, for min/max/peak-to-peak/final.
+    let mut trace: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut marks: Vec<Mark> = Vec::new();
+    // A consistent point at the integrator's current state.
+    let consistent = |ida: &mut Ida<CompiledDae>, t: f64, unrefined: &mut usize| {
         let (mut ys, mut yps) = (ida.y().to_vec(), ida.yp().to_vec());
         if n <= PROJECT_LIMIT {
             let (y0, yp0) = (ys.clone(), yps.clone());
             if ida.system().project(t, &mut ys, &mut yps).is_none() {
                 ys = y0;
                 yps = yp0;
-                outcome.unrefined_samples += 1;
+                *unrefined += 1;
             }
         }
-        out_tape.eval(t, &ys, &yps, &mut values);
-        outcome.times.push(t);
-        outcome.rows.push(values.clone());
+        (ys, yps)
     };
-    sample(&mut ida, t0, &mut outcome);
+    let mut record = |ida: &mut Ida<CompiledDae>,
+                      t: f64,
+                      revolution_of: Option<usize>,
+                      sample_row: bool,
+                      outcome: &mut Outcome,
+                      marks: &mut Vec<Mark>,
+                      trace: &mut Vec<(f64, Vec<f64>)>| {
+        let (ys, yps) = consistent(ida, t, &mut outcome.unrefined_samples);
+        if sample_row && keep_rows {
+            out_tape.eval(t, &ys, &yps, &mut values);
+            outcome.times.push(t);
+            outcome.rows.push(values.clone());
+        }
+        if !points.is_empty() {
+            point_tape.eval(t, &ys, &yps, &mut point_vals);
+            trace.push((t, point_vals.clone()));
+        }
+        if !sample_row || revolution_of.is_some() || marks.is_empty() {
+            angle_tape.eval(t, &ys, &yps, &mut angle_vals);
+            marks.push(Mark {
+                t,
+                q: quad_cols.iter().map(|&c| ys[c]).collect(),
+                angles: angle_vals.clone(),
+                revolution_of,
+            });
+        }
+    };
+    record(
+        &mut ida,
+        t0,
+        None,
+        true,
+        &mut outcome,
+        &mut marks,
+        &mut trace,
+    );
     outcome.unrefined_samples += unrefined;
-    let breakpoints: Vec<f64> = r
+
+    // Where the integrator must stop exactly: waveform breakpoints (with a restart) and window
+    // edges (without).
+    let mut stops: Vec<(f64, bool)> = r
         .dae
         .breakpoints
         .iter()
-        .copied()
-        .filter(|&b| b > t0 && b <= s.stop)
+        .map(|&b| (b, true))
+        .chain(req.measures.iter().flat_map(|m| {
+            match m.window {
+                Window::Time { from, to } => vec![(from, false)]
+                    .into_iter()
+                    .chain(to.map(|x| (x, false)))
+                    .collect::<Vec<_>>(),
+                _ => Vec::new(),
+            }
+        }))
+        .filter(|&(b, _)| b > t0 && b < s.stop)
         .collect();
-    let mut next_bp = 0;
+    stops.sort_by(|a, b| a.0.total_cmp(&b.0));
+    stops.dedup_by(|a, b| {
+        a.0 == b.0 && {
+            b.1 |= a.1;
+            true
+        }
+    });
+    let mut next_stop = 0;
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
     let steps = ((s.stop - t0) / s.step).round().max(1.0) as usize;
     let mut t = t0;
-    for k in 1..=steps {
-        let tout = if k == steps {
-            s.stop
+    let mut k = 0usize;
+    let mut settled = false;
+    let mut history: Vec<Vec<f64>> = Vec::new();
+    let mut revolutions = 0usize;
+    'run: while t < s.stop && !settled {
+        // The next landing: a sample time (when sampling) or the end.
+        let tout = if sampling {
+            k += 1;
+            if k >= steps {
+                s.stop
+            } else {
+                t0 + k as f64 * s.step
+            }
         } else {
-            t0 + k as f64 * s.step
+            s.stop
         };
         while t < tout {
-            let stop_at = breakpoints.get(next_bp).copied().filter(|&b| b <= tout);
-            ida.set_stop_time(stop_at.unwrap_or(s.stop));
+            let stop_at = stops.get(next_stop).copied().filter(|&(b, _)| b <= tout);
+            ida.set_stop_time(stop_at.map(|x| x.0).unwrap_or(s.stop));
             let reached = match ida.solve_until(tout) {
                 Ok(reached) => reached,
                 Err(e) => {
-                    fail(&mut ida, e, &mut outcome);
-                    return Ok(outcome);
+                    fail(&mut ida, e, &mut outcome, t);
+                    break 'run;
                 }
             };
             t = reached.t;
@@ -241,15 +544,39 @@ pub fn run(
             }
             if reached.root {
                 let mut switched = false;
+                let mut turned: Vec<usize> = Vec::new();
                 for (i, dir) in ida.root_info().into_iter().enumerate() {
                     if dir == 0 {
                         continue;
                     }
                     if i < modes {
-                        ida.system().set_mode(i, dir);
-                        switched = true;
-                    } else {
+                        // Right after a restart the argument can sit a rounding error on the old
+                        // side and cross again: the branch is already right, nothing to do.
+                        if ida.system().set_mode(i, dir) {
+                            switched = true;
+                        }
+                    } else if i - modes < user_events {
                         outcome.events.push((t, i - modes, dir));
+                    } else {
+                        turned.push(i - modes - user_events);
+                    }
+                }
+                for a in turned {
+                    record(
+                        &mut ida,
+                        t,
+                        Some(a),
+                        false,
+                        &mut outcome,
+                        &mut marks,
+                        &mut trace,
+                    );
+                    if Some(a) == plan.periodic_angle {
+                        revolutions += 1;
+                        if let Some(per) = req.periodic {
+                            history.push(per_revolution(req.measures, &plan, &marks, &trace, a));
+                            settled = is_settled(&history, per, req.measures);
+                        }
                     }
                 }
                 if switched {
@@ -267,51 +594,277 @@ pub fn run(
                             t,
                             h: 0.0,
                         };
-                        fail(&mut ida, e, &mut outcome);
-                        return Ok(outcome);
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
                     }
                     // Restart on the new branch: fresh algebraic values and derivatives.
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                     outcome.stats = outcome.stats.plus(&ida.stats());
                     let restarted = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step));
                     if let Err(e) = restarted {
-                        fail(&mut ida, e, &mut outcome);
-                        return Ok(outcome);
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
                     }
+                }
+                if settled {
+                    break 'run;
                 }
                 continue;
             }
-            if let Some(b) = stop_at {
+            if let Some((b, jump)) = stop_at {
                 if t >= b {
-                    next_bp += 1;
-                    // The input jumps here: restart from the states with fresh algebraic values.
-                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    let next = (b + s.step).min(s.stop.max(b + s.step));
-                    ida.system().init_modes(b, &y, &yp);
-                    outcome.stats = outcome.stats.plus(&ida.stats());
-                    let restarted = restart(&mut ida, b, y, yp, next);
-                    if let Err(e) = restarted {
-                        fail(&mut ida, e, &mut outcome);
-                        return Ok(outcome);
+                    next_stop += 1;
+                    if jump {
+                        // The input jumps here: restart from the states with fresh algebraic values.
+                        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                        let next = (b + s.step).min(s.stop.max(b + s.step));
+                        ida.system().init_modes(b, &y, &yp);
+                        outcome.stats = outcome.stats.plus(&ida.stats());
+                        let restarted = restart(&mut ida, b, y, yp, next);
+                        if let Err(e) = restarted {
+                            fail(&mut ida, e, &mut outcome, t);
+                            break 'run;
+                        }
+                    } else {
+                        record(
+                            &mut ida,
+                            b,
+                            None,
+                            false,
+                            &mut outcome,
+                            &mut marks,
+                            &mut trace,
+                        );
                     }
                     t = b;
                 }
             }
-        }
-        // A branch that disagrees with its argument (a crossing the root finder missed, or a
-        // function that started at its kink) is corrected before the sample is taken.
-        let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-        if ida.system().check_modes(tout, &y, &yp) {
-            outcome.mode_switches += 1;
-            outcome.stats = outcome.stats.plus(&ida.stats());
-            if let Err(e) = restart(&mut ida, tout, y, yp, tout + s.step) {
-                fail(&mut ida, e, &mut outcome);
-                return Ok(outcome);
+            // A branch that disagrees with its argument (a crossing the root finder missed, or
+            // a function that started at its kink) is corrected at every landing.
+            let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+            if ida.system().check_modes(t, &y, &yp) {
+                outcome.mode_switches += 1;
+                outcome.stats = outcome.stats.plus(&ida.stats());
+                if let Err(e) = restart(&mut ida, t, y, yp, t + s.step) {
+                    fail(&mut ida, e, &mut outcome, t);
+                    break 'run;
+                }
             }
         }
-        sample(&mut ida, tout, &mut outcome);
-        progress(tout);
+        if t >= tout && sampling {
+            record(
+                &mut ida,
+                tout,
+                None,
+                true,
+                &mut outcome,
+                &mut marks,
+                &mut trace,
+            );
+        }
+        progress(t);
     }
-    outcome.stats = outcome.stats.plus(&ida.stats());
+    if outcome.failure.is_none() {
+        outcome.stats = outcome.stats.plus(&ida.stats());
+        if marks.last().is_none_or(|m| m.t < t) || sampling {
+            record(
+                &mut ida,
+                t,
+                None,
+                false,
+                &mut outcome,
+                &mut marks,
+                &mut trace,
+            );
+        }
+    }
+    if req.periodic.is_some() {
+        outcome.settle = Some(Settle {
+            settled,
+            time: t,
+            periods: revolutions,
+        });
+    }
+    outcome.measures = final_measures(req, &plan, &marks, &trace, t0, r, p);
+    outcome.final_state = ida.y()[..n_model].to_vec();
     Ok(outcome)
+}
+
+/// The marks that bound the last `n` whole revolutions of angle `a` (None when fewer exist).
+fn last_revolutions(marks: &[Mark], a: usize, n: usize) -> Option<(&Mark, &Mark)> {
+    let ends: Vec<&Mark> = marks
+        .iter()
+        .filter(|m| m.revolution_of == Some(a))
+        .collect();
+    if ends.len() < n + 1 {
+        return None;
+    }
+    Some((ends[ends.len() - 1 - n], ends[ends.len() - 1]))
+}
+
+/// Each measure over the latest revolution of the periodic angle `a`.
+fn per_revolution(
+    measures: &[Measure],
+    plan: &Plan,
+    marks: &[Mark],
+    trace: &[(f64, Vec<f64>)],
+    a: usize,
+) -> Vec<f64> {
+    let Some((m0, m1)) = last_revolutions(marks, a, 1) else {
+        return vec![f64::NAN; measures.len()];
+    };
+    measures
+        .iter()
+        .enumerate()
+        .map(|(i, m)| value_between(m, plan, i, m0, m1, trace, a))
+        .collect()
+}
+
+/// A measure between two marks.
+fn value_between(
+    m: &Measure,
+    plan: &Plan,
+    i: usize,
+    m0: &Mark,
+    m1: &Mark,
+    trace: &[(f64, Vec<f64>)],
+    default_angle: usize,
+) -> f64 {
+    let dt = m1.t - m0.t;
+    match m.stat {
+        Stat::Mean | Stat::Rms => {
+            let Some(q) = plan.quad[i] else {
+                return f64::NAN;
+            };
+            let mean = (m1.q[q] - m0.q[q]) / dt;
+            if m.stat == Stat::Rms {
+                mean.max(0.0).sqrt()
+            } else {
+                mean
+            }
+        }
+        Stat::Frequency => {
+            let a = plan.freq[i].unwrap_or(default_angle);
+            (m1.angles[a] - m0.angles[a]) / (2.0 * std::f64::consts::PI * dt)
+        }
+        Stat::Min | Stat::Max | Stat::PeakToPeak | Stat::Final => {
+            let Some(pt) = plan.point[i] else {
+                return f64::NAN;
+            };
+            let vals = trace
+                .iter()
+                .filter(|(t, _)| *t >= m0.t - 1e-15 && *t <= m1.t + 1e-15)
+                .map(|(_, v)| v[pt]);
+            match m.stat {
+                Stat::Min => vals.fold(f64::INFINITY, f64::min),
+                Stat::Max => vals.fold(f64::NEG_INFINITY, f64::max),
+                Stat::PeakToPeak => {
+                    let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                    hi - lo
+                }
+                _ => vals.fold(f64::NAN, |_, v| v),
+            }
+        }
+    }
+}
+
+/// Settled: over the last `periods` revolutions each mean, RMS and frequency changed by less
+/// than `rtol` of its size from one revolution to the next (its size: the largest magnitude it
+/// has had, so that a measure near zero is judged against its own scale). Minima, maxima and
+/// final values are sampled every `step`, not located exactly, so they do not take part.
+fn is_settled(history: &[Vec<f64>], per: &Periodic, measures: &[Measure]) -> bool {
+    let n = per.periods;
+    if history.len() < n + 1 {
+        return false;
+    }
+    let recent = &history[history.len() - n - 1..];
+    let width = recent[0].len();
+    (0..width)
+        .filter(|&j| matches!(measures[j].stat, Stat::Mean | Stat::Rms | Stat::Frequency))
+        .all(|j| {
+            let scale = history
+                .iter()
+                .map(|h| h[j].abs())
+                .filter(|x| x.is_finite())
+                .fold(0.0f64, f64::max);
+            recent.windows(2).all(|w| {
+                let (a, b) = (w[0][j], w[1][j]);
+                a.is_finite()
+                    && b.is_finite()
+                    && (a - b).abs() <= per.rtol * scale.max(f64::MIN_POSITIVE)
+            })
+        })
+}
+
+fn final_measures(
+    req: &Request,
+    plan: &Plan,
+    marks: &[Mark],
+    trace: &[(f64, Vec<f64>)],
+    t0: f64,
+    r: &crate::structure::Reduced,
+    p: &Prepared,
+) -> Vec<MeasureValue> {
+    let _ = r;
+    let (Some(first), Some(last)) = (marks.first(), marks.last()) else {
+        return Vec::new();
+    };
+    let default_periods = req.periodic.map(|x| x.periods).unwrap_or(1);
+    req.measures
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let window: Option<(&Mark, &Mark)> = match &m.window {
+                Window::Time { from, to } => {
+                    let at = |x: f64| {
+                        marks
+                            .iter()
+                            .min_by(|a, b| (a.t - x).abs().total_cmp(&(b.t - x).abs()))
+                    };
+                    match (at(*from), to.map(at).unwrap_or(Some(last))) {
+                        (Some(a), Some(b)) if b.t > a.t => Some((a, b)),
+                        _ => None,
+                    }
+                }
+                Window::Periods { n, .. } => {
+                    plan.angle[i].and_then(|a| last_revolutions(marks, a, *n))
+                }
+                Window::Default => match (req.periodic.is_some(), plan.periodic_angle) {
+                    (true, Some(a)) => last_revolutions(marks, a, default_periods),
+                    _ => Some((first, last)),
+                },
+            };
+            let (value, from, to) = match window {
+                Some((a, b)) => (
+                    value_between(
+                        m,
+                        plan,
+                        i,
+                        a,
+                        b,
+                        trace,
+                        plan.angle[i].or(plan.periodic_angle).unwrap_or(0),
+                    ),
+                    a.t,
+                    b.t,
+                ),
+                None => (f64::NAN, t0, last.t),
+            };
+            let unit = match m.stat {
+                Stat::Frequency => "Hz".to_string(),
+                _ => crate::output::unit_of(m.dim),
+            };
+            let _ = p;
+            MeasureValue {
+                name: m.name.clone(),
+                stat: m.stat,
+                value,
+                unit,
+                from,
+                to,
+            }
+        })
+        .collect()
 }

@@ -119,23 +119,71 @@ pub fn summary(m: &Checked, variants: &[Checked]) -> String {
     if !m.analyses.is_empty() {
         let _ = writeln!(out, "\nanalyses:");
         for a in &m.analyses {
-            let outs: Vec<&str> = a.outputs.iter().map(|o| o.0.as_str()).collect();
-            let _ = writeln!(
-                out,
-                "  {}: {} from {} to {}, output every {}{}",
-                a.name,
-                a.kind,
-                bondsim::output::format_si(a.start, "s"),
-                bondsim::output::format_si(a.stop, "s"),
-                bondsim::output::format_si(a.step, "s"),
-                if outs.is_empty() {
-                    String::new()
-                } else {
-                    format!(": {}", outs.join(", "))
-                }
-            );
+            let _ = writeln!(out, "  {}", describe_analysis(a));
         }
     }
     out.push('\n');
     out
+}
+
+/// One line per analysis: what it runs, and what it measures.
+pub fn describe_analysis(a: &bondsim::validate::Analysis) -> String {
+    use bondsim::output::format_si;
+    let variants = |v: &[Option<String>]| {
+        let names: Vec<&str> = v.iter().map(|x| x.as_deref().unwrap_or("(base)")).collect();
+        names.join(", ")
+    };
+    if let Some(t) = &a.target {
+        return format!(
+            "{}: target, {} such that `{}` of `{}` = {} (between {} and {}), for {}",
+            a.name,
+            t.parameter,
+            t.measure,
+            t.analysis,
+            bondsim::expr::format_number(t.value),
+            bondsim::expr::format_number(t.bracket.0),
+            bondsim::expr::format_number(t.bracket.1),
+            variants(&t.variants)
+        );
+    }
+    if let Some(sw) = &a.sweep {
+        let params: Vec<String> = sw
+            .parameters
+            .iter()
+            .map(|(n, v)| format!("{n} over {} values", v.len()))
+            .collect();
+        return format!(
+            "{}: sweep of `{}`, {}, for {}",
+            a.name,
+            sw.analysis,
+            params.join(" x "),
+            variants(&sw.variants)
+        );
+    }
+    let outs: Vec<&str> = a.outputs.iter().map(|o| o.0.as_str()).collect();
+    let mut line = format!(
+        "{}: transient from {} to {}, output every {}",
+        a.name,
+        format_si(a.start, "s"),
+        format_si(a.stop, "s"),
+        format_si(a.step, "s"),
+    );
+    if let Some(p) = &a.periodic {
+        line.push_str(&format!(
+            ", until periodic in `{}` (rtol {:e} over {} revolutions; `stop` is the time limit)",
+            p.angle_text, p.rtol, p.periods
+        ));
+    }
+    if !outs.is_empty() {
+        line.push_str(&format!(": {}", outs.join(", ")));
+    }
+    if !a.measures.is_empty() {
+        let ms: Vec<String> = a
+            .measures
+            .iter()
+            .map(|m| format!("{} = {}({})", m.name, m.stat.name(), m.text))
+            .collect();
+        line.push_str(&format!("; measures {}", ms.join(", ")));
+    }
+    line
 }

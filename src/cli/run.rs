@@ -1,10 +1,16 @@
 //! `bondsim run MODEL.json [--analysis NAME] [--variant NAME] [--set NAME=VALUE]... [--csv FILE]
-//! [--json]`: one transient run.
+//! [--json] [--out DIR]`: one analysis (transient, target or sweep) and its report.
 
-use bondsim::analysis::transient::{self, Outcome, Settings};
-use bondsim::output::format_si;
+use bondsim::analysis::study::{self, SweepRow, TargetResult};
+use bondsim::analysis::transient::{self, MeasureValue, Outcome, Settings};
+use bondsim::analysis::Prepared;
+use bondsim::output::plot::{line_plot, Series};
+use bondsim::output::{format_si, format_sig};
+use bondsim::validate::Analysis;
+use rayon::prelude::*;
+use std::fmt::Write as _;
 use std::io::{IsTerminal, Write as _};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -15,18 +21,22 @@ pub struct Args {
     /// Which of the model's analyses to run (default: the first).
     #[arg(long)]
     analysis: Option<String>,
-    /// Build this variant of the model instead of the base.
+    /// Build this variant of the model instead of the base (for a target or a sweep: run only
+    /// this variant).
     #[arg(long)]
     variant: Option<String>,
     /// Override a top-level parameter, with units: `--set m="5 g"`. Repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
-    /// Write `t` and the analysis's outputs at every step to this CSV file.
+    /// Write `t` and the analysis's outputs at every step to this CSV file (transient).
     #[arg(long)]
     csv: Option<PathBuf>,
     /// Print a machine-readable report on stdout.
     #[arg(long)]
     json: bool,
+    /// Write CSV files and SVG plots of the results into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -49,6 +59,7 @@ pub fn run(args: Args) -> ExitCode {
             }
         }
     }
+    // A target or sweep runs its own variants; the base model is what is checked here.
     let compiled = bondsim::compile_source(&source, args.variant.as_deref(), &sets);
     if !compiled.report.items.is_empty() {
         eprint!("{}", compiled.report.render(&file, &source));
@@ -60,7 +71,7 @@ pub fn run(args: Args) -> ExitCode {
         Some(name) => p.model.analyses.iter().find(|a| &a.name == name),
         None => p.model.analyses.first(),
     };
-    let Some(analysis) = analysis else {
+    let Some(analysis) = analysis.cloned() else {
         let known: Vec<String> = p
             .model
             .analyses
@@ -78,11 +89,86 @@ pub fn run(args: Args) -> ExitCode {
         }
         return ExitCode::from(2);
     };
+    if let Some(dir) = &args.out {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            eprintln!("error: cannot create {}: {e}", dir.display());
+            return ExitCode::from(2);
+        }
+    }
+    let ctx = Context {
+        source: &source,
+        file: &file,
+        sets: &sets,
+        args: &args,
+    };
+    if analysis.target.is_some() {
+        target(&ctx, &p, &analysis)
+    } else if analysis.sweep.is_some() {
+        sweep(&ctx, &p, &analysis)
+    } else {
+        transient_run(&ctx, &p, &analysis)
+    }
+}
+
+struct Context<'a> {
+    source: &'a str,
+    file: &'a str,
+    sets: &'a [(String, String)],
+    args: &'a Args,
+}
+
+fn set_map(sets: &[(String, String)]) -> serde_json::Map<String, serde_json::Value> {
+    sets.iter()
+        .map(|(k, v)| (k.clone(), v.clone().into()))
+        .collect()
+}
+
+fn measures_json(ms: &[MeasureValue]) -> serde_json::Map<String, serde_json::Value> {
+    ms.iter()
+        .map(|m| (m.name.clone(), json_number(m.value)))
+        .collect()
+}
+
+/// JSON has no NaN: a missing value is null.
+fn json_number(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        x.into()
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn measure_table(ms: &[MeasureValue]) -> String {
+    let mut out = String::new();
+    if ms.is_empty() {
+        return out;
+    }
+    let w = ms.iter().map(|m| m.name.len()).max().unwrap_or(4).max(7);
+    let _ = writeln!(out, "\n{:<w$}  {:>16}  over", "measure", "value");
+    for m in ms {
+        let _ = writeln!(
+            out,
+            "{:<w$}  {:>16}  {} of t = {} .. {}",
+            m.name,
+            format_sig(m.value, &m.unit, 6),
+            m.stat.name().replace('_', "-"),
+            format_sig(m.from, "s", 6),
+            format_sig(m.to, "s", 6)
+        );
+    }
+    out
+}
+
+// ----- transient -----
+
+fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
+    let args = ctx.args;
     let settings = Settings::of(analysis);
     let outputs: Vec<String> = analysis.outputs.iter().map(|o| o.0.clone()).collect();
     let started = Instant::now();
     let mut progress = Progress::new(settings.start, settings.stop);
-    let result = transient::run(&p, &settings, &outputs, &[], &mut |t| progress.update(t));
+    let keep = args.csv.is_some() || args.out.is_some() || !outputs.is_empty();
+    let result = transient::run_analysis(p, analysis, &settings, keep, &mut |t| progress.update(t));
     progress.finish();
     let wall = started.elapsed();
     let outcome = match result {
@@ -98,39 +184,36 @@ pub fn run(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     }
-    let variant = args.variant.clone();
+    let units: Vec<String> = outputs
+        .iter()
+        .map(|o| {
+            let (comp, var) = o.split_once('.').unwrap_or((o, ""));
+            let dim = p
+                .model
+                .component(comp)
+                .and_then(|(_, c)| c.variable_dim(var));
+            bondsim::output::unit_of(dim)
+        })
+        .collect();
+    if let Some(dir) = &args.out {
+        if let Err(e) = transient_files(dir, &p.model.name, &outcome, &units) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let variant = args.variant.as_deref();
     if args.json {
-        let report = json_report(
-            &p.model.name,
-            &file,
-            analysis,
-            &settings,
-            variant.as_deref(),
-            &sets,
-            &outcome,
-            wall,
-        );
+        let report = json_report(ctx, analysis, &settings, variant, &outcome, wall);
         println!(
             "{}",
             serde_json::to_string_pretty(&report).unwrap_or_default()
         );
     } else {
-        let units: Vec<String> = outputs
-            .iter()
-            .map(|o| {
-                let (comp, var) = o.split_once('.').unwrap_or((o, ""));
-                let dim = p
-                    .model
-                    .component(comp)
-                    .and_then(|(_, c)| c.variable_dim(var));
-                bondsim::output::unit_of(dim)
-            })
-            .collect();
         let text = text_report(
             &p.model.name,
             analysis,
             &settings,
-            variant.as_deref(),
+            variant,
             &outcome,
             &units,
             wall,
@@ -145,10 +228,19 @@ pub fn run(args: Args) -> ExitCode {
         eprintln!("  = help: look at the equation named above, tighten `rtol`/`atol`, or set `max_step` in the analysis");
         return ExitCode::from(1);
     }
+    if let Some(s) = outcome.settle.as_ref().filter(|s| !s.settled) {
+        eprintln!(
+            "warning: `{}` did not reach periodic steady state by t = {} ({} revolutions); its measures are over the last revolutions run",
+            analysis.name,
+            format_si(s.time, "s"),
+            s.periods
+        );
+        eprintln!("  = help: raise `stop` (the time limit), or loosen `periodic.rtol`");
+    }
     ExitCode::SUCCESS
 }
 
-fn write_csv(path: &std::path::Path, o: &Outcome) -> std::io::Result<()> {
+fn write_csv(path: &Path, o: &Outcome) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     write!(w, "t")?;
     for c in &o.columns {
@@ -165,6 +257,37 @@ fn write_csv(path: &std::path::Path, o: &Outcome) -> std::io::Result<()> {
     w.flush()
 }
 
+fn transient_files(dir: &Path, model: &str, o: &Outcome, units: &[String]) -> Result<(), String> {
+    let csv = dir.join("outputs.csv");
+    write_csv(&csv, o).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    for (c, name) in o.columns.iter().enumerate() {
+        let points: Vec<(f64, f64)> = o
+            .times
+            .iter()
+            .zip(&o.rows)
+            .map(|(t, r)| (*t, r[c]))
+            .collect();
+        let unit = units.get(c).map(String::as_str).unwrap_or("");
+        let file = dir.join(format!("{}.svg", name.replace('.', "_")));
+        line_plot(
+            &file,
+            &format!("{model}: {name}"),
+            "t [s]",
+            &if unit.is_empty() {
+                name.clone()
+            } else {
+                format!("{name} [{unit}]")
+            },
+            &[Series {
+                label: name.clone(),
+                points,
+            }],
+            false,
+        )?;
+    }
+    Ok(())
+}
+
 /// Mean, min, max and final value of each output over the samples.
 fn column_summary(o: &Outcome, c: usize) -> (f64, f64, f64, f64) {
     let vals: Vec<f64> = o.rows.iter().map(|r| r[c]).collect();
@@ -175,14 +298,19 @@ fn column_summary(o: &Outcome, c: usize) -> (f64, f64, f64, f64) {
     (mean, min, max, vals.last().copied().unwrap_or(f64::NAN))
 }
 
-#[allow(clippy::too_many_arguments)]
+fn analysis_json(a: &Analysis, s: &Settings) -> serde_json::Value {
+    serde_json::json!({
+        "name": a.name, "type": a.kind, "start": s.start, "stop": s.stop, "step": s.step,
+        "rtol": s.rtol, "atol": s.atol, "max_step": s.max_step,
+        "error_test": if s.error_test_all { "all" } else { "states" },
+    })
+}
+
 fn json_report(
-    model: &str,
-    file: &str,
-    a: &bondsim::validate::Analysis,
+    ctx: &Context,
+    a: &Analysis,
     s: &Settings,
     variant: Option<&str>,
-    sets: &[(String, String)],
     o: &Outcome,
     wall: Duration,
 ) -> serde_json::Value {
@@ -191,46 +319,50 @@ fn json_report(
         let (mean, min, max, last) = column_summary(o, c);
         outputs.insert(
             name.clone(),
-            serde_json::json!({ "final": last, "mean": mean, "min": min, "max": max }),
+            serde_json::json!({ "final": json_number(last), "mean": json_number(mean), "min": json_number(min), "max": json_number(max) }),
         );
     }
-    let set: serde_json::Map<String, serde_json::Value> = sets
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone().into()))
-        .collect();
     serde_json::json!({
-        "model": model,
-        "file": file,
-        "analysis": {
-            "name": a.name, "type": a.kind, "start": s.start, "stop": s.stop, "step": s.step,
-            "rtol": s.rtol, "atol": s.atol, "max_step": s.max_step,
-            "error_test": if s.error_test_all { "all" } else { "states" },
-        },
+        "model": ctx.file_model_name(),
+        "file": ctx.file,
+        "analysis": analysis_json(a, s),
         "variant": variant,
-        "set": set,
+        "set": set_map(ctx.sets),
         "samples": o.times.len(),
         "mode_switches": o.mode_switches,
         "unrefined_samples": o.unrefined_samples,
         "stats": o.stats,
         "wall_time_s": wall.as_secs_f64(),
         "outputs": outputs,
-        "measures": serde_json::Map::new(),
+        "measures": measures_json(&o.measures),
+        "measure_windows": o.measures.iter().map(|m| serde_json::json!({
+            "name": m.name, "stat": m.stat, "unit": m.unit, "from": m.from, "to": m.to,
+        })).collect::<Vec<_>>(),
+        "periodic": o.settle,
         "failure": o.failure.as_ref().map(|f| serde_json::json!({
             "message": f.to_string(), "last_good_t": f.last_good,
         })),
     })
 }
 
+impl Context<'_> {
+    fn file_model_name(&self) -> String {
+        bondsim::check_source(self.source)
+            .base
+            .map(|b| b.name)
+            .unwrap_or_default()
+    }
+}
+
 fn text_report(
     model: &str,
-    a: &bondsim::validate::Analysis,
+    a: &Analysis,
     s: &Settings,
     variant: Option<&str>,
     o: &Outcome,
     units: &[String],
     wall: Duration,
 ) -> String {
-    use std::fmt::Write as _;
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -243,6 +375,19 @@ fn text_report(
         s.rtol,
         s.atol
     );
+    if let Some(st) = &o.settle {
+        let _ = writeln!(
+            out,
+            "{} after {} revolutions, at t = {}",
+            if st.settled {
+                "periodic steady state"
+            } else {
+                "NOT settled"
+            },
+            st.periods,
+            format_sig(st.time, "s", 4)
+        );
+    }
     let st = &o.stats;
     let _ = writeln!(
         out,
@@ -254,35 +399,512 @@ fn text_report(
         st.error_test_fails,
         st.nonlinear_conv_fails
     );
-    if o.columns.is_empty() {
-        let _ = writeln!(out, "(the analysis lists no `outputs`)");
-        return out;
-    }
-    let w = o.columns.iter().map(|c| c.len()).max().unwrap_or(6).max(6);
-    let _ = writeln!(
-        out,
-        "\n{:<w$}  {:>16} {:>16} {:>16} {:>16}",
-        "output", "final", "mean", "min", "max"
-    );
-    for (c, name) in o.columns.iter().enumerate() {
-        let (mean, min, max, last) = column_summary(o, c);
-        let unit = units.get(c).map(String::as_str).unwrap_or("");
-        let f = |v: f64| bondsim::output::format_sig(v, unit, 6);
+    if !o.columns.is_empty() && !o.rows.is_empty() && o.rows.len() > 1 {
+        let w = o.columns.iter().map(|c| c.len()).max().unwrap_or(6).max(6);
         let _ = writeln!(
             out,
-            "{name:<w$}  {:>16} {:>16} {:>16} {:>16}",
-            f(last),
-            f(mean),
-            f(min),
-            f(max)
+            "\n{:<w$}  {:>16} {:>16} {:>16} {:>16}",
+            "output", "final", "mean", "min", "max"
+        );
+        for (c, name) in o.columns.iter().enumerate() {
+            let (mean, min, max, last) = column_summary(o, c);
+            let unit = units.get(c).map(String::as_str).unwrap_or("");
+            let f = |v: f64| format_sig(v, unit, 6);
+            let _ = writeln!(
+                out,
+                "{name:<w$}  {:>16} {:>16} {:>16} {:>16}",
+                f(last),
+                f(mean),
+                f(min),
+                f(max)
+            );
+        }
+        let _ = writeln!(
+            out,
+            "(mean, min and max over the {} samples)",
+            o.times.len()
         );
     }
+    out.push_str(&measure_table(&o.measures));
+    out
+}
+
+// ----- target -----
+
+fn variants_of(ctx: &Context, listed: &[Option<String>]) -> Vec<Option<String>> {
+    match &ctx.args.variant {
+        Some(v) => vec![Some(v.clone())],
+        None => listed.to_vec(),
+    }
+}
+
+fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
+    let Some(spec) = &a.target else {
+        return ExitCode::from(2);
+    };
+    let started = Instant::now();
+    let variants = variants_of(ctx, &spec.variants);
+    let results: Vec<TargetResult> = variants
+        .par_iter()
+        .map(|v| study::run_target(ctx.source, ctx.sets, spec, v.as_deref()))
+        .collect();
+    let wall = started.elapsed();
+    let unit_of_param = p
+        .model
+        .parameters
+        .iter()
+        .find(|x| x.name == spec.parameter)
+        .and_then(|x| x.dim.known())
+        .map(|d| bondsim::output::unit_of(Some(d)))
+        .unwrap_or_default();
+    if let Some(dir) = &ctx.args.out {
+        let path = dir.join(format!("{}.csv", a.name));
+        if let Err(e) = write_target_csv(&path, &results) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+    }
+    if ctx.args.json {
+        let mut measures = serde_json::Map::new();
+        for r in &results {
+            let prefix = if results.len() > 1 {
+                format!("{}.", r.variant.as_deref().unwrap_or("base"))
+            } else {
+                String::new()
+            };
+            measures.insert(format!("{prefix}{}", r.parameter), json_number(r.value));
+            for m in &r.measures {
+                measures.insert(format!("{prefix}{}", m.name), json_number(m.value));
+            }
+        }
+        let v = serde_json::json!({
+            "model": p.model.name,
+            "file": ctx.file,
+            "analysis": { "name": a.name, "type": "target", "runs": spec.analysis,
+                          "parameter": spec.parameter, "measure": spec.measure, "value": spec.value,
+                          "bracket": [spec.bracket.0, spec.bracket.1], "tol": spec.tol },
+            "set": set_map(ctx.sets),
+            "wall_time_s": wall.as_secs_f64(),
+            "measures": measures,
+            "targets": results,
+        });
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        print!("{}", target_text(p, a, &results, &unit_of_param, wall));
+    }
+    if results.iter().any(|r| !r.converged) {
+        for r in results.iter().filter(|r| !r.converged) {
+            eprintln!(
+                "error: target `{}` for variant {}: {}",
+                a.name,
+                r.variant.as_deref().unwrap_or("(base)"),
+                r.problem.as_deref().unwrap_or("did not converge")
+            );
+        }
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
+
+fn target_text(
+    p: &Prepared,
+    a: &Analysis,
+    results: &[TargetResult],
+    unit: &str,
+    wall: Duration,
+) -> String {
+    let mut out = String::new();
+    let Some(spec) = &a.target else { return out };
+    let goal_unit = results
+        .iter()
+        .flat_map(|r| r.measures.iter())
+        .find(|m| m.name == spec.measure)
+        .map(|m| m.unit.clone())
+        .unwrap_or_default();
     let _ = writeln!(
         out,
-        "(mean, min and max over the {} samples)",
-        o.times.len()
+        "{}: target `{}`, {} such that `{}` of `{}` = {}  ({} runs in {:.2} s)",
+        p.model.name,
+        a.name,
+        spec.parameter,
+        spec.measure,
+        spec.analysis,
+        format_sig(spec.value, &goal_unit, 6),
+        results.iter().map(|r| r.iterations.len()).sum::<usize>(),
+        wall.as_secs_f64()
     );
+    let names: Vec<String> = results
+        .iter()
+        .flat_map(|r| r.measures.iter().map(|m| m.name.clone()))
+        .fold(Vec::new(), |mut acc, n| {
+            if !acc.contains(&n) {
+                acc.push(n);
+            }
+            acc
+        });
+    let _ = write!(
+        out,
+        "\n{:<14} {:>14} {:>6}",
+        "variant", spec.parameter, "runs"
+    );
+    for n in &names {
+        let _ = write!(out, " {n:>16}");
+    }
+    let _ = writeln!(out);
+    for r in results {
+        let _ = write!(
+            out,
+            "{:<14} {:>14} {:>6}",
+            r.variant.as_deref().unwrap_or("(base)"),
+            format_sig(r.value, unit, 6),
+            r.iterations.len()
+        );
+        for n in &names {
+            let v = r.measures.iter().find(|m| &m.name == n);
+            let _ = write!(
+                out,
+                " {:>16}",
+                v.map(|m| format_sig(m.value, &m.unit, 6))
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
+        let _ = writeln!(out);
+    }
+    // Each variant against the first: the saving the thesis reports.
+    if results.len() > 1 && results.iter().all(|r| r.converged) {
+        let reference = &results[0];
+        let _ = writeln!(
+            out,
+            "\nchange against `{}` (the first variant listed):",
+            reference.variant.as_deref().unwrap_or("(base)")
+        );
+        for r in &results[1..] {
+            let mut parts = Vec::new();
+            for m in &r.measures {
+                if let Some(base) = reference.measures.iter().find(|x| x.name == m.name) {
+                    if base.value != 0.0 && m.name != spec.measure {
+                        parts.push(format!(
+                            "{} {:+.2} %",
+                            m.name,
+                            100.0 * (m.value / base.value - 1.0)
+                        ));
+                    }
+                }
+            }
+            let _ = writeln!(
+                out,
+                "  {}: {}",
+                r.variant.as_deref().unwrap_or("(base)"),
+                parts.join(", ")
+            );
+        }
+    }
     out
+}
+
+fn write_target_csv(path: &Path, results: &[TargetResult]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "variant,iteration,parameter,measure")?;
+    for r in results {
+        for (i, it) in r.iterations.iter().enumerate() {
+            writeln!(
+                w,
+                "{},{},{},{}",
+                r.variant.as_deref().unwrap_or("base"),
+                i + 1,
+                it.parameter,
+                it.measure
+            )?;
+        }
+    }
+    w.flush()
+}
+
+// ----- sweep -----
+
+fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
+    let Some(spec) = &a.sweep else {
+        return ExitCode::from(2);
+    };
+    let mut spec = spec.clone();
+    spec.variants = variants_of(ctx, &spec.variants);
+    let Some(inner) = p.model.analyses.iter().find(|x| x.name == spec.analysis) else {
+        return ExitCode::from(2);
+    };
+    let total = study::grid(&spec).len() as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "  {bar:40} {pos}/{len} runs, {elapsed} elapsed, {eta} to go",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let rows = study::run_sweep(ctx.source, ctx.sets, &spec, inner, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let wall = started.elapsed();
+    let wanted: Vec<String> = if spec.measures.is_empty() {
+        rows.iter()
+            .flat_map(|r| r.measures.iter().map(|m| m.name.clone()))
+            .fold(Vec::new(), |mut acc, n| {
+                if !acc.contains(&n) {
+                    acc.push(n);
+                }
+                acc
+            })
+    } else {
+        spec.measures.clone()
+    };
+    let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
+    if let Some(dir) = &ctx.args.out {
+        if let Err(e) = sweep_files(dir, p, a, &spec, &rows, &wanted, target_param.as_deref()) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    if ctx.args.json {
+        let v = serde_json::json!({
+            "model": p.model.name,
+            "file": ctx.file,
+            "analysis": { "name": a.name, "type": "sweep", "runs": spec.analysis,
+                          "parameters": spec.parameters.iter().map(|(n, v)| serde_json::json!({ "name": n, "values": v })).collect::<Vec<_>>() },
+            "set": set_map(ctx.sets),
+            "wall_time_s": wall.as_secs_f64(),
+            "measures": serde_json::Map::new(),
+            "rows": rows.iter().map(|r| {
+                let mut m = measures_json(&r.measures);
+                if let (Some(t), Some(name)) = (&r.target, &target_param) {
+                    m.insert(name.clone(), json_number(t.value));
+                }
+                serde_json::json!({
+                    "variant": r.variant,
+                    "parameters": r.parameters.iter().map(|(n, v)| (n.clone(), json_number(*v))).collect::<serde_json::Map<_, _>>(),
+                    "measures": m,
+                    "runs": r.target.as_ref().map(|t| t.iterations.len()).unwrap_or(1),
+                    "problem": r.problem,
+                })
+            }).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        print!(
+            "{}",
+            sweep_text(p, a, &rows, &wanted, target_param.as_deref(), wall)
+        );
+    }
+    let failed: Vec<&SweepRow> = rows.iter().filter(|r| r.problem.is_some()).collect();
+    for r in &failed {
+        let at: Vec<String> = r
+            .parameters
+            .iter()
+            .map(|(n, v)| format!("{n} = {v}"))
+            .collect();
+        eprintln!(
+            "warning: sweep `{}`, variant {}, {}: {}",
+            a.name,
+            r.variant.as_deref().unwrap_or("(base)"),
+            at.join(", "),
+            r.problem.as_deref().unwrap_or("")
+        );
+    }
+    if !failed.is_empty() {
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
+
+fn row_value(r: &SweepRow, name: &str, target_param: Option<&str>) -> Option<(f64, String)> {
+    if Some(name) == target_param {
+        return r.target.as_ref().map(|t| (t.value, String::new()));
+    }
+    r.measures
+        .iter()
+        .find(|m| m.name == name)
+        .map(|m| (m.value, m.unit.clone()))
+}
+
+fn sweep_text(
+    p: &Prepared,
+    a: &Analysis,
+    rows: &[SweepRow],
+    wanted: &[String],
+    target_param: Option<&str>,
+    wall: Duration,
+) -> String {
+    let mut out = String::new();
+    let runs: usize = rows
+        .iter()
+        .map(|r| r.target.as_ref().map(|t| t.iterations.len()).unwrap_or(1))
+        .sum();
+    let _ = writeln!(
+        out,
+        "{}: sweep `{}`: {} points, {} runs in {:.2} s on {} threads",
+        p.model.name,
+        a.name,
+        rows.len(),
+        runs,
+        wall.as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    let pnames: Vec<String> = rows
+        .first()
+        .map(|r| r.parameters.iter().map(|x| x.0.clone()).collect())
+        .unwrap_or_default();
+    let mut cols: Vec<String> = target_param
+        .map(|t| vec![t.to_string()])
+        .unwrap_or_default();
+    cols.extend(wanted.iter().cloned());
+    let _ = write!(out, "\n{:<12}", "variant");
+    for n in pnames.iter().chain(cols.iter()) {
+        let _ = write!(out, " {n:>14}");
+    }
+    let _ = writeln!(out);
+    for r in rows {
+        let _ = write!(out, "{:<12}", r.variant.as_deref().unwrap_or("(base)"));
+        for (_, v) in &r.parameters {
+            let _ = write!(out, " {:>14}", format_sig(*v, "", 5));
+        }
+        for c in &cols {
+            let cell = match row_value(r, c, target_param) {
+                Some((v, unit)) => format_sig(v, &unit, 5),
+                None => "-".into(),
+            };
+            let _ = write!(out, " {cell:>14}");
+        }
+        let _ = writeln!(out);
+    }
+    out
+}
+
+/// CSV of the table; one SVG per measure against the first swept parameter, one curve per
+/// variant; with two or more variants also the change of each against the first (the saving).
+fn sweep_files(
+    dir: &Path,
+    p: &Prepared,
+    a: &Analysis,
+    spec: &bondsim::validate::SweepSpec,
+    rows: &[SweepRow],
+    wanted: &[String],
+    target_param: Option<&str>,
+) -> Result<(), String> {
+    let path = dir.join(format!("{}.csv", a.name));
+    let mut text = String::new();
+    let pnames: Vec<&str> = spec.parameters.iter().map(|x| x.0.as_str()).collect();
+    let mut cols: Vec<String> = target_param
+        .map(|t| vec![t.to_string()])
+        .unwrap_or_default();
+    cols.extend(wanted.iter().cloned());
+    let _ = writeln!(text, "variant,{},{}", pnames.join(","), cols.join(","));
+    for r in rows {
+        let ps: Vec<String> = r.parameters.iter().map(|x| x.1.to_string()).collect();
+        let cs: Vec<String> = cols
+            .iter()
+            .map(|c| {
+                row_value(r, c, target_param)
+                    .map(|v| v.0.to_string())
+                    .unwrap_or_default()
+            })
+            .collect();
+        let _ = writeln!(
+            text,
+            "{},{},{}",
+            r.variant.as_deref().unwrap_or("base"),
+            ps.join(","),
+            cs.join(",")
+        );
+    }
+    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    let Some((xname, _)) = spec.parameters.first() else {
+        return Ok(());
+    };
+    let xunit = p
+        .model
+        .parameters
+        .iter()
+        .find(|x| &x.name == xname)
+        .and_then(|x| x.dim.known())
+        .map(|d| bondsim::output::unit_of(Some(d)))
+        .unwrap_or_default();
+    let xlabel = if xunit.is_empty() {
+        xname.clone()
+    } else {
+        format!("{xname} [{xunit}]")
+    };
+    let variants: Vec<Option<String>> = spec.variants.clone();
+    for c in &cols {
+        let unit = rows
+            .iter()
+            .find_map(|r| row_value(r, c, target_param))
+            .map(|v| v.1)
+            .unwrap_or_default();
+        let series: Vec<Series> = variants
+            .iter()
+            .map(|v| Series {
+                label: v.clone().unwrap_or_else(|| "base".into()),
+                points: rows
+                    .iter()
+                    .filter(|r| &r.variant == v)
+                    .filter_map(|r| {
+                        Some((r.parameters.first()?.1, row_value(r, c, target_param)?.0))
+                    })
+                    .collect(),
+            })
+            .collect();
+        let file = dir.join(format!("{}_{}.svg", a.name, c));
+        let ylabel = if unit.is_empty() {
+            c.clone()
+        } else {
+            format!("{c} [{unit}]")
+        };
+        line_plot(
+            &file,
+            &format!("{}: {c} against {xname}", p.model.name),
+            &xlabel,
+            &ylabel,
+            &series,
+            true,
+        )?;
+        if variants.len() > 1 {
+            let reference = &variants[0];
+            let changes: Vec<Series> = variants[1..]
+                .iter()
+                .map(|v| Series {
+                    label: format!(
+                        "{} against {}",
+                        v.as_deref().unwrap_or("base"),
+                        reference.as_deref().unwrap_or("base")
+                    ),
+                    points: rows
+                        .iter()
+                        .filter(|r| &r.variant == v)
+                        .filter_map(|r| {
+                            let x = r.parameters.first()?.1;
+                            let base = rows.iter().find(|b| {
+                                &b.variant == reference && b.parameters == r.parameters
+                            })?;
+                            let (vb, _) = row_value(base, c, target_param)?;
+                            let (vv, _) = row_value(r, c, target_param)?;
+                            Some((x, 100.0 * (1.0 - vv / vb)))
+                        })
+                        .collect(),
+                })
+                .collect();
+            let file = dir.join(format!("{}_{}_saving.svg", a.name, c));
+            line_plot(
+                &file,
+                &format!(
+                    "{}: reduction of {c} against {}",
+                    p.model.name,
+                    reference.as_deref().unwrap_or("base")
+                ),
+                &xlabel,
+                &format!("reduction of {c} [%]"),
+                &changes,
+                true,
+            )?;
+        }
+    }
+    Ok(())
 }
 
 /// Progress on stderr, only once a run has taken more than a second.

@@ -21,6 +21,8 @@ pub struct CompiledDae {
     differential: Vec<bool>,
     /// Branch of each non-smooth function (+1/-1), and the arguments that decide them.
     modes: Vec<f64>,
+    /// The largest magnitude each mode's argument has had (the scale of its hysteresis).
+    mode_scale: Vec<f64>,
     mode_arguments: Tape,
     events: Tape,
     /// First non-finite residual: (time, row).
@@ -60,6 +62,7 @@ impl CompiledDae {
             layout,
             differential: r.differential.clone(),
             modes: vec![1.0; table.arguments.len()],
+            mode_scale: vec![0.0; table.arguments.len()],
             mode_arguments,
             events,
             nonfinite: None,
@@ -97,7 +100,16 @@ impl CompiledDae {
         let mut v = vec![0.0; self.modes.len()];
         self.mode_arguments.eval(t, y, yp, &mut v);
         let mut changed = false;
-        for (m, x) in self.modes.iter_mut().zip(v) {
+        if self.mode_scale.len() != self.modes.len() {
+            self.mode_scale = vec![0.0; self.modes.len()];
+        }
+        for ((m, x), scale) in self.modes.iter_mut().zip(v).zip(self.mode_scale.iter_mut()) {
+            *scale = scale.max(x.abs());
+            // Hysteresis: right after a switch the argument sits at rounding level on either
+            // side; only a clear disagreement flips a locked branch.
+            if *m != 0.0 && x.abs() <= 1e-9 * *scale {
+                continue;
+            }
             let sign = if x > 0.0 {
                 1.0
             } else if x < 0.0 {
@@ -115,11 +127,16 @@ impl CompiledDae {
         changed
     }
 
-    /// After the argument of mode `i` crossed zero in direction `dir`.
-    pub fn set_mode(&mut self, i: usize, dir: i32) {
-        if let Some(m) = self.modes.get_mut(i) {
-            *m = if dir > 0 { 1.0 } else { -1.0 };
-        }
+    /// After the argument of mode `i` crossed zero in direction `dir`; true when the branch
+    /// changed.
+    pub fn set_mode(&mut self, i: usize, dir: i32) -> bool {
+        let Some(m) = self.modes.get_mut(i) else {
+            return false;
+        };
+        let new = if dir > 0 { 1.0 } else { -1.0 };
+        let changed = *m != new;
+        *m = new;
+        changed
     }
 
     pub fn residual_ops(&self) -> usize {

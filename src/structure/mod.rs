@@ -77,6 +77,90 @@ impl Reduced {
             _ => Expr::Var(k),
         })
     }
+    /// A copy with one more state per integrand: `der(q_k) = integrands[k]` (each measure's
+    /// running integral, integrated by IDA under its error control). The integrands are over
+    /// this system's variables; the new rows depend on nothing that depends on them.
+    pub fn with_quadratures(&self, names: &[String], integrands: &[Expr]) -> Reduced {
+        let mut r = self.clone();
+        for (name, f) in names.iter().zip(integrands) {
+            let f = self.substitute_aliases(f);
+            let row = r.equations.len();
+            let col = r.y_vars.len();
+            let q = r.dae.variables.len();
+            r.dae.variables.push(crate::equations::Variable {
+                name: format!("integral of {name}"),
+                origin: VarOrigin::Derivative(q),
+                dim: None,
+                der: None,
+                der_of: None,
+            });
+            r.slots.push(Slot::Y(col));
+            r.alias.push(None);
+            // The derivative of q lives in y'(col); a stand-in variable names it.
+            let dq = r.dae.variables.len();
+            r.dae.variables.push(crate::equations::Variable {
+                name: format!("der(integral of {name})"),
+                origin: VarOrigin::Derivative(q),
+                dim: None,
+                der: None,
+                der_of: Some(q),
+            });
+            r.dae.variables[q].der = Some(dq);
+            r.slots.push(Slot::Yp(col));
+            r.alias.push(None);
+            let residual = sym::sub(Expr::Var(dq), f.clone());
+            r.dae.equations.push(Equation {
+                residual: residual.clone(),
+                lhs: Expr::Var(dq),
+                rhs: f.clone(),
+                origin: EqOrigin::StateChain(q),
+            });
+            r.equations.push(r.dae.equations.len() - 1);
+            r.y_vars.push(q);
+            r.differential.push(true);
+            r.residuals.push(residual.clone());
+            r.jacobian.push(JacEntry {
+                row,
+                col,
+                dy: None,
+                dyp: Some(sym::num(1.0)),
+            });
+            let mut cols: BTreeMap<usize, (Option<Expr>, Option<Expr>)> = BTreeMap::new();
+            for k in sym::vars_of(&f) {
+                let d = sym::neg(sym::diff(&f, Wrt::Var(k)));
+                if sym::as_num(&d) == Some(0.0) {
+                    continue;
+                }
+                match r.slots[k] {
+                    Slot::Y(i) => {
+                        let e = cols.entry(i).or_default();
+                        e.0 = Some(match e.0.take() {
+                            Some(p) => sym::add(p, d),
+                            None => d,
+                        });
+                    }
+                    Slot::Yp(i) => {
+                        let e = cols.entry(i).or_default();
+                        e.1 = Some(match e.1.take() {
+                            Some(p) => sym::add(p, d),
+                            None => d,
+                        });
+                    }
+                    Slot::Const(_) => {}
+                }
+            }
+            for (c, (dy, dyp)) in cols {
+                r.jacobian.push(JacEntry {
+                    row,
+                    col: c,
+                    dy,
+                    dyp,
+                });
+            }
+        }
+        r
+    }
+
     pub fn states(&self) -> impl Iterator<Item = usize> + '_ {
         self.y_vars
             .iter()

@@ -1,0 +1,481 @@
+//! Studies: `target` (find the parameter value that makes a measure reach a value) and `sweep`
+//! (run an analysis over a grid of parameter values and variants, in parallel).
+//!
+//! Contract: every evaluation compiles the model afresh with its variant and parameter values
+//! (parameters are folded into constants at validation), so runs are independent and a sweep's
+//! table is identical whatever the number of threads; rows come in grid order (variants
+//! outermost, then the parameters in the order declared, the last varying fastest). A target
+//! brackets its root first and fails with the measured ends when the bracket does not contain
+//! it; it uses the Illinois variant of regula falsi, which keeps the bracket. This module does
+//! not print; progress goes through a callback.
+
+use super::transient::{self, MeasureValue, Outcome, Settings};
+use crate::validate::{Analysis, SweepSpec, TargetSpec};
+use rayon::prelude::*;
+
+/// One evaluation of the target's analysis.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Iteration {
+    pub parameter: f64,
+    pub measure: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TargetResult {
+    pub variant: Option<String>,
+    pub parameter: String,
+    /// The parameter value found (SI), NaN when not converged.
+    pub value: f64,
+    pub measure: String,
+    pub goal: f64,
+    pub converged: bool,
+    pub iterations: Vec<Iteration>,
+    /// Every measure of the inner analysis at the value found.
+    pub measures: Vec<MeasureValue>,
+    /// Why it did not converge, in the model's terms.
+    pub problem: Option<String>,
+    /// The state the run at the value found ended in (a warm start for a neighbouring target).
+    #[serde(skip)]
+    pub final_state: Vec<f64>,
+}
+
+/// Compiles the model with a variant and parameter values, and runs one of its transients.
+pub fn evaluate(
+    source: &str,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+) -> Result<Outcome, String> {
+    evaluate_from(source, variant, sets, analysis, None)
+}
+
+/// [`evaluate`] from a warm start (a previous run's final state).
+pub fn evaluate_from(
+    source: &str,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+    warm: Option<&[f64]>,
+) -> Result<Outcome, String> {
+    let c = crate::compile_source(source, variant, sets);
+    let Some(p) = c.prepared else {
+        let first = c
+            .report
+            .items
+            .iter()
+            .find(|d| d.is_error())
+            .map(|d| d.message.clone())
+            .unwrap_or_else(|| "the model does not compile".into());
+        return Err(first);
+    };
+    let a = p
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == analysis)
+        .ok_or_else(|| format!("no analysis `{analysis}`"))?;
+    let s = Settings::of(a);
+    let o = transient::run_analysis_from(&p, a, &s, false, warm, &mut |_| {})?;
+    if let Some(f) = &o.failure {
+        return Err(format!("the run of `{analysis}` failed: {f}"));
+    }
+    Ok(o)
+}
+
+/// The dimension of each top-level parameter, to write swept values back in their units.
+fn parameter_dims(
+    source: &str,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+) -> Vec<(String, Option<crate::units::Dim>)> {
+    crate::compile_source(source, variant, sets)
+        .prepared
+        .map(|p| {
+            p.model
+                .parameters
+                .iter()
+                .map(|x| (x.name.clone(), x.dim.known()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+fn with_set(
+    sets: &[(String, String)],
+    dims: &[(String, Option<crate::units::Dim>)],
+    name: &str,
+    value: f64,
+) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = sets.iter().filter(|(n, _)| n != name).cloned().collect();
+    let text = match dims.iter().find(|d| d.0 == name).and_then(|d| d.1) {
+        Some(d) => d.si_text(value),
+        None => format!("{value:e}"),
+    };
+    out.push((name.to_string(), text));
+    out
+}
+
+/// Solves for the parameter value at which the measure equals the goal.
+pub fn run_target(
+    source: &str,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+) -> TargetResult {
+    run_target_from(source, sets, spec, variant, None)
+}
+
+/// [`run_target`] from a neighbouring solution: its parameter value is the first guess and its
+/// final state the first run's start.
+pub fn run_target_from(
+    source: &str,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+    hint: Option<(f64, Vec<f64>, Option<f64>)>,
+) -> TargetResult {
+    let mut result = TargetResult {
+        variant: variant.map(str::to_string),
+        parameter: spec.parameter.clone(),
+        value: f64::NAN,
+        measure: spec.measure.clone(),
+        goal: spec.value,
+        converged: false,
+        iterations: Vec::new(),
+        measures: Vec::new(),
+        problem: None,
+        final_state: Vec::new(),
+    };
+    let dims = parameter_dims(source, variant, sets);
+    let hint_x = hint.as_ref().map(|h| h.0);
+    let hint_slope = hint.as_ref().and_then(|h| h.2);
+    // Each run starts from where the nearest earlier one ended: the periodic state moves little
+    // with the parameter, so the transient to steady state is short.
+    let mut warm: Vec<(f64, Vec<f64>)> = hint.into_iter().map(|h| (h.0, h.1)).collect();
+    let mut eval = |x: f64,
+                    result: &mut TargetResult|
+     -> Result<(f64, Vec<MeasureValue>), String> {
+        let start = warm
+            .iter()
+            .min_by(|a, b| (a.0 - x).abs().total_cmp(&(b.0 - x).abs()))
+            .map(|w| w.1.clone());
+        let o = evaluate_from(
+            source,
+            variant,
+            &with_set(sets, &dims, &spec.parameter, x),
+            &spec.analysis,
+            start.as_deref(),
+        )?;
+        warm.push((x, o.final_state.clone()));
+        result.final_state = o.final_state.clone();
+        let m = o
+            .measure(&spec.measure)
+            .ok_or_else(|| format!("`{}` reports no measure `{}`", spec.analysis, spec.measure))?;
+        result.iterations.push(Iteration {
+            parameter: x,
+            measure: m,
+        });
+        if !m.is_finite() {
+            return Err(format!(
+                "measure `{}` has no value at {} = {x} (its window never completed: is `stop` long enough?)",
+                spec.measure, spec.parameter
+            ));
+        }
+        Ok((m - spec.value, o.measures))
+    };
+    let goal_scale = spec.value.abs().max(f64::MIN_POSITIVE);
+    let close = |f: f64| f.abs() <= spec.tol * goal_scale;
+    let (lo, hi) = spec.bracket;
+    // First the secant method from the model's own value of the parameter: near the answer,
+    // warm-started runs are short. The bracket catches what it cannot do.
+    let own = crate::compile_source(source, variant, sets)
+        .prepared
+        .and_then(|p| {
+            p.model
+                .parameters
+                .iter()
+                .find(|x| x.name == spec.parameter)
+                .map(|x| x.value)
+        });
+    let x0 = hint_x
+        .or(own)
+        .filter(|v| *v > lo && *v < hi)
+        .unwrap_or(0.5 * (lo + hi));
+    let mut secant: Option<(f64, Vec<MeasureValue>)> = None;
+    let mut seen: Vec<(f64, f64)> = Vec::new();
+    'secant: {
+        let (f0, ms0) = match eval(x0, &mut result) {
+            Ok(v) => v,
+            Err(e) => {
+                result.problem = Some(e);
+                return result;
+            }
+        };
+        seen.push((x0, f0));
+        if close(f0) {
+            secant = Some((x0, ms0));
+            break 'secant;
+        }
+        // The second point: the neighbour's slope predicts the answer; else a small step.
+        let h = 0.01 * (hi - lo);
+        let predicted = hint_slope
+            .filter(|s| s.is_finite() && *s != 0.0)
+            .map(|s| x0 - f0 / s)
+            .filter(|x| *x > lo && *x < hi && *x != x0);
+        let x1 = predicted.unwrap_or(if x0 + h < hi { x0 + h } else { x0 - h });
+        let (mut xa, mut fa, mut xb) = (x0, f0, x1);
+        for _ in 0..spec.max_iter.min(10) {
+            let (fb, ms) = match eval(xb, &mut result) {
+                Ok(v) => v,
+                Err(_) => break 'secant,
+            };
+            seen.push((xb, fb));
+            if close(fb) {
+                secant = Some((xb, ms));
+                break 'secant;
+            }
+            let slope = (fb - fa) / (xb - xa);
+            if !slope.is_finite() || slope == 0.0 {
+                break 'secant;
+            }
+            let next = xb - fb / slope;
+            if !(next > lo && next < hi) {
+                break 'secant;
+            }
+            (xa, fa, xb) = (xb, fb, next);
+        }
+    }
+    if let Some((x, ms)) = secant {
+        result.converged = true;
+        result.value = x;
+        result.measures = ms;
+        return result;
+    }
+    let (mut a, mut b) = spec.bracket;
+    let (mut fa, mut fb);
+    let mut best;
+    match (eval(a, &mut result), eval(b, &mut result)) {
+        (Ok(x), Ok(y)) => {
+            fa = x.0;
+            fb = y.0;
+            best = if x.0.abs() < y.0.abs() {
+                (a, x.1)
+            } else {
+                (b, y.1)
+            };
+        }
+        (Err(e), _) | (_, Err(e)) => {
+            result.problem = Some(e);
+            return result;
+        }
+    }
+    if fa * fb > 0.0 {
+        result.problem = Some(format!(
+            "the bracket does not contain the goal: {} = {} gives {} = {}, and {} = {} gives {}; widen `bracket`",
+            spec.parameter,
+            a,
+            spec.measure,
+            fa + spec.value,
+            spec.parameter,
+            b,
+            fb + spec.value
+        ));
+        return result;
+    }
+    for _ in 0..spec.max_iter {
+        if fa.abs() <= spec.tol * goal_scale {
+            best = (a, best.1);
+            result.converged = true;
+            break;
+        }
+        if fb.abs() <= spec.tol * goal_scale {
+            best = (b, best.1);
+            result.converged = true;
+            break;
+        }
+        let c = (a * fb - b * fa) / (fb - fa);
+        let c = if c.is_finite() && c > a.min(b) && c < a.max(b) {
+            c
+        } else {
+            0.5 * (a + b)
+        };
+        let (fc, ms) = match eval(c, &mut result) {
+            Ok(v) => v,
+            Err(e) => {
+                result.problem = Some(e);
+                return result;
+            }
+        };
+        best = (c, ms);
+        if fc.abs() <= spec.tol * goal_scale {
+            result.converged = true;
+            break;
+        }
+        if fc * fb < 0.0 {
+            a = b;
+            fa = fb;
+            b = c;
+            fb = fc;
+        } else {
+            // Illinois: halve the stale end's value so the bracket shrinks from both sides.
+            b = c;
+            fb = fc;
+            fa *= 0.5;
+        }
+    }
+    if result.converged {
+        result.value = best.0;
+        result.measures = best.1;
+    } else if result.problem.is_none() {
+        result.problem = Some(format!(
+            "no convergence in {} iterations (tol {:e}); the last {} was {}",
+            spec.max_iter, spec.tol, spec.parameter, best.0
+        ));
+    }
+    result
+}
+
+/// One row of a sweep: a variant, the parameter values, and the measures (plus the target's
+/// solution when the sweep runs a target).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SweepRow {
+    pub variant: Option<String>,
+    pub parameters: Vec<(String, f64)>,
+    pub target: Option<TargetResult>,
+    pub measures: Vec<MeasureValue>,
+    pub problem: Option<String>,
+}
+
+/// A point of a sweep's grid: a variant and a value for each swept parameter.
+pub type GridPoint = (Option<String>, Vec<(String, f64)>);
+
+/// The grid of a sweep, in order: variants outermost, the last parameter fastest.
+pub fn grid(spec: &SweepSpec) -> Vec<GridPoint> {
+    let mut points: Vec<Vec<(String, f64)>> = vec![Vec::new()];
+    for (name, values) in &spec.parameters {
+        let mut next = Vec::new();
+        for pt in &points {
+            for v in values {
+                let mut q = pt.clone();
+                q.push((name.clone(), *v));
+                next.push(q);
+            }
+        }
+        points = next;
+    }
+    spec.variants
+        .iter()
+        .flat_map(|v| points.iter().map(move |p| (v.clone(), p.clone())))
+        .collect()
+}
+
+/// Runs a sweep over `inner` (a transient or a target of the same model) on all cores.
+///
+/// Points that differ only in the last (fastest) parameter form a chain, run in order, each
+/// warm-started from its predecessor's solution (continuation); chains run in parallel. The
+/// chains do not depend on the number of threads, so neither do the results.
+pub fn run_sweep(
+    source: &str,
+    sets: &[(String, String)],
+    spec: &SweepSpec,
+    inner: &Analysis,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRow> {
+    let points = grid(spec);
+    let dims = parameter_dims(source, None, sets);
+    let mut chains: Vec<Vec<usize>> = Vec::new();
+    for (i, (v, params)) in points.iter().enumerate() {
+        let key = |j: usize| {
+            let (vj, pj) = &points[j];
+            (vj.clone(), pj[..pj.len().saturating_sub(1)].to_vec())
+        };
+        match chains.last_mut() {
+            Some(c)
+                if key(c[0]) == (v.clone(), params[..params.len().saturating_sub(1)].to_vec()) =>
+            {
+                c.push(i)
+            }
+            _ => chains.push(vec![i]),
+        }
+    }
+    let mut rows: Vec<(usize, SweepRow)> = chains
+        .par_iter()
+        .flat_map_iter(|chain| {
+            let mut out = Vec::new();
+            let mut previous: Option<(f64, Vec<f64>, Option<f64>)> = None;
+            for &i in chain {
+                let (variant, params) = &points[i];
+                let mut s: Vec<(String, String)> = sets.to_vec();
+                for (name, v) in params {
+                    s = with_set(&s, &dims, name, *v);
+                }
+                let row = match &inner.target {
+                    Some(t) => {
+                        // The target's own settings may depend on the swept parameters
+                        // (`"value": "f_drive"`): read them from the model as set for this point.
+                        let here = crate::compile_source(source, variant.as_deref(), &s)
+                            .prepared
+                            .and_then(|p| {
+                                p.model
+                                    .analyses
+                                    .iter()
+                                    .find(|a| a.name == inner.name)
+                                    .and_then(|a| a.target.clone())
+                            })
+                            .unwrap_or_else(|| t.clone());
+                        let tr =
+                            run_target_from(source, &s, &here, variant.as_deref(), previous.take());
+                        if tr.converged {
+                            let slope = tr.iterations.len().checked_sub(2).and_then(|k| {
+                                let (a, b) = (&tr.iterations[k], &tr.iterations[k + 1]);
+                                let d = (b.measure - a.measure) / (b.parameter - a.parameter);
+                                d.is_finite().then_some(d)
+                            });
+                            previous = Some((tr.value, tr.final_state.clone(), slope));
+                        }
+                        SweepRow {
+                            variant: variant.clone(),
+                            parameters: params.clone(),
+                            measures: tr.measures.clone(),
+                            problem: tr.problem.clone(),
+                            target: Some(tr),
+                        }
+                    }
+                    None => {
+                        let warm = previous.take().map(|p| p.1);
+                        match evaluate_from(
+                            source,
+                            variant.as_deref(),
+                            &s,
+                            &inner.name,
+                            warm.as_deref(),
+                        ) {
+                            Ok(o) => {
+                                previous = Some((0.0, o.final_state.clone(), None));
+                                SweepRow {
+                                    variant: variant.clone(),
+                                    parameters: params.clone(),
+                                    target: None,
+                                    measures: o.measures,
+                                    problem: None,
+                                }
+                            }
+                            Err(e) => SweepRow {
+                                variant: variant.clone(),
+                                parameters: params.clone(),
+                                target: None,
+                                measures: Vec::new(),
+                                problem: Some(e),
+                            },
+                        }
+                    }
+                };
+                progress();
+                out.push((i, row));
+            }
+            out
+        })
+        .collect();
+    rows.sort_by_key(|r| r.0);
+    rows.into_iter().map(|r| r.1).collect()
+}
