@@ -614,6 +614,16 @@ pub fn run_request(
             if let Some((b, jump)) = stop_at {
                 if t >= b {
                     next_stop += 1;
+                    // Integrals and angles are continuous: the mark holds on both sides.
+                    record(
+                        &mut ida,
+                        b,
+                        None,
+                        false,
+                        &mut outcome,
+                        &mut marks,
+                        &mut trace,
+                    );
                     if jump {
                         // The input jumps here: restart from the states with fresh algebraic values.
                         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
