@@ -2,9 +2,8 @@
 # (the whole suite). Both install missing build dependencies first (scripts/deps.sh).
 
 CARGO ?= cargo
-MODEL ?= models/clipper.json
 
-.PHONY: deps demo test build docs
+.PHONY: deps demo test build docs figures
 
 deps:
 	@scripts/deps.sh
@@ -12,13 +11,18 @@ deps:
 build: deps
 	$(CARGO) build --release --locked
 
+# The study's headline: the chapter 5 clipper with and without springs at 100 Hz (the supply
+# voltage found for each), the power of each and the saving.
 demo: build
-	./target/release/bondsim check $(MODEL)
-	./target/release/bondsim run $(MODEL)
+	./target/release/bondsim run models/clipper/ch5.json --analysis at_f
 
 # Release build: the solver reference runs are slow unoptimised.
 test: deps
 	$(CARGO) test --release --locked
+
+# Regenerates the clipper study's figures and tables in docs/figures/ (see docs/clipper.md).
+figures: build
+	scripts/figures.sh
 
 # Regenerates docs/components.md and docs/errors.md from the registry.
 docs: build

@@ -59,6 +59,93 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+
+    // Issue 4: one `steady` run of models/clipper/ch5.json, the headline target, the study.
+    let ch5 = std::fs::read_to_string("models/clipper/ch5.json").unwrap();
+    let p5 = bondsim::compile_source(&ch5, None, &[]).prepared.unwrap();
+    let steady = p5
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == "steady")
+        .unwrap()
+        .clone();
+    let s5 = Settings::of(&steady);
+    let o = transient::run_analysis(&p5, &steady, &s5, false, &mut |_| {}).unwrap();
+    eprintln!(
+        "ch5 steady: P = {:?} W, settle {:?}, {:?}",
+        o.measure("P"),
+        o.settle,
+        o.stats
+    );
+    let mut g = c.benchmark_group("ch5");
+    g.sample_size(20);
+    g.bench_function("steady run from rest (periodic stop, rtol 1e-8)", |b| {
+        b.iter(|| {
+            transient::run_analysis(&p5, &steady, &s5, false, &mut |_| {})
+                .unwrap()
+                .stats
+                .steps
+        })
+    });
+    let at_f = p5
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == "at_f")
+        .unwrap()
+        .target
+        .clone()
+        .unwrap();
+    g.bench_function("at_f: both variants at 100 Hz (sequential)", |b| {
+        b.iter(|| {
+            at_f.variants
+                .iter()
+                .map(|v| bondsim::analysis::study::run_target(&ch5, &[], &at_f, v.as_deref()).value)
+                .sum::<f64>()
+        })
+    });
+    g.sample_size(10);
+    let sweeps: Vec<_> = [
+        "sweep_frequency",
+        "sweep_resonance",
+        "sweep_mu_x",
+        "sweep_mu_y",
+        "sweep_Tc",
+    ]
+    .iter()
+    .map(|n| {
+        p5.model
+            .analyses
+            .iter()
+            .find(|a| a.name == *n)
+            .unwrap()
+            .sweep
+            .clone()
+            .unwrap()
+    })
+    .collect();
+    let inner = p5
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == "at_f")
+        .unwrap()
+        .clone();
+    g.bench_function(
+        "section 5.3: five sweeps, both variants, 104 points (all cores)",
+        |b| {
+            b.iter(|| {
+                sweeps
+                    .iter()
+                    .map(|sw| {
+                        bondsim::analysis::study::run_sweep(&ch5, &[], sw, &inner, &|| {}).len()
+                    })
+                    .sum::<usize>()
+            })
+        },
+    );
+    g.finish();
 }
 
 criterion_group!(benches, bench);

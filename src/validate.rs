@@ -1975,7 +1975,8 @@ impl Validator<'_> {
                             if h > 0.0 && b0 >= a0 && (b0 - a0) / h <= 10_000.0 =>
                         {
                             let n = ((b0 - a0) / h + 1e-9).floor() as usize;
-                            values.extend((0..=n).map(|i| a0 + i as f64 * h));
+                            // Rounded to 12 digits: 0.1 + 2*0.1 reads 0.3, not 0.30000000000000004.
+                            values.extend((0..=n).map(|i| round12(a0 + i as f64 * h)));
                         }
                         (Some(a0), Some(b0), None, Some(c))
                             if (1.0..=10_000.0).contains(&c) && c.fract() == 0.0 =>
@@ -2564,6 +2565,10 @@ pub fn resolve_ref(r: &str, comps: &[Component]) -> Result<(usize, Dim), (String
             ))
         }
     }
+}
+
+fn round12(x: f64) -> f64 {
+    format!("{x:.11e}").parse().unwrap_or(x)
 }
 
 fn valid_name(s: &str) -> bool {

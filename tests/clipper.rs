@@ -52,7 +52,8 @@ fn reference_clipper(v: f64, springs: bool, from: f64, to: f64) -> (f64, f64) {
     let mut s = [0.0f64; 4];
     let mut t = 0.0;
     let two_pi = 2.0 * std::f64::consts::PI;
-    let (mut first, mut last): (Option<(f64, f64)>, Option<(f64, f64)>) = (None, None);
+    let mut first: Option<(f64, f64)> = None;
+    let mut last: Option<(f64, f64)> = None;
     let mut revs = 0usize;
     while t < to {
         let k1 = deriv(s);

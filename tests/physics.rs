@@ -293,8 +293,9 @@ fn rack_and_pinion_has_effective_inertia_j_plus_m_r2() {
 }
 
 fn model_files() -> Vec<String> {
-    let mut out: Vec<String> = std::fs::read_dir("models")
-        .unwrap()
+    let mut out: Vec<String> = ["models", "models/clipper"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).unwrap())
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "json"))
         .map(|p| p.display().to_string())
@@ -328,7 +329,13 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
                 .map(|c| format!("{}.power", c.name))
                 .collect();
             let refs: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
-            let o = run(&p, &refs, 1e-6, 1e-9);
+            // The first 50 ms of the first analysis (the clipper's run for seconds).
+            let mut s = Settings::of(&p.model.analyses[0]);
+            s.stop = s.start + (s.stop - s.start).min(0.05);
+            s.step = s.step.min(s.stop / 10.0);
+            let names: Vec<String> = refs.iter().map(|x| x.to_string()).collect();
+            let o = transient::run(&p, &s, &names, &[], &mut |_| {}).unwrap();
+            assert!(o.failure.is_none(), "{path}: {:?}", o.failure);
             let sources: Vec<bool> = p
                 .model
                 .components

@@ -46,7 +46,7 @@ pub fn evaluate(
     sets: &[(String, String)],
     analysis: &str,
 ) -> Result<Outcome, String> {
-    evaluate_from(source, variant, sets, analysis, None)
+    evaluate_from(source, variant, sets, analysis, None, None)
 }
 
 /// [`evaluate`] from a warm start (a previous run's final state).
@@ -56,6 +56,7 @@ pub fn evaluate_from(
     sets: &[(String, String)],
     analysis: &str,
     warm: Option<&[f64]>,
+    only: Option<&[String]>,
 ) -> Result<Outcome, String> {
     let c = crate::compile_source(source, variant, sets);
     let Some(p) = c.prepared else {
@@ -75,7 +76,12 @@ pub fn evaluate_from(
         .find(|a| a.name == analysis)
         .ok_or_else(|| format!("no analysis `{analysis}`"))?;
     let s = Settings::of(a);
-    let o = transient::run_analysis_from(&p, a, &s, false, warm, &mut |_| {})?;
+    // A study computes only the measures it reports: each mean is one more integrated state.
+    let mut a = a.clone();
+    if let Some(keep) = only {
+        a.measures.retain(|m| keep.contains(&m.name));
+    }
+    let o = transient::run_analysis_from(&p, &a, &s, false, warm, &mut |_| {})?;
     if let Some(f) = &o.failure {
         return Err(format!("the run of `{analysis}` failed: {f}"));
     }
@@ -122,7 +128,7 @@ pub fn run_target(
     spec: &TargetSpec,
     variant: Option<&str>,
 ) -> TargetResult {
-    run_target_from(source, sets, spec, variant, None)
+    run_target_from(source, sets, spec, variant, None, None)
 }
 
 /// [`run_target`] from a neighbouring solution: its parameter value is the first guess and its
@@ -133,6 +139,7 @@ pub fn run_target_from(
     spec: &TargetSpec,
     variant: Option<&str>,
     hint: Option<(f64, Vec<f64>, Option<f64>)>,
+    only: Option<&[String]>,
 ) -> TargetResult {
     let mut result = TargetResult {
         variant: variant.map(str::to_string),
@@ -165,6 +172,7 @@ pub fn run_target_from(
             &with_set(sets, &dims, &spec.parameter, x),
             &spec.analysis,
             start.as_deref(),
+            only,
         )?;
         warm.push((x, o.final_state.clone()));
         result.final_state = o.final_state.clone();
@@ -383,6 +391,14 @@ pub fn run_sweep(
 ) -> Vec<SweepRow> {
     let points = grid(spec);
     let dims = parameter_dims(source, None, sets);
+    // The measures the table shows, and the one a target solves for.
+    let needed: Option<Vec<String>> = (!spec.measures.is_empty()).then(|| {
+        let mut n = spec.measures.clone();
+        if let Some(t) = &inner.target {
+            n.push(t.measure.clone());
+        }
+        n
+    });
     let mut chains: Vec<Vec<usize>> = Vec::new();
     for (i, (v, params)) in points.iter().enumerate() {
         let key = |j: usize| {
@@ -423,8 +439,14 @@ pub fn run_sweep(
                                     .and_then(|a| a.target.clone())
                             })
                             .unwrap_or_else(|| t.clone());
-                        let tr =
-                            run_target_from(source, &s, &here, variant.as_deref(), previous.take());
+                        let tr = run_target_from(
+                            source,
+                            &s,
+                            &here,
+                            variant.as_deref(),
+                            previous.take(),
+                            needed.as_deref(),
+                        );
                         if tr.converged {
                             let slope = tr.iterations.len().checked_sub(2).and_then(|k| {
                                 let (a, b) = (&tr.iterations[k], &tr.iterations[k + 1]);
@@ -449,6 +471,7 @@ pub fn run_sweep(
                             &s,
                             &inner.name,
                             warm.as_deref(),
+                            needed.as_deref(),
                         ) {
                             Ok(o) => {
                                 previous = Some((0.0, o.final_state.clone(), None));

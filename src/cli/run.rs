@@ -817,14 +817,15 @@ fn sweep_files(
     let Some((xname, _)) = spec.parameters.first() else {
         return Ok(());
     };
-    let xunit = p
+    // The swept parameter in the unit the model writes it in (`Tc` in mN*m, `f_drive` in Hz).
+    let written = p
         .model
         .parameters
         .iter()
         .find(|x| &x.name == xname)
-        .and_then(|x| x.dim.known())
-        .map(|d| bondsim::output::unit_of(Some(d)))
-        .unwrap_or_default();
+        .and_then(|x| bondsim::output::written_unit(&x.text));
+    let (xunit, xscale) = written.unwrap_or_default();
+    let xscale = if xscale > 0.0 { xscale } else { 1.0 };
     let xlabel = if xunit.is_empty() {
         xname.clone()
     } else {
@@ -878,7 +879,7 @@ fn sweep_files(
                         .iter()
                         .filter(|r| &r.variant == v)
                         .filter_map(|r| {
-                            let x = r.parameters.first()?.1;
+                            let x = r.parameters.first()?.1 / xscale;
                             let base = rows.iter().find(|b| {
                                 &b.variant == reference && b.parameters == r.parameters
                             })?;

@@ -76,6 +76,17 @@ pub fn format_sig(value: f64, unit: &str, digits: usize) -> String {
     format_si(rounded, unit)
 }
 
+/// The unit a value was written in (`"0.2 mN*m"` -> `("mN*m", 1e-3)`), to show swept values
+/// as the user wrote them; None for a bare number or an expression.
+pub fn written_unit(text: &str) -> Option<(String, f64)> {
+    let (number, unit) = text.trim().split_once(' ')?;
+    number.parse::<f64>().ok()?;
+    let unit = unit.trim();
+    let e = crate::expr::parse(&format!("1 {unit}")).ok()?;
+    let scale = e.eval(&mut |_| None)?;
+    (scale.is_finite() && scale > 0.0).then(|| (unit.to_string(), scale))
+}
+
 /// The unit a model variable prints in: angular velocities in rad/s rather than 1/s.
 pub fn unit_of(dim: Option<crate::units::Dim>) -> String {
     match dim {
