@@ -2169,9 +2169,13 @@ impl Validator<'_> {
                 .find(|d| d.name.value == a.name)
                 .map(|d| d.loc.clone())
                 .unwrap_or_default();
-            let names: Vec<&str> = snapshot.iter().map(|s| s.0.as_str()).collect();
+            let names: Vec<&str> = m.analyses.iter().map(|d| d.name.value.as_str()).collect();
             let Some(target) = snapshot.iter().find(|s| s.0 == inner) else {
                 bad.push(i);
+                if names.contains(&inner) {
+                    // It is declared but has mistakes of its own, reported already.
+                    continue;
+                }
                 let mut d = Diagnostic::error(
                     Code::BadAnalysis,
                     format!(
