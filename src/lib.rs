@@ -100,19 +100,30 @@ fn check_structure(m: &validate::Checked, report: &mut Report) {
 pub struct Compiled {
     pub report: Report,
     pub prepared: Option<analysis::Prepared>,
+    /// Wall time of each stage, in pipeline order (`bondsim run --timings`).
+    pub timings: Vec<(&'static str, std::time::Duration)>,
 }
 
 /// Reads a model, applies a variant and parameter overrides (`--set NAME=VALUE`, after the
 /// variant's own settings), validates, checks the network and compiles the equations.
 pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, String)]) -> Compiled {
     let mut report = Report::default();
+    let mut timings: Vec<(&'static str, std::time::Duration)> = Vec::new();
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, std::time::Duration)>| {
+        let now = std::time::Instant::now();
+        timings.push((name, now - clock));
+        clock = now;
+    };
     let done = |report: Report| Compiled {
         report,
         prepared: None,
+        timings: Vec::new(),
     };
     let Some(model) = model::read(source, &mut report) else {
         return done(report);
     };
+    lap("read (JSON, spans)", &mut timings);
     let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
     let mut m = match variant {
         Some(v) => {
@@ -164,19 +175,24 @@ pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, Stri
     let Some(checked) = validate::validate(&m, variant, &mut report) else {
         return done(report);
     };
+    lap("validate", &mut timings);
     let net = network::Network::build(&checked);
     network::check(&checked, &net, &declared, &mut report);
     if report.has_errors() {
         return done(report);
     }
-    match analysis::prepare(&checked) {
+    lap("network checks", &mut timings);
+    match analysis::prepare_timed(&checked, &mut timings) {
         Ok(p) => {
+            let start = std::time::Instant::now();
             for w in p.start_point().warnings {
                 report.push(w);
             }
+            timings.push(("start values", start.elapsed()));
             Compiled {
                 report,
                 prepared: Some(p),
+                timings,
             }
         }
         Err(diags) => {

@@ -176,6 +176,8 @@ pub struct Analysis {
     pub max_step: Option<f64>,
     /// `"error_test": "all"`: algebraic unknowns join IDA's local error test (default: states).
     pub error_test_all: bool,
+    /// `"linear_solver"`: Some(true) sparse, Some(false) dense, None auto (by size).
+    pub sparse: Option<bool>,
     pub measures: Vec<Measure>,
     pub periodic: Option<Periodic>,
     pub sweep: Option<SweepSpec>,
@@ -1899,6 +1901,7 @@ impl Validator<'_> {
             atol: None,
             max_step: None,
             error_test_all: false,
+            sparse: None,
             measures: Vec::new(),
             periodic: None,
             sweep: None,
@@ -2407,6 +2410,28 @@ impl Validator<'_> {
             let mut ok = [start, stop, step, rtol, atol, max_step]
                 .iter()
                 .all(Option::is_some);
+            let mut sparse = None;
+            if let Some(p) = a.settings.iter().find(|p| p.name.value == "linear_solver") {
+                match &p.value.value {
+                    ValueSrc::Text(t) if t == "auto" => {}
+                    ValueSrc::Text(t) if t == "dense" => sparse = Some(false),
+                    ValueSrc::Text(t) if t == "sparse" => sparse = Some(true),
+                    _ => {
+                        ok = false;
+                        self.push(
+                            Diagnostic::error(
+                                Code::BadAnalysis,
+                                format!(
+                                    "`linear_solver` of analysis `{}` must be \"auto\", \"dense\" or \"sparse\"",
+                                    a.name.value
+                                ),
+                            )
+                            .at_loc(&p.value.loc)
+                            .help("\"auto\" (the default) picks SUNDIALS' dense LU for small systems and faer's sparse LU from 64 unknowns on"),
+                        );
+                    }
+                }
+            }
             let mut error_test_all = false;
             if let Some(p) = a.settings.iter().find(|p| p.name.value == "error_test") {
                 match &p.value.value {
@@ -2531,6 +2556,7 @@ impl Validator<'_> {
                     atol: atol.flatten(),
                     max_step: max_step.flatten(),
                     error_test_all,
+                    sparse,
                     outputs,
                     loc: a.loc.clone(),
                 });

@@ -26,6 +26,15 @@ pub struct Prepared {
 }
 
 pub fn prepare(m: &Checked) -> Result<Prepared, Vec<Diagnostic>> {
+    prepare_timed(m, &mut Vec::new())
+}
+
+/// [`prepare`], adding the time of each stage to `timings`.
+pub fn prepare_timed(
+    m: &Checked,
+    timings: &mut Vec<(&'static str, std::time::Duration)>,
+) -> Result<Prepared, Vec<Diagnostic>> {
+    let clock = std::time::Instant::now();
     let assembled = equations::assemble(m).map_err(|e| {
         vec![Diagnostic::error(
             Code::StructurallySingular,
@@ -33,7 +42,13 @@ pub fn prepare(m: &Checked) -> Result<Prepared, Vec<Diagnostic>> {
         )
         .help("this is a bondsim bug when the model passes `bondsim check`; please report it")]
     })?;
+    timings.push(("equations (assembly)", clock.elapsed()));
+    let clock = std::time::Instant::now();
     let reduced = structure::reduce(assembled.clone(), m)?;
+    timings.push((
+        "structure (aliases, Pantelides, dummies, BLT, Jacobian pattern)",
+        clock.elapsed(),
+    ));
     Ok(Prepared {
         model: m.clone(),
         assembled,

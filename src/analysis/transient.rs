@@ -33,6 +33,8 @@ pub struct Settings {
     /// recomputed from the states at consistent points, and friction switches in algebraic
     /// unknowns would otherwise dictate the step size).
     pub error_test_all: bool,
+    /// Some(true): faer's sparse LU; Some(false): SUNDIALS' dense LU; None: by size.
+    pub sparse: Option<bool>,
 }
 
 pub const DEFAULT_RTOL: f64 = 1e-6;
@@ -48,6 +50,7 @@ impl Settings {
             atol: a.atol.unwrap_or(DEFAULT_ATOL),
             max_step: a.max_step,
             error_test_all: a.error_test_all,
+            sparse: a.sparse,
         }
     }
 }
@@ -124,6 +127,8 @@ pub struct Outcome {
     /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
     /// a warm start for a neighbouring run.
     pub final_state: Vec<f64>,
+    /// Wall time of the run's stages (tapes and start point, integration).
+    pub timings: Vec<(&'static str, std::time::Duration)>,
 }
 
 impl Outcome {
@@ -160,7 +165,7 @@ fn restart(
     mut yp: Vec<f64>,
     tout1: f64,
 ) -> Result<(), IdaError> {
-    let projected = ida.system().project(t, &mut y, &mut yp).is_some();
+    let projected = y.len() <= PROJECT_LIMIT && ida.system().project(t, &mut y, &mut yp).is_some();
     ida.reinit(t, &y, &yp)?;
     if projected {
         Ok(())
@@ -168,6 +173,9 @@ fn restart(
         ida.calc_ic(tout1)
     }
 }
+
+/// From this many unknowns on, `linear_solver: "auto"` picks faer's sparse LU.
+pub const SPARSE_FROM: usize = 64;
 
 /// Projection costs n^3 per sample; beyond this size samples use IDA's interpolated values.
 const PROJECT_LIMIT: usize = 400;
@@ -252,6 +260,7 @@ pub fn run_request(
     req: &Request,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
+    let clock = std::time::Instant::now();
     // ----- the measures' plan -----
     let mut integrands: Vec<Expr> = Vec::new();
     let mut integrand_names: Vec<String> = Vec::new();
@@ -356,15 +365,18 @@ pub fn run_request(
     let mut unrefined = 0;
     // Branches of abs/sign/min/max from the start point, made consistent, then checked again.
     system.init_modes(t0, &y, &yp);
-    if system.project(t0, &mut y, &mut yp).is_none() {
-        unrefined += 1;
+    if n <= PROJECT_LIMIT {
+        if system.project(t0, &mut y, &mut yp).is_none() {
+            unrefined += 1;
+        }
+        system.init_modes(t0, &y, &yp);
+        let _ = system.project(t0, &mut y, &mut yp);
     }
-    system.init_modes(t0, &y, &yp);
-    let _ = system.project(t0, &mut y, &mut yp);
     let modes = system.mode_count();
     let mut opts = Options::new(n, s.rtol, s.atol);
     opts.max_step = s.max_step;
     opts.suppress_algebraic = !s.error_test_all;
+    opts.sparse = s.sparse.unwrap_or(n > SPARSE_FROM);
     // Angles wind up to thousands of radians; their error is measured against one radian.
     // Integrals grow without bound; their error is relative.
     opts.scale = r
@@ -398,7 +410,9 @@ pub fn run_request(
         measures: Vec::new(),
         settle: None,
         final_state: Vec::new(),
+        timings: vec![("tapes, start point, IDA set-up", clock.elapsed())],
     };
+    let clock = std::time::Instant::now();
     let fail = |ida: &mut Ida<CompiledDae>, error: IdaError, outcome: &mut Outcome, t_last: f64| {
         let nonfinite = ida
             .system()
@@ -697,6 +711,9 @@ pub fn run_request(
     }
     outcome.measures = final_measures(req, &plan, &marks, &trace, t0, r, p);
     outcome.final_state = ida.y()[..n_model].to_vec();
+    outcome
+        .timings
+        .push(("integrate (IDA) and sample", clock.elapsed()));
     Ok(outcome)
 }
 

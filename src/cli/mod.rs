@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod check;
 mod equations;
+mod generate;
 mod run;
 
 #[derive(Parser)]
@@ -29,6 +30,8 @@ enum Command {
     Run(run::Args),
     /// Print the model's equations in readable form; `--reduced` shows the index reduction.
     Equations(equations::Args),
+    /// Write a generated model for scaling studies: a mass-spring-damper chain or an RLC ladder.
+    Generate(generate::Args),
     /// Print the JSON Schema of the model format, for editors.
     Schema,
     /// Print a reference page generated from the registry: `components` (docs/components.md) or
@@ -58,6 +61,7 @@ pub fn run() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Run(args) => run::run(args),
         Command::Equations(args) => equations::run(args),
+        Command::Generate(args) => generate::run(args),
         Command::Schema => {
             println!(
                 "{}",

@@ -37,6 +37,9 @@ pub struct Args {
     /// Write CSV files and SVG plots of the results into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Print the wall time of each stage (read, validate, ..., integrate) on stderr.
+    #[arg(long)]
+    timings: bool,
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -67,6 +70,9 @@ pub fn run(args: Args) -> ExitCode {
     let Some(p) = compiled.prepared else {
         return ExitCode::from(1);
     };
+    if args.timings {
+        print_timings(&compiled.timings, p.reduced.y_vars.len());
+    }
     let analysis = match &args.analysis {
         Some(name) => p.model.analyses.iter().find(|a| &a.name == name),
         None => p.model.analyses.first(),
@@ -108,6 +114,13 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         transient_run(&ctx, &p, &analysis)
     }
+}
+
+fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) {
+    for (name, d) in t {
+        eprintln!("  {:>10.3} ms  {name}", d.as_secs_f64() * 1e3);
+    }
+    eprintln!("  ({unknowns} unknowns after reduction)");
 }
 
 struct Context<'a> {
@@ -178,6 +191,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if args.timings {
+        print_timings(&outcome.timings, p.reduced.y_vars.len());
+    }
     if let Some(path) = &args.csv {
         if let Err(e) = write_csv(path, &outcome) {
             eprintln!("error: cannot write {}: {e}", path.display());

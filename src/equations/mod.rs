@@ -283,10 +283,12 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
         }
         comp_unknowns.push(locals);
     }
-    // Unknowns are observables too.
+    // Unknowns are observables too (looked up by (component, name): linear in the model).
+    let declared: std::collections::BTreeSet<(usize, &'static str)> =
+        dae.observables.iter().map(|o| (o.comp, o.name)).collect();
     for (ci, locals) in comp_unknowns.iter().enumerate() {
         for &(name, k) in locals {
-            if dae.observable(ci, name).is_none() {
+            if !declared.contains(&(ci, name)) {
                 dae.observables.push(Observable {
                     comp: ci,
                     name,

@@ -1,5 +1,6 @@
 //! The unsafe boundary around SUNDIALS IDA (sundials-sys, vendored and statically linked).
 
+use super::sparse::SparseLu;
 use super::{Dae, Options, Recoverable};
 use std::any::Any;
 use std::os::raw::{c_int, c_long, c_void};
@@ -34,6 +35,43 @@ pub struct Stats {
     pub linear_setups: i64,
 }
 
+/// Subnormal numbers (a far end of a long chain decaying towards 1e-320) make every vector
+/// operation several times slower on x86; IDA's accuracy never depends on them. While the guard
+/// lives, the floating-point unit flushes them to zero; the previous mode comes back on drop.
+struct FlushSubnormals {
+    #[cfg(target_arch = "x86_64")]
+    saved: u32,
+}
+
+impl FlushSubnormals {
+    fn new() -> FlushSubnormals {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut saved: u32 = 0;
+            // SAFETY: stmxcsr/ldmxcsr read and write this thread's SSE control register; setting
+            // FTZ (bit 15) and DAZ (bit 6) changes only how subnormals are rounded.
+            unsafe {
+                std::arch::asm!("stmxcsr [{}]", in(reg) &mut saved, options(nostack));
+                let flushed = saved | (1 << 15) | (1 << 6);
+                std::arch::asm!("ldmxcsr [{}]", in(reg) &flushed, options(nostack));
+            }
+            FlushSubnormals { saved }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        FlushSubnormals {}
+    }
+}
+
+impl Drop for FlushSubnormals {
+    fn drop(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: restores the value read in `new` on the same thread.
+        unsafe {
+            std::arch::asm!("ldmxcsr [{}]", in(reg) &self.saved, options(nostack));
+        }
+    }
+}
+
 /// Where a call to [`Ida::solve_until`] stopped.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reached {
@@ -65,6 +103,183 @@ struct Callback<S: Dae> {
     rtol: f64,
     atol: Vec<f64>,
     scale: Vec<Option<f64>>,
+    /// The sparse Jacobian's pattern (SUNDIALS index type) and a buffer for its values.
+    csc: Option<Csc>,
+}
+
+struct Csc {
+    col_ptr: Vec<i64>,
+    row_idx: Vec<i64>,
+    values: Vec<f64>,
+}
+
+/// faer's sparse LU behind SUNDIALS' linear-solver interface (content of the SUNLinearSolver).
+struct FaerSolver {
+    lu: SparseLu,
+    n: usize,
+    last_flag: i64,
+}
+
+/// A SUNLinearSolver whose setup refactors the sparse Jacobian with faer and whose solve uses
+/// that factorization. Returns NULL when SUNDIALS cannot allocate it.
+///
+/// # Safety
+/// `ctx` must be a valid SUNDIALS context; the returned solver must be freed with
+/// `SUNLinSolFree` (its `free` op drops the Rust content) before the context.
+unsafe fn faer_linear_solver(ctx: sys::SUNContext, lu: SparseLu, n: usize) -> sys::SUNLinearSolver {
+    let s = sys::SUNLinSolNewEmpty(ctx);
+    if s.is_null() {
+        return s;
+    }
+    let ops = &mut *(*s).ops;
+    ops.gettype = Some(ls_gettype);
+    ops.getid = Some(ls_getid);
+    ops.setup = Some(ls_setup);
+    ops.solve = Some(ls_solve);
+    ops.lastflag = Some(ls_lastflag);
+    ops.free = Some(ls_free);
+    (*s).content = Box::into_raw(Box::new(FaerSolver {
+        lu,
+        n,
+        last_flag: 0,
+    })) as *mut c_void;
+    s
+}
+
+unsafe extern "C" fn ls_gettype(_s: sys::SUNLinearSolver) -> sys::SUNLinearSolver_Type {
+    sys::SUNLinearSolver_Type_SUNLINEARSOLVER_DIRECT
+}
+
+unsafe extern "C" fn ls_getid(_s: sys::SUNLinearSolver) -> sys::SUNLinearSolver_ID {
+    sys::SUNLinearSolver_ID_SUNLINEARSOLVER_CUSTOM
+}
+
+unsafe extern "C" fn ls_lastflag(s: sys::SUNLinearSolver) -> i64 {
+    // SAFETY: `s` is a solver made by faer_linear_solver, whose content is a FaerSolver.
+    let content = (*s).content as *mut FaerSolver;
+    if content.is_null() {
+        0
+    } else {
+        (*content).last_flag
+    }
+}
+
+unsafe extern "C" fn ls_setup(s: sys::SUNLinearSolver, a: sys::SUNMatrix) -> c_int {
+    // SAFETY: `s` was made by faer_linear_solver; `a` is the CSC matrix IDA was given, whose
+    // data holds the pattern's nnz values written by jacobian_sparse_cb.
+    let solver = &mut *((*s).content as *mut FaerSolver);
+    let nnz = solver.lu.nnz();
+    let values = std::slice::from_raw_parts(sys::SUNSparseMatrix_Data(a), nnz);
+    let ok = catch_unwind(AssertUnwindSafe(|| solver.lu.factor(values).is_ok())).unwrap_or(false);
+    solver.last_flag = if ok {
+        0
+    } else {
+        sys::SUNLS_PACKAGE_FAIL_REC as i64
+    };
+    // Positive: recoverable, IDA retries with a smaller step.
+    if ok {
+        0
+    } else {
+        sys::SUNLS_PACKAGE_FAIL_REC as c_int
+    }
+}
+
+unsafe extern "C" fn ls_solve(
+    s: sys::SUNLinearSolver,
+    _a: sys::SUNMatrix,
+    x: sys::N_Vector,
+    b: sys::N_Vector,
+    _tol: f64,
+) -> c_int {
+    // SAFETY: as in ls_setup; x and b are serial vectors of length n (possibly the same vector).
+    let solver = &mut *((*s).content as *mut FaerSolver);
+    let n = solver.n;
+    let xp = sys::N_VGetArrayPointer(x);
+    let bp = sys::N_VGetArrayPointer(b);
+    if xp != bp {
+        std::ptr::copy_nonoverlapping(bp, xp, n);
+    }
+    let xs = std::slice::from_raw_parts_mut(xp, n);
+    let ok = catch_unwind(AssertUnwindSafe(|| solver.lu.solve(xs))).unwrap_or(false);
+    solver.last_flag = if ok {
+        0
+    } else {
+        sys::SUNLS_PACKAGE_FAIL_REC as i64
+    };
+    if ok {
+        0
+    } else {
+        sys::SUNLS_PACKAGE_FAIL_REC as c_int
+    }
+}
+
+unsafe extern "C" fn ls_free(s: sys::SUNLinearSolver) -> sys::SUNErrCode {
+    // SAFETY: the content was made by Box::into_raw in faer_linear_solver and is freed once here;
+    // SUNLinSolFreeEmpty then frees the ops table and the solver object.
+    if s.is_null() {
+        return 0;
+    }
+    if !(*s).content.is_null() {
+        drop(Box::from_raw((*s).content as *mut FaerSolver));
+        (*s).content = std::ptr::null_mut();
+    }
+    sys::SUNLinSolFreeEmpty(s);
+    0
+}
+
+#[allow(clippy::too_many_arguments)]
+extern "C" fn jacobian_sparse_cb<S: Dae>(
+    t: f64,
+    cj: f64,
+    y: sys::N_Vector,
+    yp: sys::N_Vector,
+    _r: sys::N_Vector,
+    jac: sys::SUNMatrix,
+    data: *mut c_void,
+    _t1: sys::N_Vector,
+    _t2: sys::N_Vector,
+    _t3: sys::N_Vector,
+) -> c_int {
+    // SAFETY: as in residual_cb; `jac` is the CSC matrix created with room for the pattern's nnz
+    // entries and n + 1 column pointers. SUNMatZero clears its structure, so the whole pattern
+    // is written on every call.
+    let cb = unsafe { &mut *(data as *mut Callback<S>) };
+    let n = cb.n;
+    let Some(csc) = cb.csc.as_mut() else {
+        return -1;
+    };
+    let nnz = csc.row_idx.len();
+    let (y, yp) = unsafe {
+        (
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(y), n),
+            std::slice::from_raw_parts(sys::N_VGetArrayPointer(yp), n),
+        )
+    };
+    let system = &mut cb.system;
+    let values = &mut csc.values;
+    match catch_unwind(AssertUnwindSafe(|| {
+        system.jacobian_csc(t, cj, y, yp, values)
+    })) {
+        Ok(Ok(())) => {}
+        Ok(Err(Recoverable)) => return 1,
+        Err(payload) => {
+            cb.panic = Some(payload);
+            return -1;
+        }
+    }
+    unsafe {
+        std::slice::from_raw_parts_mut(sys::SUNSparseMatrix_IndexPointers(jac), n + 1)
+            .copy_from_slice(&csc.col_ptr);
+        std::slice::from_raw_parts_mut(sys::SUNSparseMatrix_IndexValues(jac), nnz)
+            .copy_from_slice(&csc.row_idx);
+        std::slice::from_raw_parts_mut(sys::SUNSparseMatrix_Data(jac), nnz)
+            .copy_from_slice(&csc.values);
+    }
+    if csc.values.iter().all(|v| v.is_finite()) {
+        0
+    } else {
+        1
+    }
 }
 
 extern "C" fn weights_cb<S: Dae>(y: sys::N_Vector, ewt: sys::N_Vector, data: *mut c_void) -> c_int {
@@ -274,6 +489,7 @@ impl<S: Dae> Ida<S> {
             rtol: opts.rtol,
             atol: opts.atol.clone(),
             scale,
+            csc: None,
         });
         let mut ida = Ida {
             ctx: std::ptr::null_mut(),
@@ -363,17 +579,45 @@ impl<S: Dae> Ida<S> {
                     flag_name(rc)
                 )));
             }
-            ida.mat = sys::SUNDenseMatrix(ni, ni, ida.ctx);
-            if ida.mat.is_null() {
-                return Err(setup("SUNDenseMatrix failed"));
-            }
-            ida.ls = sys::SUNLinSol_Dense(ida.y, ida.mat, ida.ctx);
-            if ida.ls.is_null() {
-                return Err(setup("SUNLinSol_Dense failed"));
-            }
-            let mut rc = sys::IDASetLinearSolver(ida.mem, ida.ls, ida.mat);
-            if rc == 0 && exact_jacobian {
-                rc = sys::IDASetJacFn(ida.mem, Some(jacobian_cb::<S>));
+            let mut rc;
+            if opts.sparse {
+                let Some((col_ptr, row_idx)) = ida.callback.system.sparsity() else {
+                    return Err(setup("the sparse solver needs the Jacobian's pattern"));
+                };
+                let nnz = row_idx.len();
+                let lu =
+                    SparseLu::new(n, col_ptr.clone(), row_idx.clone()).map_err(IdaError::Setup)?;
+                ida.mat =
+                    sys::SUNSparseMatrix(ni, ni, nnz.max(1) as i64, sys::CSC_MAT as c_int, ida.ctx);
+                if ida.mat.is_null() {
+                    return Err(setup("SUNSparseMatrix failed"));
+                }
+                ida.ls = faer_linear_solver(ida.ctx, lu, n);
+                if ida.ls.is_null() {
+                    return Err(setup("SUNLinSolNewEmpty failed"));
+                }
+                ida.callback.csc = Some(Csc {
+                    col_ptr: col_ptr.iter().map(|&x| x as i64).collect(),
+                    row_idx: row_idx.iter().map(|&x| x as i64).collect(),
+                    values: vec![0.0; nnz],
+                });
+                rc = sys::IDASetLinearSolver(ida.mem, ida.ls, ida.mat);
+                if rc == 0 {
+                    rc = sys::IDASetJacFn(ida.mem, Some(jacobian_sparse_cb::<S>));
+                }
+            } else {
+                ida.mat = sys::SUNDenseMatrix(ni, ni, ida.ctx);
+                if ida.mat.is_null() {
+                    return Err(setup("SUNDenseMatrix failed"));
+                }
+                ida.ls = sys::SUNLinSol_Dense(ida.y, ida.mat, ida.ctx);
+                if ida.ls.is_null() {
+                    return Err(setup("SUNLinSol_Dense failed"));
+                }
+                rc = sys::IDASetLinearSolver(ida.mem, ida.ls, ida.mat);
+                if rc == 0 && exact_jacobian {
+                    rc = sys::IDASetJacFn(ida.mem, Some(jacobian_cb::<S>));
+                }
             }
             let roots = ida.callback.system.root_count();
             if rc == 0 && roots > 0 {
@@ -468,6 +712,7 @@ impl<S: Dae> Ida<S> {
 
     /// Like [`Ida::solve_to`], and says whether it stopped at a root of the event functions.
     pub fn solve_until(&mut self, tout: f64) -> Result<Reached, IdaError> {
+        let _flush = FlushSubnormals::new();
         let mut tret = 0.0;
         // SAFETY: valid handles; `tret` is a valid out-pointer.
         let rc =

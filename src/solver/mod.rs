@@ -9,6 +9,7 @@
 
 pub mod ida;
 
+pub mod sparse;
 pub mod system;
 
 pub use ida::{Ida, IdaError, Reached, Stats};
@@ -35,6 +36,22 @@ pub trait Dae {
     ) -> Option<Result<(), Recoverable>> {
         None
     }
+    /// The Jacobian's pattern in CSC form (column pointers, row indices, rows sorted), for the
+    /// sparse solver; None: dense only.
+    fn sparsity(&self) -> Option<(Vec<usize>, Vec<usize>)> {
+        None
+    }
+    /// `dF/dy + cj*dF/dy'` as values in the order of [`Dae::sparsity`].
+    fn jacobian_csc(
+        &mut self,
+        _t: f64,
+        _cj: f64,
+        _y: &[f64],
+        _yp: &[f64],
+        _values: &mut [f64],
+    ) -> Result<(), Recoverable> {
+        Err(Recoverable)
+    }
     /// Number of event functions whose zero crossings IDA locates.
     fn root_count(&self) -> usize {
         0
@@ -56,6 +73,8 @@ pub struct Options {
     pub scale: Vec<Option<f64>>,
     /// Leave the algebraic unknowns out of the local error test (IDASetSuppressAlg).
     pub suppress_algebraic: bool,
+    /// faer's sparse LU on a CSC Jacobian instead of SUNDIALS' dense LU.
+    pub sparse: bool,
 }
 
 impl Options {
@@ -67,6 +86,7 @@ impl Options {
             max_step: None,
             scale: Vec::new(),
             suppress_algebraic: false,
+            sparse: false,
         }
     }
 }

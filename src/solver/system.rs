@@ -17,6 +17,10 @@ pub struct CompiledDae {
     jac: Tape,
     /// (row, col, output index of dF/dy, of dF/dy') per nonzero.
     layout: Vec<(usize, usize, Option<usize>, Option<usize>)>,
+    /// The pattern in CSC form, and each layout entry's position in it.
+    csc_col_ptr: Vec<usize>,
+    csc_row_idx: Vec<usize>,
+    csc_position: Vec<usize>,
     jac_values: Vec<f64>,
     differential: Vec<bool>,
     /// Branch of each non-smooth function (+1/-1), and the arguments that decide them.
@@ -50,16 +54,33 @@ impl CompiledDae {
             layout.push((e.row, e.col, dy, dyp));
         }
         let jac = Tape::compile_locked(&exprs, &slot, &mut table)?;
+        let n = r.y_vars.len();
+        // Column-major order of the nonzeros (rows sorted within a column).
+        let mut order: Vec<usize> = (0..layout.len()).collect();
+        order.sort_by_key(|&k| (layout[k].1, layout[k].0));
+        let mut csc_col_ptr = vec![0usize; n + 1];
+        let mut csc_row_idx = Vec::with_capacity(layout.len());
+        let mut csc_position = vec![0usize; layout.len()];
+        for (pos, &k) in order.iter().enumerate() {
+            csc_position[k] = pos;
+            csc_row_idx.push(layout[k].0);
+            csc_col_ptr[layout[k].1 + 1] += 1;
+        }
+        for j in 0..n {
+            csc_col_ptr[j + 1] += csc_col_ptr[j];
+        }
         let mode_arguments = Tape::compile(&table.arguments, &slot)?;
         let events: Vec<_> = events.iter().map(|e| r.substitute_aliases(e)).collect();
         let events = Tape::compile(&events, &slot)?;
-        let n = r.y_vars.len();
         Ok(CompiledDae {
             n,
             residual,
             jac_values: vec![0.0; exprs.len()],
             jac,
             layout,
+            csc_col_ptr,
+            csc_row_idx,
+            csc_position,
             differential: r.differential.clone(),
             modes: vec![1.0; table.arguments.len()],
             mode_scale: vec![0.0; table.arguments.len()],
@@ -403,6 +424,31 @@ impl Dae for CompiledDae {
         } else {
             Some(Err(Recoverable))
         }
+    }
+    fn sparsity(&self) -> Option<(Vec<usize>, Vec<usize>)> {
+        Some((self.csc_col_ptr.clone(), self.csc_row_idx.clone()))
+    }
+    fn jacobian_csc(
+        &mut self,
+        t: f64,
+        cj: f64,
+        y: &[f64],
+        yp: &[f64],
+        values: &mut [f64],
+    ) -> Result<(), Recoverable> {
+        self.jac
+            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
+        for (k, &(_, _, a, b)) in self.layout.iter().enumerate() {
+            let mut v = 0.0;
+            if let Some(a) = a {
+                v += self.jac_values[a];
+            }
+            if let Some(b) = b {
+                v += cj * self.jac_values[b];
+            }
+            values[self.csc_position[k]] = v;
+        }
+        Ok(())
     }
     fn root_count(&self) -> usize {
         self.modes.len() + self.events.len()
