@@ -174,6 +174,10 @@ fn restart(
     }
 }
 
+/// A run that needs more IDA steps than this, over all its restarts, is stopped: a model with
+/// absurd values would otherwise restart at every event for ever (the clipper needs 10^4).
+pub const MAX_RUN_STEPS: i64 = 2_000_000;
+
 /// From this many unknowns on, `linear_solver: "auto"` picks faer's sparse LU.
 pub const SPARSE_FROM: usize = 64;
 
@@ -595,6 +599,16 @@ pub fn run_request(
                 }
                 if switched {
                     outcome.mode_switches += 1;
+                    if outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS {
+                        let e = IdaError::Failed {
+                            flag: "too much work".into(),
+                            meaning: "the run took more steps than any run should (events restarting IDA at a very high rate): check the model's values",
+                            t,
+                            h: 0.0,
+                        };
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
+                    }
                     burst = if t - last_switch < 1e-12 * (1.0 + t.abs()) {
                         burst + 1
                     } else {

@@ -53,7 +53,7 @@ pub fn reduced(p: &Prepared) -> String {
     let _ = writeln!(out, "{}: index reduction", p.model.name);
     let _ = writeln!(
         out,
-        "\n1. alias elimination removed {} equations (a = b or a = -b):",
+        "\n1. alias elimination and explicit substitution removed {} equations\n   (a = b, a = -b, and unknowns an equation defines outright):",
         r.alias_equations.len()
     );
     for (k, a) in r.alias.iter().enumerate() {

@@ -172,16 +172,22 @@ impl Reduced {
 
 /// Runs the passes. Errors are model mistakes, in the network's terms, located at a component.
 pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
-    let (alias, alias_equations) = eliminate_aliases(&dae);
+    let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
+    eliminate_explicit(&dae, &mut alias, &mut alias_equations);
+    let removed: Vec<bool> = {
+        let mut r = vec![false; dae.equations.len()];
+        for &e in &alias_equations {
+            r[e] = true;
+        }
+        r
+    };
     let subst = |e: &Expr| {
         sym::map_vars(e, &mut |k| match &alias[k] {
             Some(a) => a.clone(),
             None => Expr::Var(k),
         })
     };
-    let mut active: Vec<usize> = (0..dae.equations.len())
-        .filter(|e| !alias_equations.contains(e))
-        .collect();
+    let mut active: Vec<usize> = (0..dae.equations.len()).filter(|&e| !removed[e]).collect();
     let mut residual: Vec<Expr> = dae.equations.iter().map(|e| subst(&e.residual)).collect();
     check_structure(&dae, &alias, &active, &residual, m)?;
 
@@ -574,6 +580,88 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         })
         .collect();
     (alias, removed)
+}
+
+/// Expressions larger than this are not substituted (the residual would grow without bound).
+const SUBSTITUTION_LIMIT: usize = 120;
+
+fn expr_size(e: &Expr) -> usize {
+    match e {
+        Expr::Neg(a) => 1 + expr_size(a),
+        Expr::Bin(_, a, b) => 1 + expr_size(a) + expr_size(b),
+        Expr::Call(_, args) => 1 + args.iter().map(expr_size).sum::<usize>(),
+        _ => 1,
+    }
+}
+
+/// Explicit substitution ("tearing" of the trivial kind): an equation in which a component's
+/// algebraic unknown appears exactly once, with a constant nonzero coefficient, defines it
+/// (`damper.f = c*(v(a) - v(b))`, `cutter.f = m*der(v(cut))`); the unknown is replaced by that
+/// expression everywhere and the equation removed. Node potentials and variables that appear
+/// differentiated are kept. Deterministic: equations in order, candidates in variable order.
+fn eliminate_explicit(dae: &Dae, alias: &mut [Option<Expr>], removed: &mut Vec<usize>) {
+    let mut is_removed = vec![false; dae.equations.len()];
+    for &e in removed.iter() {
+        is_removed[e] = true;
+    }
+    // Replacements may mention variables eliminated later; `resolve` follows them (memoized by
+    // writing the resolved form back).
+    fn resolve(e: &Expr, alias: &mut [Option<Expr>], depth: usize) -> Expr {
+        sym::map_vars(e, &mut |k| match alias[k].clone() {
+            Some(a) if depth < 64 => {
+                let r = resolve(&a, alias, depth + 1);
+                alias[k] = Some(r.clone());
+                r
+            }
+            Some(a) => a,
+            None => Expr::Var(k),
+        })
+    }
+    for (e, eq) in dae.equations.iter().enumerate() {
+        if is_removed[e] {
+            continue;
+        }
+        let res = resolve(&eq.residual, alias, 0);
+        let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+        sym::visit_vars(&res, &mut |k| *counts.entry(k).or_default() += 1);
+        let candidate = counts.iter().find_map(|(&k, &c)| {
+            let v = &dae.variables[k];
+            let eligible = c == 1
+                && alias[k].is_none()
+                && v.der.is_none()
+                && v.der_of.is_none()
+                && matches!(v.origin, VarOrigin::Component { .. });
+            if !eligible {
+                return None;
+            }
+            let coef = sym::as_num(&sym::diff(&res, Wrt::Var(k)))?;
+            (coef != 0.0 && coef.is_finite()).then_some((k, coef))
+        });
+        let Some((x, coef)) = candidate else { continue };
+        // res = coef*x + rest  =>  x = -rest/coef
+        let rest = sym::map_vars(&res, &mut |k| {
+            if k == x {
+                sym::num(0.0)
+            } else {
+                Expr::Var(k)
+            }
+        });
+        let replacement = sym::div(sym::neg(rest), sym::num(coef));
+        if expr_size(&replacement) > SUBSTITUTION_LIMIT {
+            continue;
+        }
+        alias[x] = Some(replacement);
+        is_removed[e] = true;
+        removed.push(e);
+    }
+    // Every replacement in terms of the remaining variables only.
+    for k in 0..alias.len() {
+        if let Some(a) = alias[k].clone() {
+            let r = resolve(&a, alias, 0);
+            alias[k] = Some(sym::simplify(&r));
+        }
+    }
+    removed.sort_unstable();
 }
 
 /// Structural regularity: every equation can be matched to a distinct variable, a variable and
