@@ -267,7 +267,6 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
             };
         }
     }
-    let mut alias = alias;
     alias.resize(dae.variables.len(), None);
 
     // ----- dummy derivatives -----
