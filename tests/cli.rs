@@ -1,18 +1,7 @@
 //! The command line as a user meets it: exit codes, where output goes, and what it says.
 
-use std::process::Command;
-
-fn bondsim(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bondsim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+mod common;
+use common::bondsim;
 
 #[test]
 fn check_exits_0_for_valid_1_for_invalid_2_for_usage() {

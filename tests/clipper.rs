@@ -1,9 +1,11 @@
 //! The clipper study: the measures against an independent solution of the thesis's equations,
 //! the published numbers the engine must reproduce, and the CLI contract other tools rely on.
 
+mod common;
+use common::bondsim;
+
 use bondsim::analysis::study;
 use bondsim::analysis::transient::{self, Settings};
-use std::process::Command;
 
 fn source(path: &str) -> String {
     std::fs::read_to_string(path).unwrap()
@@ -262,18 +264,6 @@ fn a_sweep_gives_the_same_table_on_one_thread_as_on_all() {
             .collect();
         assert!(ps.windows(2).all(|w| w[1] > w[0]), "{v}: {ps:?}");
     }
-}
-
-fn bondsim(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bondsim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 #[test]

@@ -4,6 +4,9 @@
 //! Tolerances are stated per test. "Relative over the run" means max|sim - exact| divided by
 //! max|exact| over all samples.
 
+mod common;
+use common::model_files;
+
 use bondsim::analysis::transient::{self, Outcome, Settings};
 use bondsim::analysis::Prepared;
 
@@ -290,18 +293,6 @@ fn rack_and_pinion_has_effective_inertia_j_plus_m_r2() {
         &o.times.iter().map(|&t| r * alpha * t).collect::<Vec<_>>(),
     );
     assert!(ew < 1e-6 && ev < 1e-6, "{ew:e} {ev:e}");
-}
-
-fn model_files() -> Vec<String> {
-    let mut out: Vec<String> = ["models", "models/clipper"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).unwrap())
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .map(|p| p.display().to_string())
-        .collect();
-    out.sort();
-    out
 }
 
 /// Required: 1e-6 of the largest term. Samples are consistent points, so the balance holds to

@@ -1,32 +1,10 @@
 //! Scale: the sparse and dense solvers agree, generated models are valid, and the chain's
 //! answer does not depend on its size where it should not.
 
+mod common;
+use common::{bondsim, model_files};
+
 use bondsim::analysis::transient::{self, Settings};
-use std::process::Command;
-
-fn bondsim(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bondsim"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
-fn model_files() -> Vec<String> {
-    let mut out: Vec<String> = ["models", "models/clipper"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).unwrap())
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .map(|p| p.display().to_string())
-        .collect();
-    out.sort();
-    out
-}
 
 /// Every shipped model, first 50 ms of its first analysis, solved both ways at rtol 1e-9: the
 /// outputs agree to 1e-6 of their range (both are within the integration error of the truth).

@@ -599,26 +599,23 @@ pub fn run_request(
                 }
                 if switched {
                     outcome.mode_switches += 1;
-                    if outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS {
-                        let e = IdaError::Failed {
-                            flag: "too much work".into(),
-                            meaning: "the run took more steps than any run should (events restarting IDA at a very high rate): check the model's values",
-                            t,
-                            h: 0.0,
-                        };
-                        fail(&mut ida, e, &mut outcome, t);
-                        break 'run;
-                    }
                     burst = if t - last_switch < 1e-12 * (1.0 + t.abs()) {
                         burst + 1
                     } else {
                         0
                     };
                     last_switch = t;
-                    if burst > 100 {
+                    let stop_reason = if outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS {
+                        Some(("too much work", "the run took more steps than any run should (events restarting IDA at a very high rate): check the model's values"))
+                    } else if burst > 100 {
+                        Some(("chattering", "a non-smooth function (abs, sign, min, max) keeps switching at the same instant"))
+                    } else {
+                        None
+                    };
+                    if let Some((flag, meaning)) = stop_reason {
                         let e = IdaError::Failed {
-                            flag: "chattering".into(),
-                            meaning: "a non-smooth function (abs, sign, min, max) keeps switching at the same instant",
+                            flag: flag.into(),
+                            meaning,
                             t,
                             h: 0.0,
                         };

@@ -709,27 +709,17 @@ fn check_structure(
         return Ok(());
     }
     let mut diags = Vec::new();
-    // Over-determined part: alternating paths from unmatched equations.
+    let mut col_rows: Vec<Vec<usize>> = vec![Vec::new(); cols.len()];
+    for (r, cs) in rows.iter().enumerate() {
+        for &c in cs {
+            col_rows[c].push(r);
+        }
+    }
+    // Over-determined part: alternating paths from unmatched equations (equation -> its
+    // variables -> the equations they are matched to); under-determined: from unmatched
+    // variables the other way round.
     if !unmatched_rows.is_empty() {
-        let mut seen_r = vec![false; rows.len()];
-        let mut seen_c = vec![false; cols.len()];
-        let mut queue: Vec<usize> = unmatched_rows.clone();
-        for &r in &queue {
-            seen_r[r] = true;
-        }
-        while let Some(r) = queue.pop() {
-            for &c in &rows[r] {
-                if !seen_c[c] {
-                    seen_c[c] = true;
-                    if let Some(r2) = row_of_col[c] {
-                        if !seen_r[r2] {
-                            seen_r[r2] = true;
-                            queue.push(r2);
-                        }
-                    }
-                }
-            }
-        }
+        let (seen_r, seen_c) = alternating_reach(&unmatched_rows, &rows, &row_of_col, cols.len());
         let eqs: Vec<usize> = (0..rows.len())
             .filter(|&r| seen_r[r])
             .map(|r| active[r])
@@ -741,31 +731,8 @@ fn check_structure(
         diags.push(singular_diagnostic(dae, m, &eqs, &vars, true));
     }
     if !unmatched_cols.is_empty() {
-        let mut col_rows: Vec<Vec<usize>> = vec![Vec::new(); cols.len()];
-        for (r, cs) in rows.iter().enumerate() {
-            for &c in cs {
-                col_rows[c].push(r);
-            }
-        }
-        let mut seen_r = vec![false; rows.len()];
-        let mut seen_c = vec![false; cols.len()];
-        let mut queue: Vec<usize> = unmatched_cols.clone();
-        for &c in &queue {
-            seen_c[c] = true;
-        }
-        while let Some(c) = queue.pop() {
-            for &r in &col_rows[c] {
-                if !seen_r[r] {
-                    seen_r[r] = true;
-                    if let Some(c2) = col_of_row[r] {
-                        if !seen_c[c2] {
-                            seen_c[c2] = true;
-                            queue.push(c2);
-                        }
-                    }
-                }
-            }
-        }
+        let (seen_c, seen_r) =
+            alternating_reach(&unmatched_cols, &col_rows, &col_of_row, rows.len());
         let eqs: Vec<usize> = (0..rows.len())
             .filter(|&r| seen_r[r])
             .map(|r| active[r])
@@ -781,6 +748,37 @@ fn check_structure(
         diags.push(d);
     }
     Err(diags)
+}
+
+/// From `starts` (one side of a bipartite graph), alternate: a node to its neighbours
+/// (`adjacent`), a neighbour to the node it is matched to (`matched_of`). Returns which nodes of
+/// each side were reached (starts' side, other side).
+fn alternating_reach(
+    starts: &[usize],
+    adjacent: &[Vec<usize>],
+    matched_of: &[Option<usize>],
+    other_len: usize,
+) -> (Vec<bool>, Vec<bool>) {
+    let mut seen = vec![false; adjacent.len()];
+    let mut seen_other = vec![false; other_len];
+    let mut queue: Vec<usize> = starts.to_vec();
+    for &s in starts {
+        seen[s] = true;
+    }
+    while let Some(a) = queue.pop() {
+        for &b in &adjacent[a] {
+            if !seen_other[b] {
+                seen_other[b] = true;
+                if let Some(a2) = matched_of[b] {
+                    if !seen[a2] {
+                        seen[a2] = true;
+                        queue.push(a2);
+                    }
+                }
+            }
+        }
+    }
+    (seen, seen_other)
 }
 
 /// The components and nodes behind a set of equations and variables, in file order.
