@@ -150,7 +150,10 @@ impl Diagnostic {
             Severity::Note => "note",
         };
         let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), self.message);
-        if let Some(loc) = &self.location {
+        if let Some(loc) = self.location.as_ref().filter(|l| l.path.starts_with("--set")) {
+            // A value given on the command line: there is no line of the file to show.
+            let _ = writeln!(out, " --> the command line ({})", loc.path);
+        } else if let Some(loc) = &self.location {
             let (line, col) = line_col(source, loc.span.start);
             let path = if loc.path.is_empty() {
                 String::new()

@@ -108,6 +108,9 @@ fn run_usage_and_model_mistakes_have_clear_exits() {
         stderr.contains("no top-level parameter `Q`") && stderr.contains("`R`"),
         "{stderr}"
     );
+    let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "R=abc"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("unknown name `abc`") && stderr.contains("the command line (--set R)"), "{stderr}");
     let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "R"]);
     assert_eq!(code, 2, "{stderr}");
     let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--variant", "x"]);

@@ -107,6 +107,12 @@ pub fn run(args: Args) -> ExitCode {
         sets: &sets,
         args: &args,
     };
+    if analysis.kind != "transient" && args.csv.is_some() {
+        eprintln!(
+            "warning: --csv writes a transient's samples; `{}` is a {}: use --out DIR for its table and plots",
+            analysis.name, analysis.kind
+        );
+    }
     if analysis.target.is_some() {
         target(&ctx, &p, &analysis)
     } else if analysis.sweep.is_some() {
