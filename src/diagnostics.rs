@@ -150,7 +150,11 @@ impl Diagnostic {
             Severity::Note => "note",
         };
         let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), self.message);
-        if let Some(loc) = self.location.as_ref().filter(|l| l.path.starts_with("--set")) {
+        if let Some(loc) = self
+            .location
+            .as_ref()
+            .filter(|l| l.path.starts_with("--set"))
+        {
             // A value given on the command line: there is no line of the file to show.
             let _ = writeln!(out, " --> the command line ({})", loc.path);
         } else if let Some(loc) = &self.location {

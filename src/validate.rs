@@ -243,6 +243,9 @@ pub struct Measure {
     pub dim: Option<Dim>,
     pub window: Window,
     pub loc: Location,
+    /// Whether it takes part in the periodic steady-state test (the analysis's own measures do;
+    /// the audit's, added by the engine, do not).
+    pub settles: bool,
 }
 
 /// Run until the motion is periodic.
@@ -1851,6 +1854,7 @@ impl Validator<'_> {
             dim,
             window,
             loc: md.loc.clone(),
+            settles: true,
         })
     }
 

@@ -110,7 +110,10 @@ fn run_usage_and_model_mistakes_have_clear_exits() {
     );
     let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "R=abc"]);
     assert_eq!(code, 1);
-    assert!(stderr.contains("unknown name `abc`") && stderr.contains("the command line (--set R)"), "{stderr}");
+    assert!(
+        stderr.contains("unknown name `abc`") && stderr.contains("the command line (--set R)"),
+        "{stderr}"
+    );
     let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--set", "R"]);
     assert_eq!(code, 2, "{stderr}");
     let (code, _, stderr) = bondsim(&["run", "models/rc.json", "--variant", "x"]);
@@ -140,4 +143,44 @@ fn equations_shows_where_the_derivative_causality_went() {
         stdout.contains("node mid: through values sum to zero"),
         "{stdout}"
     );
+}
+
+#[test]
+fn the_audit_says_where_the_power_goes_and_that_it_balances() {
+    let (code, stdout, stderr) = bondsim(&[
+        "run",
+        "models/clipper/ch5.json",
+        "--analysis",
+        "steady",
+        "--audit",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("energy audit")
+            && stdout.contains("guard")
+            && stdout.contains("dissipates"),
+        "{stdout}"
+    );
+    let (code, stdout, _) = bondsim(&[
+        "run",
+        "models/clipper/ch5.json",
+        "--analysis",
+        "steady",
+        "--audit",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let supplied = v["audit"]["supplied"].as_f64().unwrap();
+    let balance = v["audit"]["balance"].as_f64().unwrap();
+    assert!(
+        supplied > 1.0 && balance.abs() < 1e-9 * supplied,
+        "{supplied} {balance}"
+    );
+    // The audit's own measures stay out of `measures`.
+    assert!(v["measures"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .all(|k| !k.starts_with("audit:")));
 }

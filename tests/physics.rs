@@ -481,3 +481,38 @@ fn a_non_finite_residual_stops_the_run_naming_the_equation_and_keeping_the_sampl
     let text = f.to_string();
     assert!(text.contains("supply"), "{text}");
 }
+
+/// The energy audit balances for every model: over the run, the mean power the sources supply
+/// equals the sum of what every other component takes, to 1e-6 of the largest term (the
+/// supplied power; for a free vibration, with no source, what the storage gives back to the
+/// damper).
+#[test]
+fn the_energy_audit_balances_for_every_model() {
+    use bondsim::analysis::audit;
+    for path in model_files() {
+        let source = std::fs::read_to_string(&path).unwrap();
+        let p = prepare(&path);
+        let mut a = p.model.analyses[0].clone();
+        a.periodic = None;
+        a.measures = audit::measures(&p);
+        let mut s = Settings::of(&a);
+        s.stop = s.start + (s.stop - s.start).min(0.05);
+        s.rtol = 1e-9;
+        s.atol = 1e-12;
+        let mut o = transient::run_analysis(&p, &a, &s, false, &mut |_| {}).unwrap();
+        assert!(o.failure.is_none(), "{path}");
+        let report = audit::audit(&p, &mut o);
+        assert_eq!(report.lines.len(), p.model.components.len());
+        let largest = report
+            .lines
+            .iter()
+            .fold(0.0f64, |m, l| m.max(l.power.abs()));
+        assert!(largest > 0.0, "{path}: nothing happens? {}", source.len());
+        assert!(
+            report.balance.abs() <= 1e-6 * largest,
+            "{path}: supplied {} W, taken {} W",
+            report.supplied,
+            report.taken
+        );
+    }
+}

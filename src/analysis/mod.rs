@@ -7,6 +7,7 @@
 //! starts at zero (the model at rest), and a start value that no state can carry is a warning,
 //! never silently dropped. [`transient`] runs IDA. This module does not print.
 
+pub mod audit;
 pub mod study;
 pub mod transient;
 

@@ -820,7 +820,10 @@ fn is_settled(history: &[Vec<f64>], per: &Periodic, measures: &[Measure]) -> boo
     let recent = &history[history.len() - n - 1..];
     let width = recent[0].len();
     (0..width)
-        .filter(|&j| matches!(measures[j].stat, Stat::Mean | Stat::Rms | Stat::Frequency))
+        .filter(|&j| {
+            measures[j].settles
+                && matches!(measures[j].stat, Stat::Mean | Stat::Rms | Stat::Frequency)
+        })
         .all(|j| {
             let scale = history
                 .iter()

@@ -40,6 +40,10 @@ pub struct Args {
     /// Print the wall time of each stage (read, validate, ..., integrate) on stderr.
     #[arg(long)]
     timings: bool,
+    /// The energy audit of a transient: every component's mean power over the measures' window
+    /// (the last revolutions at periodic steady state, else the whole run) and the balance.
+    #[arg(long)]
+    audit: bool,
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -187,10 +191,17 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     let started = Instant::now();
     let mut progress = Progress::new(settings.start, settings.stop);
     let keep = args.csv.is_some() || args.out.is_some() || !outputs.is_empty();
-    let result = transient::run_analysis(p, analysis, &settings, keep, &mut |t| progress.update(t));
+    let mut with_audit = analysis.clone();
+    if args.audit {
+        with_audit
+            .measures
+            .extend(bondsim::analysis::audit::measures(p));
+    }
+    let result =
+        transient::run_analysis(p, &with_audit, &settings, keep, &mut |t| progress.update(t));
     progress.finish();
     let wall = started.elapsed();
-    let outcome = match result {
+    let mut outcome = match result {
         Ok(o) => o,
         Err(e) => {
             eprintln!("error: the run could not be set up: {e}");
@@ -200,6 +211,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     if args.timings {
         print_timings(&outcome.timings, p.reduced.y_vars.len());
     }
+    let audit = args
+        .audit
+        .then(|| bondsim::analysis::audit::audit(p, &mut outcome));
     if let Some(path) = &args.csv {
         if let Err(e) = write_csv(path, &outcome) {
             eprintln!("error: cannot write {}: {e}", path.display());
@@ -241,6 +255,15 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             wall,
         );
         print!("{text}");
+        if let Some(a) = &audit {
+            print!("{}", audit_text(a));
+        }
+    }
+    if let (Some(a), Some(dir)) = (&audit, &args.out) {
+        if let Err(e) = audit_plot(dir, &p.model.name, a) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
     }
     if let Some(f) = &outcome.failure {
         eprintln!(
@@ -260,6 +283,133 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         eprintln!("  = help: raise `stop` (the time limit), or loosen `periodic.rtol`");
     }
     ExitCode::SUCCESS
+}
+
+fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "\nenergy audit, mean power over t = {} .. {}:",
+        format_sig(a.from, "s", 6),
+        format_sig(a.to, "s", 6)
+    );
+    let w = a
+        .lines
+        .iter()
+        .map(|l| l.component.len())
+        .max()
+        .unwrap_or(9)
+        .max(9);
+    let _ = writeln!(
+        out,
+        "{:<w$}  {:<20} {:<11} {:>14} {:>9}",
+        "component", "kind", "role", "mean power", "share"
+    );
+    for l in &a.lines {
+        let share = if a.supplied != 0.0 {
+            100.0 * l.power / a.supplied
+        } else {
+            f64::NAN
+        };
+        let _ = writeln!(
+            out,
+            "{:<w$}  {:<20} {:<11} {:>14} {:>8.2} %",
+            l.component,
+            l.kind,
+            format!("{:?}", l.role).to_lowercase(),
+            format_sig(l.power, "W", 6),
+            share
+        );
+    }
+    let rel = if a.supplied != 0.0 {
+        a.balance / a.supplied
+    } else {
+        f64::NAN
+    };
+    let _ = writeln!(
+        out,
+        "supplied {} = taken {} + {} (balance {:.1e} of the supplied power)",
+        format_sig(a.supplied, "W", 6),
+        format_sig(a.taken, "W", 6),
+        format_sig(a.balance, "W", 3),
+        rel
+    );
+    out
+}
+
+/// The audit as one stacked bar: where the supplied power goes.
+fn audit_plot(dir: &Path, model: &str, a: &bondsim::analysis::audit::Audit) -> Result<(), String> {
+    use plotters::prelude::*;
+    let path = dir.join("audit.svg");
+    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+    let root = SVGBackend::new(&path, (640, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let takers: Vec<&bondsim::analysis::audit::Line> = a
+        .lines
+        .iter()
+        .filter(|l| l.role != bondsim::analysis::audit::Role::Supplies)
+        .collect();
+    let top = takers
+        .iter()
+        .map(|l| l.power.max(0.0))
+        .sum::<f64>()
+        .max(a.supplied)
+        .max(1e-300)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{model}: where the supplied power goes"),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .y_label_area_size(70)
+        .x_label_area_size(30)
+        .build_cartesian_2d(0.0..3.0, 0.0..top * 1e3)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc("mean power [mW]")
+        .draw()
+        .map_err(|e| err(&e))?;
+    let colours = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(23, 190, 207),
+        RGBColor(140, 86, 75),
+        RGBColor(127, 127, 127),
+    ];
+    let mut base = 0.0;
+    for (i, l) in takers.iter().enumerate() {
+        let h = l.power.max(0.0) * 1e3;
+        // Storage and ideal couplings average to rounding noise: not a share worth a bar.
+        if h <= 1e-6 * a.supplied.abs() * 1e3 {
+            continue;
+        }
+        let c = colours[i % colours.len()];
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(0.5, base), (1.5, base + h)],
+                c.filled(),
+            )))
+            .map_err(|e| err(&e))?
+            .label(format!("{} {}", l.component, format_sig(l.power, "W", 4)))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
+        base += h;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
 }
 
 fn write_csv(path: &Path, o: &Outcome) -> std::io::Result<()> {
