@@ -239,7 +239,10 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     }
     let variant = args.variant.as_deref();
     if args.json {
-        let report = json_report(ctx, analysis, &settings, variant, &outcome, wall);
+        let mut report = json_report(ctx, analysis, &settings, variant, &outcome, wall);
+        if let Some(a) = &audit {
+            report["audit"] = serde_json::to_value(a).unwrap_or_default();
+        }
         println!(
             "{}",
             serde_json::to_string_pretty(&report).unwrap_or_default()
