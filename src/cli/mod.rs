@@ -9,6 +9,7 @@ use std::process::ExitCode;
 mod check;
 mod equations;
 mod generate;
+mod linear;
 mod run;
 
 #[derive(Parser)]
@@ -30,6 +31,11 @@ enum Command {
     Run(run::Args),
     /// Print the model's equations in readable form; `--reduced` shows the index reduction.
     Equations(equations::Args),
+    /// The modes of the model linearized about its start point: natural frequencies, damping
+    /// ratios and shapes.
+    Modes(linear::ModesArgs),
+    /// The frequency response from a source to a variable, about the start point (Bode plot).
+    Response(linear::ResponseArgs),
     /// Write a generated model for scaling studies: a mass-spring-damper chain or an RLC ladder.
     Generate(generate::Args),
     /// Print the JSON Schema of the model format, for editors.
@@ -62,6 +68,8 @@ pub fn run() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Equations(args) => equations::run(args),
         Command::Generate(args) => generate::run(args),
+        Command::Modes(args) => linear::modes(args),
+        Command::Response(args) => linear::response(args),
         Command::Schema => {
             println!(
                 "{}",

@@ -167,6 +167,18 @@ impl CompiledDae {
         self.layout.len()
     }
 
+    /// `dF/dy` and `dF/dy'` at a point, dense and column-major (linear analysis).
+    pub fn jacobian_dense_parts(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        yp: &[f64],
+        dy: &mut [f64],
+        dyp: &mut [f64],
+    ) {
+        self.jacobian_parts(t, y, yp, dy, dyp)
+    }
+
     /// Fills `dy` and `dyp` (dense, column-major n*n) with the two parts of the Jacobian.
     fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
         self.jac

@@ -173,7 +173,8 @@ impl Reduced {
 /// Runs the passes. Errors are model mistakes, in the network's terms, located at a component.
 pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
     let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
-    eliminate_explicit(&dae, &mut alias, &mut alias_equations);
+    let sources: Vec<bool> = m.components.iter().map(|c| c.kind.is_source()).collect();
+    eliminate_explicit(&dae, &sources, &mut alias, &mut alias_equations);
     let removed: Vec<bool> = {
         let mut r = vec![false; dae.equations.len()];
         for &e in &alias_equations {
@@ -597,8 +598,14 @@ fn expr_size(e: &Expr) -> usize {
 /// algebraic unknown appears exactly once, with a constant nonzero coefficient, defines it
 /// (`damper.f = c*(v(a) - v(b))`, `cutter.f = m*der(v(cut))`); the unknown is replaced by that
 /// expression everywhere and the equation removed. Node potentials and variables that appear
-/// differentiated are kept. Deterministic: equations in order, candidates in variable order.
-fn eliminate_explicit(dae: &Dae, alias: &mut [Option<Expr>], removed: &mut Vec<usize>) {
+/// differentiated are kept, and so are the sources' equations (the inputs). Deterministic:
+/// equations in order, candidates in variable order.
+fn eliminate_explicit(
+    dae: &Dae,
+    sources: &[bool],
+    alias: &mut [Option<Expr>],
+    removed: &mut Vec<usize>,
+) {
     let mut is_removed = vec![false; dae.equations.len()];
     for &e in removed.iter() {
         is_removed[e] = true;
@@ -618,6 +625,12 @@ fn eliminate_explicit(dae: &Dae, alias: &mut [Option<Expr>], removed: &mut Vec<u
     }
     for (e, eq) in dae.equations.iter().enumerate() {
         if is_removed[e] {
+            continue;
+        }
+        // A source's equation is the model's input: it stays, so that it can be driven
+        // (frequency responses) and read.
+        if matches!(eq.origin, EqOrigin::Component { comp, .. } if sources.get(comp).copied().unwrap_or(false))
+        {
             continue;
         }
         let res = resolve(&eq.residual, alias, 0);

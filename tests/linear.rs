@@ -1,0 +1,107 @@
+//! Linear analysis against closed forms: modes, and frequency responses to 1e-9.
+
+use bondsim::analysis::linear;
+
+fn prepared(source: &str) -> bondsim::analysis::Prepared {
+    let c = bondsim::compile_source(source, None, &[]);
+    assert!(
+        !c.report.has_errors(),
+        "{}",
+        c.report.render("model", source)
+    );
+    c.prepared.unwrap()
+}
+
+fn file(path: &str) -> bondsim::analysis::Prepared {
+    prepared(&std::fs::read_to_string(path).unwrap())
+}
+
+#[test]
+fn modes_of_the_mass_spring_damper_and_the_rlc_are_their_closed_forms() {
+    let p = file("models/msd.json");
+    let m = linear::modes(&p, &linear::start_point(&p).unwrap()).unwrap();
+    assert_eq!(m.len(), 1);
+    let (mass, k, c) = (0.01f64, 1000.0f64, 0.2f64);
+    let f0 = (k / mass).sqrt() / (2.0 * std::f64::consts::PI);
+    let zeta = c / (2.0 * (k * mass).sqrt());
+    assert!(
+        (m[0].natural_hz / f0 - 1.0).abs() < 1e-9,
+        "{} vs {f0}",
+        m[0].natural_hz
+    );
+    assert!(
+        (m[0].damping_ratio / zeta - 1.0).abs() < 1e-9,
+        "{} vs {zeta}",
+        m[0].damping_ratio
+    );
+
+    let p = file("models/rlc.json");
+    let m = linear::modes(&p, &linear::start_point(&p).unwrap()).unwrap();
+    let (r, l, cap) = (10.0f64, 10e-3f64, 100e-6f64);
+    let f0 = 1.0 / (2.0 * std::f64::consts::PI * (l * cap).sqrt());
+    let zeta = r / 2.0 * (cap / l).sqrt();
+    assert_eq!(m.len(), 1);
+    assert!(
+        (m[0].natural_hz / f0 - 1.0).abs() < 1e-9 && (m[0].damping_ratio / zeta - 1.0).abs() < 1e-9
+    );
+}
+
+#[test]
+fn the_clippers_cutter_on_its_springs_resonates_at_100_hz() {
+    // The chapter 5 cutter and springs alone (k = m (2 pi 100 Hz)^2), pinned to the frame.
+    let src = r#"{ "format": "bondsim/1", "name": "cutter-on-springs",
+      "parameters": { "m": "3 g", "f_res": "100 Hz", "k": "m*(2*pi*f_res)^2" },
+      "nodes": { "cut": "translational" },
+      "components": [
+        { "name": "cutter", "type": "mass", "ports": { "p": "cut" }, "m": "m" },
+        { "name": "springs", "type": "spring", "ports": { "p": "cut" }, "k": "k" } ] }"#;
+    let p = prepared(src);
+    let m = linear::modes(&p, &linear::start_point(&p).unwrap()).unwrap();
+    assert_eq!(m.len(), 1);
+    assert!(
+        (m[0].natural_hz - 100.0).abs() < 1e-9,
+        "{}",
+        m[0].natural_hz
+    );
+    assert!(m[0].damping_ratio.abs() < 1e-12);
+}
+
+#[test]
+fn frequency_responses_match_the_transfer_functions() {
+    let hz: Vec<f64> = (0..60)
+        .map(|k| 1.0 * 1000f64.powf(k as f64 / 59.0))
+        .collect();
+    // Series RLC, capacitor voltage per unit source voltage: 1/(1 - w^2 L C + j w R C).
+    let p = file("models/rlc.json");
+    let op = linear::start_point(&p).unwrap();
+    let h = linear::frequency_response(&p, &op, "source", "C1.v", &hz).unwrap();
+    let (r, l, c) = (10.0, 10e-3, 100e-6);
+    for q in &h {
+        let w = 2.0 * std::f64::consts::PI * q.hz;
+        let den = faer::c64::new(1.0 - w * w * l * c, w * r * c);
+        let exact = faer::c64::new(1.0, 0.0) / den;
+        let err = (faer::c64::new(q.re, q.im) - exact).norm() / exact.norm();
+        assert!(err < 1e-9, "RLC at {} Hz: {err:e}", q.hz);
+    }
+    // Mass-spring-damper driven by a force: velocity per unit force jw/(k - m w^2 + j c w).
+    let src = r#"{ "format": "bondsim/1", "name": "driven-msd",
+      "parameters": { "m": "10 g", "k": "1000 N/m", "c": "0.2 N*s/m" },
+      "nodes": { "body": "translational" },
+      "components": [
+        { "name": "push", "type": "force_source", "ports": { "p": "body" }, "F": "1 N" },
+        { "name": "body", "type": "mass", "ports": { "p": "body" }, "m": "m" },
+        { "name": "spring", "type": "spring", "ports": { "p": "body" }, "k": "k" },
+        { "name": "damper", "type": "damper", "ports": { "p": "body" }, "c": "c" } ] }"#;
+    let p = prepared(src);
+    let op = linear::start_point(&p).unwrap();
+    let h = linear::frequency_response(&p, &op, "push", "body.v", &hz).unwrap();
+    let (m, k, cc) = (0.01, 1000.0, 0.2);
+    for q in &h {
+        let w = 2.0 * std::f64::consts::PI * q.hz;
+        let exact = faer::c64::new(0.0, w) / faer::c64::new(k - m * w * w, cc * w);
+        let err = (faer::c64::new(q.re, q.im) - exact).norm() / exact.norm();
+        assert!(err < 1e-9, "MSD at {} Hz: {err:e}", q.hz);
+    }
+    // Asking for a response to something that is not a source is an error, not a panic.
+    assert!(linear::frequency_response(&p, &op, "spring", "body.v", &hz).is_err());
+}
