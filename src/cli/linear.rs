@@ -52,7 +52,7 @@ pub struct ResponseArgs {
 }
 
 fn compile(
-    model: &PathBuf,
+    model: &std::path::Path,
     variant: Option<&str>,
     sets: &[String],
 ) -> Result<bondsim::analysis::Prepared, ExitCode> {
