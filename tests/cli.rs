@@ -184,3 +184,29 @@ fn the_audit_says_where_the_power_goes_and_that_it_balances() {
         .keys()
         .all(|k| !k.starts_with("audit:")));
 }
+
+#[test]
+fn explain_reads_every_model_three_ways() {
+    let (code, out, _) = bondsim(&["explain", "models/msd.json"]);
+    assert_eq!(code, 0);
+    // m = 10 g, k = 1000 N/m, c = 0.2 N*s/m in both analogies.
+    for want in [
+        "C = m = 10 mF",
+        "L = m = 10 mH",
+        "L = 1/k = 1 mH",
+        "C = 1/k = 1 mF",
+        "R = 1/c = 5 ohm",
+        "R = c = 200 mohm",
+        "I (inertance",
+    ] {
+        assert!(out.contains(want), "{want} missing from\n{out}");
+    }
+    for m in common::model_files() {
+        let (code, out, err) = bondsim(&["explain", &m, "--markdown"]);
+        assert_eq!(code, 0, "{m}: {err}");
+        assert!(
+            out.contains("| component | what it is | mobility analogy") && out.contains("```text"),
+            "{m}"
+        );
+    }
+}

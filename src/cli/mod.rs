@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 mod check;
 mod equations;
+mod explain;
 mod generate;
 mod linear;
 mod run;
@@ -31,6 +32,9 @@ enum Command {
     Run(run::Args),
     /// Print the model's equations in readable form; `--reduced` shows the index reduction.
     Equations(equations::Args),
+    /// Every component in three readings (mobility and impedance analogies, bond graph), with
+    /// values, and the equations solved; `--markdown` for course notes.
+    Explain(explain::Args),
     /// The modes of the model linearized about its start point: natural frequencies, damping
     /// ratios and shapes.
     Modes(linear::ModesArgs),
@@ -68,6 +72,7 @@ pub fn run() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Equations(args) => equations::run(args),
         Command::Generate(args) => generate::run(args),
+        Command::Explain(args) => explain::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
         Command::Schema => {

@@ -3,6 +3,7 @@
 //! Contract: pure formatting, deterministic, no I/O. Files and plots arrive with later stages.
 
 pub mod equations;
+pub mod explain;
 pub mod plot;
 
 /// `0.003, "F"` -> `3 mF`; `1184, "N/m"` -> `1.184 kN/m`. Units that take no prefix (`1`, `rad/s`
