@@ -342,77 +342,25 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
 
 /// The audit as one stacked bar: where the supplied power goes.
 fn audit_plot(dir: &Path, model: &str, a: &bondsim::analysis::audit::Audit) -> Result<(), String> {
-    use plotters::prelude::*;
-    let path = dir.join("audit.svg");
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
-    let root = SVGBackend::new(&path, (640, 480)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let takers: Vec<&bondsim::analysis::audit::Line> = a
+    use bondsim::analysis::audit::Role;
+    // Storage and ideal couplings average to rounding noise: not a share worth a bar.
+    let parts: Vec<(String, f64)> = a
         .lines
         .iter()
-        .filter(|l| l.role != bondsim::analysis::audit::Role::Supplies)
+        .filter(|l| l.role != Role::Supplies && l.power > 1e-6 * a.supplied.abs())
+        .map(|l| {
+            (
+                format!("{} {}", l.component, format_sig(l.power, "W", 4)),
+                l.power * 1e3,
+            )
+        })
         .collect();
-    let top = takers
-        .iter()
-        .map(|l| l.power.max(0.0))
-        .sum::<f64>()
-        .max(a.supplied)
-        .max(1e-300)
-        * 1.1;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{model}: where the supplied power goes"),
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .y_label_area_size(70)
-        .x_label_area_size(30)
-        .build_cartesian_2d(0.0..3.0, 0.0..top * 1e3)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .disable_x_axis()
-        .y_desc("mean power [mW]")
-        .draw()
-        .map_err(|e| err(&e))?;
-    let colours = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(148, 103, 189),
-        RGBColor(255, 127, 14),
-        RGBColor(23, 190, 207),
-        RGBColor(140, 86, 75),
-        RGBColor(127, 127, 127),
-    ];
-    let mut base = 0.0;
-    for (i, l) in takers.iter().enumerate() {
-        let h = l.power.max(0.0) * 1e3;
-        // Storage and ideal couplings average to rounding noise: not a share worth a bar.
-        if h <= 1e-6 * a.supplied.abs() * 1e3 {
-            continue;
-        }
-        let c = colours[i % colours.len()];
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(0.5, base), (1.5, base + h)],
-                c.filled(),
-            )))
-            .map_err(|e| err(&e))?
-            .label(format!("{} {}", l.component, format_sig(l.power, "W", 4)))
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
-        base += h;
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    bondsim::output::plot::stacked_bar(
+        &dir.join("audit.svg"),
+        &format!("{model}: where the supplied power goes"),
+        "mean power [mW]",
+        &parts,
+    )
 }
 
 fn write_csv(path: &Path, o: &Outcome) -> std::io::Result<()> {

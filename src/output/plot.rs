@@ -38,6 +38,56 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// One stacked bar of positive parts (label, value), bottom to top, with a legend.
+pub fn stacked_bar(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    parts: &[(String, f64)],
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+    let root = SVGBackend::new(path, (640, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let total: f64 = parts.iter().map(|p| p.1.max(0.0)).sum::<f64>().max(1e-300);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(15)
+        .y_label_area_size(70)
+        .x_label_area_size(30)
+        .build_cartesian_2d(0.0..3.0, 0.0..total * 1.1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| err(&e))?;
+    let mut base = 0.0;
+    for (i, (label, value)) in parts.iter().enumerate() {
+        let h = value.max(0.0);
+        let colour = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(0.5, base), (1.5, base + h)],
+                colour.filled(),
+            )))
+            .map_err(|e| err(&e))?
+            .label(label.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
+        base += h;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 /// Draws the series into an SVG file.
 pub fn line_plot(
     path: &Path,
