@@ -106,6 +106,7 @@ pub fn run(args: Args) -> ExitCode {
         }
     }
     let ctx = Context {
+        model_name: &p.model.name,
         source: &source,
         file: &file,
         sets: &sets,
@@ -134,6 +135,8 @@ fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) {
 }
 
 struct Context<'a> {
+    /// The model's `name` (validated once, not again for the report).
+    model_name: &'a str,
     source: &'a str,
     file: &'a str,
     sets: &'a [(String, String)],
@@ -446,7 +449,7 @@ fn json_report(
         );
     }
     serde_json::json!({
-        "model": ctx.file_model_name(),
+        "model": ctx.model_name,
         "file": ctx.file,
         "analysis": analysis_json(a, s),
         "variant": variant,
@@ -466,15 +469,6 @@ fn json_report(
             "message": f.to_string(), "last_good_t": f.last_good,
         })),
     })
-}
-
-impl Context<'_> {
-    fn file_model_name(&self) -> String {
-        bondsim::check_source(self.source)
-            .base
-            .map(|b| b.name)
-            .unwrap_or_default()
-    }
 }
 
 fn text_report(
