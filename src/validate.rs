@@ -353,10 +353,11 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
                     ),
                 )
                 .at_loc(&s.name.loc);
-                d = d.help(match did_you_mean(&s.name.value, names.iter().copied()) {
-                    Some(h) => h,
-                    None => format!("`set` changes entries of `parameters`: {}", list(&names)),
-                });
+                d = d.help(suggest(
+                    &s.name.value,
+                    &names,
+                    "`set` changes entries of `parameters`",
+                ));
                 report.push(d);
             }
         }
@@ -1463,12 +1464,7 @@ impl Validator<'_> {
                 format!("unknown waveform `{}` in {what}", w.kind.value),
             )
             .at_loc(&w.kind.loc);
-            d = d.help(
-                match did_you_mean(&w.kind.value, waveform::NAMES.iter().copied()) {
-                    Some(h) => h,
-                    None => format!("waveforms: {}", list(waveform::NAMES)),
-                },
-            );
+            d = d.help(suggest(&w.kind.value, waveform::NAMES, "waveforms"));
             self.push(d);
             return None;
         };
@@ -1935,12 +1931,7 @@ impl Validator<'_> {
                         ),
                     )
                     .at_loc(&sp.name.loc);
-                    d = d.help(
-                        match did_you_mean(&sp.name.value, known_params.iter().copied()) {
-                            Some(h) => h,
-                            None => format!("parameters: {}", list(&known_params)),
-                        },
-                    );
+                    d = d.help(suggest(&sp.name.value, &known_params, "parameters"));
                     self.push(d);
                     continue;
                 }
@@ -2058,12 +2049,7 @@ impl Validator<'_> {
                     .map(|p| p.value.loc.clone())
                     .unwrap_or_default(),
             );
-            d = d.help(
-                match did_you_mean(&parameter, known_params.iter().copied()) {
-                    Some(h) => h,
-                    None => format!("parameters: {}", list(&known_params)),
-                },
-            );
+            d = d.help(suggest(&parameter, &known_params, "parameters"));
             self.push(d);
             return None;
         }
@@ -2191,10 +2177,7 @@ impl Validator<'_> {
                     ),
                 )
                 .at_loc(&loc);
-                d = d.help(match did_you_mean(inner, names.iter().copied()) {
-                    Some(h) => h,
-                    None => format!("analyses: {}", list(&names)),
-                });
+                d = d.help(suggest(inner, &names, "analyses"));
                 self.push(d);
                 continue;
             };
@@ -2598,6 +2581,14 @@ pub fn resolve_ref(r: &str, comps: &[Component]) -> Result<(usize, Dim), (String
                 Some(help),
             ))
         }
+    }
+}
+
+/// "did you mean `x`?" when a candidate is close, else "{what}: `a`, `b`, ...".
+fn suggest(name: &str, candidates: &[&str], what: &str) -> String {
+    match did_you_mean(name, candidates.iter().copied()) {
+        Some(h) => h,
+        None => format!("{what}: {}", list(candidates)),
     }
 }
 

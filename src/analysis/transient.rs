@@ -660,16 +660,6 @@ pub fn run_request(
                             fail(&mut ida, e, &mut outcome, t);
                             break 'run;
                         }
-                    } else {
-                        record(
-                            &mut ida,
-                            b,
-                            None,
-                            false,
-                            &mut outcome,
-                            &mut marks,
-                            &mut trace,
-                        );
                     }
                     t = b;
                 }
