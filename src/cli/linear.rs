@@ -51,33 +51,8 @@ pub struct ResponseArgs {
     json: bool,
 }
 
-fn compile(
-    model: &std::path::Path,
-    variant: Option<&str>,
-    sets: &[String],
-) -> Result<bondsim::analysis::Prepared, ExitCode> {
-    let source = super::read_model_file(model)?;
-    let mut pairs = Vec::new();
-    for s in sets {
-        match s.split_once('=') {
-            Some((n, v)) if !n.trim().is_empty() => {
-                pairs.push((n.trim().to_string(), v.trim().to_string()))
-            }
-            _ => {
-                eprintln!("error: --set expects NAME=VALUE, not `{s}`");
-                return Err(ExitCode::from(2));
-            }
-        }
-    }
-    let c = bondsim::compile_source(&source, variant, &pairs);
-    if !c.report.items.is_empty() {
-        eprint!("{}", c.report.render(&model.display().to_string(), &source));
-    }
-    c.prepared.ok_or(ExitCode::from(1))
-}
-
 pub fn modes(args: ModesArgs) -> ExitCode {
-    let p = match compile(&args.model, args.variant.as_deref(), &args.sets) {
+    let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
         Ok(p) => p,
         Err(c) => return c,
     };
@@ -142,7 +117,7 @@ pub fn response(args: ResponseArgs) -> ExitCode {
         eprintln!("error: need 0 < --from < --to and 2 <= --points <= 100000");
         return ExitCode::from(2);
     }
-    let p = match compile(&args.model, args.variant.as_deref(), &args.sets) {
+    let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
         Ok(p) => p,
         Err(c) => return c,
     };

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod check;
+mod draw;
 mod equations;
 mod explain;
 mod generate;
@@ -40,6 +41,9 @@ enum Command {
     Modes(linear::ModesArgs),
     /// The frequency response from a source to a variable, about the start point (Bode plot).
     Response(linear::ResponseArgs),
+    /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
+    /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
+    Draw(draw::Args),
     /// Write a generated model for scaling studies: a mass-spring-damper chain or an RLC ladder.
     Generate(generate::Args),
     /// Print the JSON Schema of the model format, for editors.
@@ -73,6 +77,7 @@ pub fn run() -> ExitCode {
         Command::Equations(args) => equations::run(args),
         Command::Generate(args) => generate::run(args),
         Command::Explain(args) => explain::run(args),
+        Command::Draw(args) => draw::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
         Command::Schema => {
@@ -115,4 +120,30 @@ pub fn read_model_file(path: &std::path::Path) -> Result<String, ExitCode> {
             Err(ExitCode::from(2))
         }
     }
+}
+
+/// Reads, validates and compiles a model with `--variant` and `--set`; prints any diagnostics.
+pub fn compile_model(
+    model: &std::path::Path,
+    variant: Option<&str>,
+    sets: &[String],
+) -> Result<bondsim::analysis::Prepared, ExitCode> {
+    let source = read_model_file(model)?;
+    let mut pairs = Vec::new();
+    for s in sets {
+        match s.split_once('=') {
+            Some((n, v)) if !n.trim().is_empty() => {
+                pairs.push((n.trim().to_string(), v.trim().to_string()))
+            }
+            _ => {
+                eprintln!("error: --set expects NAME=VALUE, not `{s}`");
+                return Err(ExitCode::from(2));
+            }
+        }
+    }
+    let c = bondsim::compile_source(&source, variant, &pairs);
+    if !c.report.items.is_empty() {
+        eprint!("{}", c.report.render(&model.display().to_string(), &source));
+    }
+    c.prepared.ok_or(ExitCode::from(1))
 }

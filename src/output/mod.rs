@@ -2,6 +2,7 @@
 //!
 //! Contract: pure formatting, deterministic, no I/O. Files and plots arrive with later stages.
 
+pub mod draw;
 pub mod equations;
 pub mod explain;
 pub mod plot;

@@ -1,0 +1,53 @@
+//! `bondsim draw MODEL.json --view circuit|bondgraph|mechanical --svg FILE`: the model as a picture.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ViewArg {
+    /// The mobility-analog circuit (mass = capacitor, spring = inductor, damper = resistor).
+    Circuit,
+    /// The bond graph: junctions, half-arrows, causal strokes, derivative causality in red.
+    Bondgraph,
+    /// The mechanical schematic: masses, springs, dampers, ground hatching.
+    Mechanical,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The model file.
+    model: PathBuf,
+    #[arg(long, value_enum, default_value = "circuit")]
+    view: ViewArg,
+    /// Where to write the SVG (`-` for standard output).
+    #[arg(long)]
+    svg: PathBuf,
+    #[arg(long)]
+    variant: Option<String>,
+    /// Override a top-level parameter: `--set m="5 g"`. Repeatable.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
+}
+
+pub fn run(args: Args) -> ExitCode {
+    let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let view = match args.view {
+        ViewArg::Circuit => bondsim::output::draw::View::Circuit,
+        ViewArg::Bondgraph => bondsim::output::draw::View::BondGraph,
+        ViewArg::Mechanical => bondsim::output::draw::View::Mechanical,
+    };
+    let svg = bondsim::output::draw::draw(&p, view);
+    if args.svg.as_os_str() == "-" {
+        print!("{svg}");
+        return ExitCode::SUCCESS;
+    }
+    if let Err(e) = std::fs::write(&args.svg, svg) {
+        eprintln!("error: cannot write {}: {e}", args.svg.display());
+        return ExitCode::from(2);
+    }
+    eprintln!("wrote {}", args.svg.display());
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,684 @@
+//! `bondsim draw`: the model as a picture, in three views: the mobility-analog circuit, the
+//! mechanical schematic and the bond graph, each an SVG a person can read.
+//!
+//! Contract: pure functions from a compiled model to SVG text, deterministic (component order
+//! decides every tie). Every component is first read as drawing elements ([`Elem`]: one-ports
+//! and two-ports, a DC motor as its winding, gyrator and rotor, a Scotch-yoke as two modulated
+//! transformers); [`ladder`] lays those out as a ladder along the nodes (circuit and mechanical
+//! views); [`bondgraph`] builds junctions, bonds and causality from the same elements. Layout is
+//! automatic: a depth-first walk of the nodes from the first source; a node reached again after
+//! a side branch is joined by a wire drawn over that branch. It does not read layout hints yet,
+//! and very large models make very wide pictures.
+
+pub mod bondgraph;
+pub mod ladder;
+mod svg;
+
+use crate::analysis::Prepared;
+use crate::components::Domain;
+use crate::validate::{Component, NodeRef, PValue};
+
+/// Which picture.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    Circuit,
+    Mechanical,
+    BondGraph,
+}
+
+/// The picture of `p` in `view`, as an SVG document.
+pub fn draw(p: &Prepared, view: View) -> String {
+    render(p, view).finish()
+}
+
+/// Texts in the picture that overlap another text or a symbol (none, on a picture that reads
+/// well): the check the tests run on every shipped model.
+pub fn collisions(p: &Prepared, view: View) -> Vec<(String, String)> {
+    render(p, view).collisions()
+}
+
+/// The components the bond graph leaves in derivative causality.
+pub fn derivative_causality(p: &Prepared) -> Vec<String> {
+    let scene = Scene::of(p);
+    bondgraph::derivative_elements(&scene)
+        .into_iter()
+        .map(|e| scene.elems[e].name.clone())
+        .collect()
+}
+
+fn render(p: &Prepared, view: View) -> svg::Svg {
+    let scene = Scene::of(p);
+    match view {
+        View::Circuit => ladder::draw(&scene, ladder::Style::Circuit),
+        View::Mechanical => ladder::draw(&scene, ladder::Style::Mechanical),
+        View::BondGraph => bondgraph::draw(&scene),
+    }
+}
+
+/// The title lines: the model's name, and its description wrapped to `width` characters.
+pub fn title_lines(scene: &Scene, width: usize) -> Vec<String> {
+    let mut lines = vec![scene.name.clone()];
+    let mut line = String::new();
+    for word in scene.description.split_whitespace() {
+        if !line.is_empty() && line.len() + word.len() + 1 > width {
+            lines.push(std::mem::take(&mut line));
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
+
+/// The symbol an element is drawn with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Symbol {
+    Resistor,
+    /// Friction: a resistor whose value depends on the motion.
+    NonlinearResistor,
+    Capacitor,
+    Inductor,
+    AcrossSource,
+    ThroughSource,
+    Transformer,
+    /// A transformer whose ratio depends on the motion (the Scotch-yoke).
+    ModulatedTransformer,
+    Gyrator,
+}
+
+/// What the element is in the mechanical world, for the mechanical view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Physical {
+    Mass,
+    Spring,
+    Damper,
+    Friction,
+    Force,
+    Velocity,
+    /// An electrical element (drawn with its circuit symbol in every view).
+    Electrical,
+    Lever,
+    RackPinion,
+    Gear,
+    Crank,
+    Motor,
+}
+
+/// A terminal of an element.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Term {
+    Ground,
+    Node(usize),
+}
+
+#[derive(Clone, Debug)]
+pub struct NodeInfo {
+    pub name: String,
+    pub domain: Domain,
+    /// Inside a component (between a motor's winding resistance and inductance): not labelled.
+    pub internal: bool,
+}
+
+/// One drawable element: a one-port (`terms` = [a, b]) or a two-port ([a1, b1, a2, b2]).
+#[derive(Clone, Debug)]
+pub struct Elem {
+    pub component: usize,
+    pub symbol: Symbol,
+    pub physical: Physical,
+    /// Bond-graph letter: R, C, I, Se, Sf, TF, MTF, GY.
+    pub bond: &'static str,
+    /// `cutter`, or `motor R` for a part of a component.
+    pub name: String,
+    /// The analog element's value: `C = m = 3 mF`.
+    pub analog: String,
+    /// The value as the mechanical engineer writes it: `m = 3 g`.
+    pub physical_value: String,
+    pub terms: Vec<Term>,
+    /// The unknown that holds this storage element's state (`v(cut)`, `springs.f`), to mark the
+    /// ones the index reduction put in derivative causality.
+    pub state: Option<String>,
+}
+
+impl Elem {
+    pub fn is_two_port(&self) -> bool {
+        self.terms.len() == 4
+    }
+    pub fn is_source(&self) -> bool {
+        matches!(self.symbol, Symbol::AcrossSource | Symbol::ThroughSource)
+    }
+}
+
+/// The model as drawing elements over a node table (the model's nodes, then internal ones).
+pub struct Scene {
+    pub name: String,
+    pub description: String,
+    pub nodes: Vec<NodeInfo>,
+    pub elems: Vec<Elem>,
+    /// States whose derivative the index reduction replaced by a dummy (derivative causality).
+    pub dummy_states: Vec<String>,
+}
+
+impl Scene {
+    pub fn of(p: &Prepared) -> Scene {
+        let m = &p.model;
+        let mut nodes: Vec<NodeInfo> = m
+            .nodes
+            .iter()
+            .map(|n| NodeInfo {
+                name: n.name.clone(),
+                domain: n.domain,
+                internal: false,
+            })
+            .collect();
+        let mut elems = Vec::new();
+        for (ci, c) in m.components.iter().enumerate() {
+            elements_of(ci, c, &m.nodes, &mut nodes, &mut elems);
+        }
+        let vars = &p.reduced.dae.variables;
+        let mut dummy_states: Vec<String> = p
+            .reduced
+            .dummies
+            .iter()
+            .filter_map(|d| {
+                let v = vars.get(d.var)?;
+                let of = v.der_of.and_then(|s| vars.get(s)).map(|s| s.name.clone());
+                of.or_else(|| {
+                    v.name
+                        .strip_prefix("der(")
+                        .and_then(|s| s.strip_suffix(')'))
+                        .map(str::to_string)
+                })
+            })
+            .collect();
+        dummy_states.sort();
+        dummy_states.dedup();
+        Scene {
+            name: m.name.clone(),
+            description: m.description.clone().unwrap_or_default(),
+            nodes,
+            elems,
+            dummy_states,
+        }
+    }
+
+    pub fn node_name(&self, t: Term) -> &str {
+        match t {
+            Term::Ground => "ground",
+            Term::Node(i) => &self.nodes[i].name,
+        }
+    }
+
+    /// The domain an element's terminal lives in.
+    pub fn domain_of(&self, e: &Elem, k: usize) -> Domain {
+        match e.terms[k] {
+            Term::Node(i) => self.nodes[i].domain,
+            Term::Ground => match e.terms.get(k ^ 1) {
+                Some(Term::Node(i)) => self.nodes[*i].domain,
+                _ => Domain::Electrical,
+            },
+        }
+    }
+
+    pub fn in_derivative_causality(&self, e: &Elem) -> bool {
+        e.state
+            .as_ref()
+            .is_some_and(|s| self.dummy_states.iter().any(|d| d == s))
+    }
+}
+
+/// `3 g`, or the expression as written when the value depends on the motion.
+fn value(c: &Component, param: &str) -> Option<String> {
+    let cp = c.param(param)?;
+    Some(match cp.value {
+        PValue::Const(v) => {
+            let unit = c
+                .kind
+                .param(param)
+                .and_then(|d| {
+                    d.dim
+                        .resolve(|g| c.group_domains.get(g as usize).copied().flatten())
+                })
+                .map(|d| crate::output::unit_of(Some(d)))
+                .unwrap_or_default();
+            crate::output::format_sig(v, &unit, 4)
+        }
+        PValue::Expr(_) => cp.text.clone(),
+    })
+}
+
+fn constant(c: &Component, param: &str) -> Option<f64> {
+    match c.param(param)?.value {
+        PValue::Const(v) => Some(v),
+        PValue::Expr(_) => None,
+    }
+}
+
+/// `1/k` as a value with the unit the analog element takes.
+fn analog_value(c: &Component, param: &str, invert: bool, unit: &str) -> String {
+    match constant(c, param) {
+        Some(v) if invert && v != 0.0 => crate::output::format_sig(1.0 / v, unit, 4),
+        Some(v) if !invert => crate::output::format_sig(v, unit, 4),
+        _ => "(variable)".into(),
+    }
+}
+
+fn elements_of(
+    ci: usize,
+    c: &Component,
+    model_nodes: &[crate::validate::Node],
+    nodes: &mut Vec<NodeInfo>,
+    out: &mut Vec<Elem>,
+) {
+    let term = |port: &str| match c.node_of(port) {
+        Some(NodeRef::Node(i)) => Term::Node(i),
+        _ => Term::Ground,
+    };
+    let node_var = |port: &str| match c.node_of(port) {
+        Some(NodeRef::Node(i)) => {
+            let n = &model_nodes[i];
+            Some(match n.domain {
+                Domain::Rotational => format!("w({})", n.name),
+                _ => format!("v({})", n.name),
+            })
+        }
+        _ => None,
+    };
+    let v = |p: &str| value(c, p).unwrap_or_else(|| "?".into());
+    let name = c.name.clone();
+    let one = |symbol, physical, bond, analog: String, phys: String, state: Option<String>| Elem {
+        component: ci,
+        symbol,
+        physical,
+        bond,
+        name: name.clone(),
+        analog: pretty(&analog),
+        physical_value: pretty(&phys),
+        terms: vec![term("p"), term("n")],
+        state,
+    };
+    use Physical as P;
+    use Symbol as S;
+    let kind = c.kind.type_name;
+    // A generic element on a mechanical node is the mechanical element it stands for: a
+    // capacitor there stores kinetic energy (I), an inductor elastic energy (C).
+    let electrical = c.port_domain("p").is_none_or(|d| d == Domain::Electrical);
+    let e = match kind {
+        "resistor" => one(
+            S::Resistor,
+            P::Electrical,
+            "R",
+            format!("R = {}", v("R")),
+            String::new(),
+            None,
+        ),
+        "capacitor" => one(
+            S::Capacitor,
+            P::Electrical,
+            if electrical { "C" } else { "I" },
+            format!("C = {}", v("C")),
+            String::new(),
+            node_var("p").filter(|_| term("n") == Term::Ground),
+        ),
+        "inductor" => one(
+            S::Inductor,
+            P::Electrical,
+            if electrical { "I" } else { "C" },
+            format!("L = {}", v("L")),
+            String::new(),
+            Some(format!("{name}.i")),
+        ),
+        "voltage_source" => one(
+            S::AcrossSource,
+            P::Electrical,
+            if electrical { "Se" } else { "Sf" },
+            format!("V = {}", v("V")),
+            String::new(),
+            None,
+        ),
+        "current_source" => one(
+            S::ThroughSource,
+            P::Electrical,
+            if electrical { "Sf" } else { "Se" },
+            format!("I = {}", v("I")),
+            String::new(),
+            None,
+        ),
+        "mass" => one(
+            S::Capacitor,
+            P::Mass,
+            "I",
+            format!("C = m = {}", analog_value(c, "m", false, "F")),
+            format!("m = {}", v("m")),
+            node_var("p"),
+        ),
+        "inertia" => one(
+            S::Capacitor,
+            P::Mass,
+            "I",
+            format!("C = J = {}", analog_value(c, "J", false, "F")),
+            format!("J = {}", v("J")),
+            node_var("p"),
+        ),
+        "spring" | "torsion_spring" => one(
+            S::Inductor,
+            P::Spring,
+            "C",
+            format!("L = 1/k = {}", analog_value(c, "k", true, "H")),
+            format!("k = {}", v("k")),
+            Some(format!(
+                "{name}.{}",
+                if kind == "spring" { "f" } else { "tau" }
+            )),
+        ),
+        "damper" => one(
+            S::Resistor,
+            P::Damper,
+            "R",
+            format!("R = 1/c = {}", analog_value(c, "c", true, "ohm")),
+            format!("c = {}", v("c")),
+            None,
+        ),
+        "rotational_damper" => one(
+            S::Resistor,
+            P::Damper,
+            "R",
+            format!("R = 1/b = {}", analog_value(c, "b", true, "ohm")),
+            format!("b = {}", v("b")),
+            None,
+        ),
+        "friction" => {
+            let level = match (value(c, "mu"), value(c, "normal"), value(c, "Fc")) {
+                (Some(mu), Some(n), _) => format!("mu = {mu}, N = {n}"),
+                (_, _, Some(fc)) => format!("Fc = {fc}"),
+                _ => value(c, "c")
+                    .map(|x| format!("c = {x}"))
+                    .unwrap_or_default(),
+            };
+            one(
+                S::NonlinearResistor,
+                P::Friction,
+                "R",
+                level.clone(),
+                level,
+                None,
+            )
+        }
+        "rotational_friction" => {
+            let level = format!("Tc = {}", v("Tc"));
+            one(
+                S::NonlinearResistor,
+                P::Friction,
+                "R",
+                level.clone(),
+                level,
+                None,
+            )
+        }
+        "force_source" => one(
+            S::ThroughSource,
+            P::Force,
+            "Se",
+            format!("I = F = {}", v("F")),
+            format!("F = {}", v("F")),
+            None,
+        ),
+        "torque_source" => one(
+            S::ThroughSource,
+            P::Force,
+            "Se",
+            format!("I = T = {}", v("T")),
+            format!("T = {}", v("T")),
+            None,
+        ),
+        "velocity_source" => one(
+            S::AcrossSource,
+            P::Velocity,
+            "Sf",
+            format!("V = v = {}", v("v")),
+            format!("v = {}", v("v")),
+            None,
+        ),
+        "speed_source" => one(
+            S::AcrossSource,
+            P::Velocity,
+            "Sf",
+            format!("V = w = {}", v("w")),
+            format!("w = {}", v("w")),
+            None,
+        ),
+        "transformer" | "gyrator" => {
+            let (d1, d2) = (c.port_domain("p1"), c.port_domain("p2"));
+            let gyrator = kind == "gyrator";
+            let ratio = if gyrator {
+                format!("G = {}", v("G"))
+            } else {
+                format!("n = {}", v("n"))
+            };
+            let modulated = matches!(
+                c.param(if gyrator { "G" } else { "n" }).map(|p| &p.value),
+                Some(PValue::Expr(_))
+            );
+            let physical = match (gyrator, d1, d2) {
+                (true, _, _) => P::Motor,
+                (false, Some(Domain::Rotational), Some(Domain::Translational))
+                | (false, Some(Domain::Translational), Some(Domain::Rotational)) => P::RackPinion,
+                (false, Some(Domain::Rotational), Some(Domain::Rotational)) => P::Gear,
+                (false, Some(Domain::Translational), Some(Domain::Translational)) => P::Lever,
+                _ => P::Electrical,
+            };
+            Elem {
+                component: ci,
+                symbol: if gyrator {
+                    S::Gyrator
+                } else if modulated {
+                    S::ModulatedTransformer
+                } else {
+                    S::Transformer
+                },
+                physical,
+                bond: if gyrator {
+                    "GY"
+                } else if modulated {
+                    "MTF"
+                } else {
+                    "TF"
+                },
+                name: name.clone(),
+                analog: pretty(&ratio),
+                physical_value: pretty(&ratio),
+                terms: vec![term("p1"), term("n1"), term("p2"), term("n2")],
+                state: None,
+            }
+        }
+        "emf" => Elem {
+            component: ci,
+            symbol: S::Gyrator,
+            physical: P::Motor,
+            bond: "GY",
+            name: name.clone(),
+            analog: pretty(&format!("K = {}", v("K"))),
+            physical_value: pretty(&format!("K = {}", v("K"))),
+            terms: vec![term("p"), term("n"), term("shaft"), Term::Ground],
+            state: None,
+        },
+        "dc_motor" => {
+            // The motor's own circuit (thesis figure 4.6): winding R and L in series, the
+            // gyrator K, and the rotor's inertia and friction on the shaft.
+            let mut inner = |suffix: &str| {
+                nodes.push(NodeInfo {
+                    name: format!("{name}.{suffix}"),
+                    domain: Domain::Electrical,
+                    internal: true,
+                });
+                Term::Node(nodes.len() - 1)
+            };
+            let (n1, n2) = (inner("1"), inner("2"));
+            let part = |symbol,
+                        physical,
+                        bond,
+                        label: &str,
+                        analog: String,
+                        phys: String,
+                        terms: Vec<Term>,
+                        state: Option<String>| Elem {
+                component: ci,
+                symbol,
+                physical,
+                bond,
+                name: format!("{name} {label}"),
+                analog: pretty(&analog),
+                physical_value: pretty(&phys),
+                terms,
+                state,
+            };
+            let shaft = term("shaft");
+            out.push(part(
+                S::Resistor,
+                P::Electrical,
+                "R",
+                "R",
+                format!("R = {}", v("R")),
+                format!("R = {}", v("R")),
+                vec![term("p"), n1],
+                None,
+            ));
+            out.push(part(
+                S::Inductor,
+                P::Electrical,
+                "I",
+                "L",
+                format!("L = {}", v("L")),
+                format!("L = {}", v("L")),
+                vec![n1, n2],
+                Some(format!("{name}.i")),
+            ));
+            out.push(part(
+                S::Gyrator,
+                P::Motor,
+                "GY",
+                "K",
+                format!("K = {}", v("K")),
+                format!("K = {}", v("K")),
+                vec![n2, term("n"), shaft, Term::Ground],
+                None,
+            ));
+            out.push(part(
+                S::Capacitor,
+                P::Mass,
+                "I",
+                "J",
+                format!("C = J = {}", analog_value(c, "J", false, "F")),
+                format!("J = {}", v("J")),
+                vec![shaft, Term::Ground],
+                node_var("shaft"),
+            ));
+            if constant(c, "B") != Some(0.0) {
+                out.push(part(
+                    S::Resistor,
+                    P::Damper,
+                    "R",
+                    "B",
+                    format!("R = 1/B = {}", analog_value(c, "B", true, "ohm")),
+                    format!("B = {}", v("B")),
+                    vec![shaft, Term::Ground],
+                    None,
+                ));
+            }
+            if constant(c, "Tc") != Some(0.0) {
+                let t = format!("Tc = {}", v("Tc"));
+                out.push(part(
+                    S::NonlinearResistor,
+                    P::Friction,
+                    "R",
+                    "Tc",
+                    t.clone(),
+                    t,
+                    vec![shaft, Term::Ground],
+                    None,
+                ));
+            }
+            return;
+        }
+        "scotch_yoke" => {
+            let r = v("r");
+            let two = |port: &str, ratio: &str| Elem {
+                component: ci,
+                symbol: S::ModulatedTransformer,
+                physical: P::Crank,
+                bond: "MTF",
+                name: format!("{name} {port}"),
+                analog: pretty(&format!("n = r*{ratio}(angle), r = {r}")),
+                physical_value: pretty(&format!("r = {r}")),
+                terms: vec![term("shaft"), Term::Ground, term(port), Term::Ground],
+                state: None,
+            };
+            out.push(two("x", "cos"));
+            if c.port_connected("y") {
+                out.push(two("y", "sin"));
+            }
+            return;
+        }
+        _ => one(
+            S::Resistor,
+            P::Electrical,
+            "R",
+            c.kind.analogy.mobility.to_string(),
+            String::new(),
+            None,
+        ),
+    };
+    out.push(e);
+}
+
+/// Width of `text` in pixels at `size`, from DejaVu Sans's advance widths (the font the SVGs
+/// ask for first), rounded up: labels must not touch, and no font metrics are at hand.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    text.chars()
+        .map(|ch| match ch {
+            'i' | 'l' | 'j' | '\'' | '|' => 0.28,
+            '.' | ',' | ' ' | ':' | ';' | '!' => 0.32,
+            'f' | 't' | '/' | '(' | ')' | '[' | ']' | '-' => 0.4,
+            'r' => 0.42,
+            'I' | 'J' => 0.3,
+            'm' => 0.98,
+            'w' | 'W' | 'M' => 0.86,
+            '=' | '+' | '^' | '<' | '>' => 0.84,
+            'A'..='Z' | 'Ω' => 0.75,
+            _ => 0.64,
+        })
+        .sum::<f64>()
+        * size
+}
+
+/// Units as a drawing shows them: `1.94 Ω`, `45 µH`, `0.2 mN·m`.
+pub fn pretty(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let chars: Vec<char> = text.chars().collect();
+    let mut i = 0;
+    while i < chars.len() {
+        let rest: String = chars[i..].iter().take(3).collect();
+        if rest == "ohm" {
+            out.push('Ω');
+            i += 3;
+            continue;
+        }
+        // A `u` prefix right after a number and a space: `45 uH`.
+        if chars[i] == 'u'
+            && i >= 2
+            && chars[i - 1] == ' '
+            && chars[i - 2].is_ascii_digit()
+            && chars.get(i + 1).is_some_and(|c| c.is_ascii_alphabetic())
+        {
+            out.push('µ');
+            i += 1;
+            continue;
+        }
+        out.push(chars[i]);
+        i += 1;
+    }
+    out
+}
