@@ -210,3 +210,60 @@ fn explain_reads_every_model_three_ways() {
         );
     }
 }
+
+#[test]
+fn draw_writes_each_view_and_refuses_a_model_too_big_to_read() {
+    let dir = std::env::temp_dir().join(format!("bondsim-draw-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for view in ["circuit", "bondgraph", "mechanical"] {
+        let file = dir.join(format!("{view}.svg"));
+        let (code, _, stderr) = bondsim(&[
+            "draw",
+            "models/clipper.json",
+            "--view",
+            view,
+            "--svg",
+            file.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{stderr}");
+        let svg = std::fs::read_to_string(&file).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("cutter"), "{view}");
+    }
+    let (code, stdout, _) = bondsim(&[
+        "draw",
+        "models/msd.json",
+        "--view",
+        "bondgraph",
+        "--svg",
+        "-",
+    ]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("I : body") && stdout.contains("integral causality"),
+        "{stdout}"
+    );
+    let (code, _, stderr) = bondsim(&[
+        "draw",
+        "models/msd.json",
+        "--view",
+        "sideways",
+        "--svg",
+        "-",
+    ]);
+    assert_eq!(code, 2, "{stderr}");
+
+    let big = dir.join("chain.json");
+    let (code, _, _) = bondsim(&[
+        "generate",
+        "chain",
+        "--n",
+        "500",
+        "--out",
+        big.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let (code, _, stderr) = bondsim(&["draw", big.to_str().unwrap(), "--svg", "-"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("readable pictures"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

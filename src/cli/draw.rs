@@ -34,6 +34,17 @@ pub fn run(args: Args) -> ExitCode {
         Ok(p) => p,
         Err(code) => return code,
     };
+    // Beyond this a ladder is metres wide and no longer a picture anyone reads.
+    const MAX_COMPONENTS: usize = 400;
+    if p.model.components.len() > MAX_COMPONENTS {
+        eprintln!(
+            "error: `{}` has {} components; `draw` makes readable pictures of up to {MAX_COMPONENTS}",
+            p.model.name,
+            p.model.components.len()
+        );
+        eprintln!("  = help: draw a smaller version (`bondsim generate chain --n 5`)");
+        return ExitCode::from(1);
+    }
     let view = match args.view {
         ViewArg::Circuit => bondsim::output::draw::View::Circuit,
         ViewArg::Bondgraph => bondsim::output::draw::View::BondGraph,

@@ -110,6 +110,8 @@ fn build(scene: &Scene) -> Graph {
             g.bond(v, j);
         }
     };
+    // (node pair, its series junction, the shared junction of a parallel bundle)
+    let mut bundles: Vec<((usize, usize), usize, Option<usize>)> = Vec::new();
     for (k, e) in scene.elems.iter().enumerate() {
         if e.is_two_port() {
             let v = g.add(V::Port(k), None);
@@ -131,13 +133,61 @@ fn build(scene: &Scene) -> Graph {
             );
         } else {
             let v = g.add(V::Element(k), None);
+            let into = !e.is_source();
+            if let (Term::Node(a), Term::Node(b)) = (e.terms[0], e.terms[1]) {
+                // Elements between the same two nodes share their difference: one junction of
+                // the other kind between the nodes, and a junction of the node kind under it
+                // on which they all hang (a spring and its damper: one relative velocity).
+                let pair = (a.min(b), a.max(b));
+                if let Some(&(_, series, shared)) = bundles.iter().find(|b| b.0 == pair) {
+                    let shared = match shared {
+                        Some(p) => p,
+                        None => {
+                            let node_kind = junction_for(scene.domain_of(e, 0));
+                            let p = g.add(node_kind, None);
+                            // The first element moves from the series junction onto the new one.
+                            for bond in &mut g.bonds {
+                                if bond.a == series && matches!(g.vertices[bond.b], V::Element(_)) {
+                                    bond.a = p;
+                                } else if bond.b == series
+                                    && matches!(g.vertices[bond.a], V::Element(_))
+                                {
+                                    bond.b = p;
+                                }
+                            }
+                            g.bond(series, p);
+                            if let Some(entry) = bundles.iter_mut().find(|b| b.0 == pair) {
+                                entry.2 = Some(p);
+                            }
+                            p
+                        }
+                    };
+                    if into {
+                        g.bond(shared, v);
+                    } else {
+                        g.bond(v, shared);
+                    }
+                    continue;
+                }
+                let before = g.vertices.len();
+                attach(
+                    &mut g,
+                    v,
+                    e.terms[0],
+                    e.terms[1],
+                    scene.domain_of(e, 0),
+                    into,
+                );
+                bundles.push((pair, before, None));
+                continue;
+            }
             attach(
                 &mut g,
                 v,
                 e.terms[0],
                 e.terms[1],
                 scene.domain_of(e, 0),
-                !e.is_source(),
+                into,
             );
         }
     }

@@ -34,6 +34,13 @@ enum Kind {
         right: usize,
         flipped: bool,
     },
+    /// An element in parallel with the `Series` slot before it (same two nodes), drawn on a
+    /// raised branch at `level` over it.
+    Parallel {
+        e: usize,
+        level: usize,
+        flipped: bool,
+    },
     /// `flipped`: the element's secondary is on the left.
     TwoPort {
         e: usize,
@@ -60,6 +67,12 @@ const MID: f64 = 60.0;
 const BODY: f64 = 22.0;
 /// Baseline of a series element's name, clear of its symbol (13 px either side of the rail).
 const SERIES_LABEL: f64 = -30.0;
+/// Height of each raised branch of parallel elements.
+const PARALLEL: f64 = 56.0;
+
+fn el_domain(scene: &Scene, el: &Elem) -> Domain {
+    scene.domain_of(el, 0)
+}
 
 fn label_width(scene: &Scene, e: &Elem, style: Style) -> f64 {
     let mut w = text_width(&e.name, FONT).max(text_width(value_text(e, style), SMALL));
@@ -188,6 +201,27 @@ fn sequence(scene: &Scene) -> Vec<Kind> {
                     flipped,
                 }
             });
+            if !e.is_two_port() {
+                // Elements between the same two nodes (a spring and its damper) side by side.
+                let mut level = 0;
+                for &j in &edges[u] {
+                    let f = &scene.elems[j];
+                    if used[j] || f.is_two_port() {
+                        continue;
+                    }
+                    let pair = (f.terms[0], f.terms[1]);
+                    let same = pair == (Term::Node(u), Term::Node(other));
+                    if same || pair == (Term::Node(other), Term::Node(u)) {
+                        used[j] = true;
+                        level += 1;
+                        out.push(Kind::Parallel {
+                            e: j,
+                            level,
+                            flipped: !same,
+                        });
+                    }
+                }
+            }
             enter(other, &mut out, &mut visited);
             stack.push((other, 0));
         }
@@ -204,7 +238,9 @@ fn width(scene: &Scene, k: Kind, style: Style) -> f64 {
     match k {
         Kind::Label(u) => text_width(&node_label(scene, u, style), SMALL) + 14.0,
         Kind::Shunt { e, .. } => 44.0 + label_width(scene, &scene.elems[e], style),
-        Kind::Series { e, .. } => (label_width(scene, &scene.elems[e], style) + 24.0).max(70.0),
+        Kind::Series { e, .. } | Kind::Parallel { e, .. } => {
+            (label_width(scene, &scene.elems[e], style) + 24.0).max(70.0)
+        }
         Kind::TwoPort { e, .. } => (label_width(scene, &scene.elems[e], style) + 24.0).max(100.0),
         Kind::Loose(e) => (label_width(scene, &scene.elems[e], style) + 24.0).max(70.0) + 60.0,
         Kind::Gap => 40.0,
@@ -229,7 +265,7 @@ fn attachments(s: &Slot) -> Vec<(usize, f64)> {
         Kind::Series { left, right, .. } | Kind::TwoPort { left, right, .. } => {
             vec![(left, s.x), (right, s.x + s.w)]
         }
-        Kind::Loose(_) | Kind::Gap => vec![],
+        Kind::Parallel { .. } | Kind::Loose(_) | Kind::Gap => vec![],
     }
 }
 
@@ -245,9 +281,37 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
     let mut x = 0.0;
     for k in sequence(scene) {
         let w = width(scene, k, style);
+        if let Kind::Parallel { .. } = k {
+            // Over the series element it parallels: the bundle takes the widest one's width.
+            let base = slots
+                .iter()
+                .rposition(|s| matches!(s.kind, Kind::Series { .. }))
+                .unwrap_or(0);
+            if let Some(series) = slots.get(base).map(|s| (s.x, s.w)) {
+                let wide = series.1.max(w);
+                x += wide - series.1;
+                for s in &mut slots[base..] {
+                    s.w = wide;
+                }
+                slots.push(Slot {
+                    kind: k,
+                    x: series.0,
+                    w: wide,
+                });
+            }
+            continue;
+        }
         slots.push(Slot { kind: k, x, w });
         x += w;
     }
+    let parallel_levels = slots
+        .iter()
+        .filter_map(|s| match s.kind {
+            Kind::Parallel { level, .. } => Some(level),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
     let mut svg = Svg::new();
     let heading = match style {
         Style::Circuit => "mobility-analog circuit (velocity = voltage, force = current)",
@@ -304,7 +368,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
         -72.0
     } else {
         -50.0
-    };
+    } - PARALLEL * parallel_levels as f64;
     for b in &bridges {
         let y = bridge_base - 14.0 * b.level as f64;
         for seg in [
@@ -347,6 +411,29 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                     MID - 4.0
                 };
                 elem_label(&mut svg, scene, el, (cx + 24.0, ty), "start", style);
+            }
+            Kind::Parallel { e, level, flipped } => {
+                let el = &scene.elems[e];
+                let y = -PARALLEL * level as f64;
+                let (x0, x1) = (s.x, s.x + s.w);
+                rail(&mut svg, (x0, 0.0), (x0, y), el_domain(scene, el), style);
+                rail(&mut svg, (x1, 0.0), (x1, y), el_domain(scene, el), style);
+                svg.circle((x0, 0.0), 2.5, INK);
+                svg.circle((x1, 0.0), 2.5, INK);
+                let (a, b) = if flipped {
+                    ((x1, y), (x0, y))
+                } else {
+                    ((x0, y), (x1, y))
+                };
+                two_terminal(&mut svg, el, a, b, style);
+                elem_label(
+                    &mut svg,
+                    scene,
+                    el,
+                    ((x0 + x1) / 2.0, y + SERIES_LABEL),
+                    "middle",
+                    style,
+                );
             }
             Kind::Series { e, flipped, .. } => {
                 let el = &scene.elems[e];
@@ -516,6 +603,7 @@ fn ground_rails(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
                     pieces.push((s.x + (1.0 - split) * s.w, s.x + s.w, d(right)));
                 }
             }
+            Kind::Parallel { .. } => {}
             Kind::Loose(_) | Kind::Gap => pieces.push((f64::NAN, f64::NAN, Domain::Electrical)),
         }
     }
@@ -949,7 +1037,10 @@ fn group_boxes(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
     let mut by_component: Vec<(usize, Vec<usize>)> = Vec::new();
     for (i, s) in slots.iter().enumerate() {
         let e = match s.kind {
-            Kind::Shunt { e, .. } | Kind::Series { e, .. } | Kind::TwoPort { e, .. } => e,
+            Kind::Shunt { e, .. }
+            | Kind::Series { e, .. }
+            | Kind::Parallel { e, .. }
+            | Kind::TwoPort { e, .. } => e,
             _ => continue,
         };
         let c = scene.elems[e].component;
