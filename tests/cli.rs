@@ -182,7 +182,61 @@ fn the_audit_says_where_the_power_goes_and_that_it_balances() {
         .as_object()
         .unwrap()
         .keys()
-        .all(|k| !k.starts_with("audit:")));
+        .all(|k| !k.starts_with("audit")));
+
+    // Every variant is audited; `springs` is the base model, so it is not repeated.
+    let audits = v["audits"].as_array().expect("one audit per variant");
+    assert_eq!(audits.len(), 2);
+    assert_eq!(audits[1]["variant"], "no_springs");
+    let with = &audits[0];
+    let line = |a: &serde_json::Value, name: &str| {
+        a["lines"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|l| l["component"] == name)
+            .cloned()
+            .unwrap()
+    };
+    // The motor's losses, part by part: copper R*I_rms^2 against the measured rms current.
+    let motor = line(with, "motor");
+    let parts = motor["parts"].as_array().unwrap();
+    let copper = parts[0]["power"].as_f64().unwrap();
+    let i_rms = v["measures"]["I"].as_f64().unwrap();
+    assert!(
+        (copper - 1.94 * i_rms * i_rms).abs() < 1e-6 * copper,
+        "{copper} vs {i_rms}"
+    );
+    // Per revolution the cutter takes in and gives back twice its peak kinetic energy,
+    // m*(r*w)^2, and the springs twice their peak elastic energy, k*r^2 (r = 2 mm): the
+    // springs return what the mass needs, which is why they save power.
+    let f = v["measures"]["f"].as_f64().unwrap();
+    let (m, r) = (0.003, 0.002);
+    let k = m * (2.0 * std::f64::consts::PI * 100.0f64).powi(2);
+    let kinetic = m * (r * 2.0 * std::f64::consts::PI * f).powi(2);
+    let cutter = line(with, "cutter")["exchanged"].as_f64().unwrap();
+    let springs = line(with, "springs")["exchanged"].as_f64().unwrap();
+    assert!(
+        (cutter / kinetic - 1.0).abs() < 0.01,
+        "{cutter} vs {kinetic}"
+    );
+    assert!(
+        (springs / (k * r * r) - 1.0).abs() < 0.01,
+        "{springs} vs {}",
+        k * r * r
+    );
+    for a in audits {
+        let (s, b) = (
+            a["supplied"].as_f64().unwrap(),
+            a["balance"].as_f64().unwrap(),
+        );
+        assert!(b.abs() < 1e-6 * s, "{a}");
+    }
+    assert!(audits[1]["lines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|l| l["component"] != "springs"));
 }
 
 #[test]

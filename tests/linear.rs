@@ -35,6 +35,14 @@ fn modes_of_the_mass_spring_damper_and_the_rlc_are_their_closed_forms() {
         m[0].damping_ratio
     );
 
+    // A linear model has the same modes wherever it is linearized: at the end of its run too.
+    let name = p.model.analyses[0].name.clone();
+    let end = linear::end_point(&p, &name).unwrap();
+    assert!(end.t > 0.0);
+    let m_end = linear::modes(&p, &end).unwrap();
+    assert!((m_end[0].natural_hz / f0 - 1.0).abs() < 1e-9);
+    assert!(linear::end_point(&p, "no-such-analysis").is_err());
+
     let p = file("models/rlc.json");
     let m = linear::modes(&p, &linear::start_point(&p).unwrap()).unwrap();
     let (r, l, cap) = (10.0f64, 10e-3f64, 100e-6f64);

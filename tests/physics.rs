@@ -501,8 +501,18 @@ fn the_energy_audit_balances_for_every_model() {
         s.atol = 1e-12;
         let mut o = transient::run_analysis(&p, &a, &s, false, &mut |_| {}).unwrap();
         assert!(o.failure.is_none(), "{path}");
-        let report = audit::audit(&p, &mut o);
+        let report = audit::audit(&p, &mut o, None);
         assert_eq!(report.lines.len(), p.model.components.len());
+        for l in &report.lines {
+            // A converter's parts add up to what it takes.
+            if !l.parts.is_empty() {
+                let sum: f64 = l.parts.iter().map(|x| x.power).sum();
+                assert!(
+                    (sum - l.power).abs() <= 1e-12 * l.power.abs().max(1e-300),
+                    "{path}"
+                );
+            }
+        }
         let largest = report
             .lines
             .iter()

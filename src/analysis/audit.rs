@@ -46,24 +46,88 @@ pub fn role_of(kind: &crate::components::ComponentKind) -> Role {
 
 const PREFIX: &str = "audit:";
 
-/// One mean-power measure per component, named `audit:<component>`.
+/// Where a converter's losses go: (variable, what it is). The rest of its `power` is stored.
+const LOSS_PARTS: &[(&str, &str, &str)] = &[
+    ("dc_motor", "p_copper", "copper loss in the winding"),
+    ("dc_motor", "p_friction", "rotor friction"),
+];
+
+/// One mean-power measure per component, named `audit:<component>`; per converter, one per
+/// loss part (`audit:<component>.<part>`); per storage element, the mean of |power|
+/// (`audit|:<component>`), which is twice the energy it takes in and gives back per unit time.
 pub fn measures(p: &Prepared) -> Vec<Measure> {
-    p.model
-        .components
-        .iter()
-        .map(|c| Measure {
-            name: format!("{PREFIX}{}", c.name),
+    let measure =
+        |c: &crate::validate::Component, name: String, expr: Expr, text: String| Measure {
+            name,
             stat: Stat::Mean,
-            text: format!("{}.power", c.name),
-            expr: Expr::Ref(format!("{}.power", c.name)),
+            text,
+            expr,
             dim: Some(Dim::POWER),
             window: Window::Default,
             loc: c.name_loc.clone(),
             // Near-zero means (an ideal yoke, a spring at steady state) are rounding noise per
             // revolution: they must not hold the run back.
             settles: false,
-        })
-        .collect()
+        };
+    let mut out = Vec::new();
+    for c in &p.model.components {
+        let power = Expr::Ref(format!("{}.power", c.name));
+        out.push(measure(
+            c,
+            format!("{PREFIX}{}", c.name),
+            power.clone(),
+            format!("{}.power", c.name),
+        ));
+        for (kind, var, _) in LOSS_PARTS {
+            if *kind == c.kind.type_name {
+                let r = format!("{}.{var}", c.name);
+                out.push(measure(
+                    c,
+                    format!("{PREFIX}{}.{var}", c.name),
+                    Expr::Ref(r.clone()),
+                    r,
+                ));
+            }
+        }
+        if role_of(c.kind) == Role::Stores {
+            // sqrt(P^2 + eps^2) - eps rather than abs(P): abs of an unknown would become a
+            // mode with switching events of its own (an integrand must not change the run it
+            // measures), and sqrt(P^2) has no derivative at P = 0. The bias is below eps = 1 pW.
+            let eps = 1e-12;
+            let square = Expr::Bin(
+                crate::expr::BinOp::Mul,
+                Box::new(power.clone()),
+                Box::new(power),
+            );
+            let padded = Expr::Bin(
+                crate::expr::BinOp::Add,
+                Box::new(square),
+                Box::new(Expr::num(eps * eps)),
+            );
+            let root = Expr::Call(crate::expr::Func::Sqrt, vec![padded]);
+            let abs = Expr::Bin(
+                crate::expr::BinOp::Sub,
+                Box::new(root),
+                Box::new(Expr::num(eps)),
+            );
+            out.push(measure(
+                c,
+                format!("{EXCHANGE}{}", c.name),
+                abs,
+                format!("abs({}.power)", c.name),
+            ));
+        }
+    }
+    out
+}
+
+const EXCHANGE: &str = "audit|:";
+
+/// Part of a converter's power: a loss, or what it stores.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Part {
+    pub what: String,
+    pub power: f64,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -73,10 +137,23 @@ pub struct Line {
     pub role: Role,
     /// Mean power over the window (W): delivered for a source, taken for the others.
     pub power: f64,
+    /// A converter's losses, part by part, and the rest (stored and returned).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<Part>,
+    /// A storage element: the energy it takes in and gives back per period (J) at periodic
+    /// steady state, or over the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exchanged: Option<f64>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Audit {
+    /// The variant audited (None: the base model).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    /// Periods in the window (periodic steady state), for `exchanged`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub periods: Option<usize>,
     pub from: f64,
     pub to: f64,
     pub lines: Vec<Line>,
@@ -88,7 +165,9 @@ pub struct Audit {
 }
 
 /// Reads the audit measures of a finished run (and removes them from its measure list).
-pub fn audit(p: &Prepared, outcome: &mut Outcome) -> Audit {
+/// `periods`: how many periods the window spans (None: not periodic), for the energy a
+/// storage element exchanges per period.
+pub fn audit(p: &Prepared, outcome: &mut Outcome, periods: Option<usize>) -> Audit {
     let mut lines = Vec::new();
     let (mut from, mut to) = (f64::NAN, f64::NAN);
     for c in &p.model.components {
@@ -96,15 +175,50 @@ pub fn audit(p: &Prepared, outcome: &mut Outcome) -> Audit {
         if let Some(m) = outcome.measures.iter().find(|m| m.name == name) {
             from = m.from;
             to = m.to;
+            let value_of = |n: &str| {
+                outcome
+                    .measures
+                    .iter()
+                    .find(|m| m.name == n)
+                    .map(|m| m.value)
+            };
+            let mut parts: Vec<Part> = LOSS_PARTS
+                .iter()
+                .filter(|(kind, _, _)| *kind == c.kind.type_name)
+                .filter_map(|(_, var, what)| {
+                    let power = value_of(&format!("{PREFIX}{}.{var}", c.name))?;
+                    Some(Part {
+                        what: what.to_string(),
+                        power,
+                    })
+                })
+                .collect();
+            if !parts.is_empty() {
+                let losses: f64 = parts.iter().map(|x| x.power).sum();
+                parts.push(Part {
+                    what: "stored and returned".into(),
+                    power: m.value - losses,
+                });
+            }
+            // The mean of |P| over the window is twice what goes in (and comes back) per unit
+            // time: in = out = (mean |P|) * window / 2 per window.
+            let exchanged = value_of(&format!("{EXCHANGE}{}", c.name)).map(|mean_abs| {
+                let span = m.to - m.from;
+                mean_abs * span / 2.0 / periods.unwrap_or(1).max(1) as f64
+            });
             lines.push(Line {
                 component: c.name.clone(),
                 kind: c.kind.type_name,
                 role: role_of(c.kind),
                 power: m.value,
+                parts,
+                exchanged,
             });
         }
     }
-    outcome.measures.retain(|m| !m.name.starts_with(PREFIX));
+    outcome
+        .measures
+        .retain(|m| !m.name.starts_with(PREFIX) && !m.name.starts_with(EXCHANGE));
     let supplied: f64 = lines
         .iter()
         .filter(|l| l.role == Role::Supplies)
@@ -116,6 +230,8 @@ pub fn audit(p: &Prepared, outcome: &mut Outcome) -> Audit {
         .map(|l| l.power)
         .sum();
     Audit {
+        variant: None,
+        periods,
         from,
         to,
         lines,

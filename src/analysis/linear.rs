@@ -36,6 +36,35 @@ pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
     Ok(OperatingPoint { t, y, yp })
 }
 
+/// Where the analysis `name` (a transient) ends: at periodic steady state when it has a
+/// `periodic` spec, else at its stop time; made consistent there.
+pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
+    let a = p
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == name)
+        .ok_or_else(|| format!("the model has no analysis `{name}`"))?;
+    if a.sweep.is_some() || a.target.is_some() {
+        return Err(format!(
+            "`{name}` is a study; linearize about a transient analysis"
+        ));
+    }
+    let settings = super::transient::Settings::of(a);
+    let o = super::transient::run_analysis(p, a, &settings, true, &mut |_| {})?;
+    if let Some(f) = &o.failure {
+        return Err(format!("`{name}` stopped early: {f}"));
+    }
+    let t = o.times.last().copied().unwrap_or(settings.stop);
+    let mut sys = CompiledDae::new(&p.reduced, &[])?;
+    let mut y = o.final_state.clone();
+    let mut yp = vec![0.0; y.len()];
+    sys.init_modes(t, &y, &yp);
+    sys.project(t, &mut y, &mut yp)
+        .ok_or_else(|| format!("the end of `{name}` could not be made consistent"))?;
+    Ok(OperatingPoint { t, y, yp })
+}
+
 /// One mode: an eigenvalue `lambda` of the linearized model, and its shape over the states.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Mode {

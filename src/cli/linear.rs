@@ -19,6 +19,10 @@ pub struct ModesArgs {
     /// Print the modes as JSON.
     #[arg(long)]
     json: bool,
+    /// Linearize where this transient analysis ends (its periodic steady state when it has
+    /// one) instead of at the start point.
+    #[arg(long, value_name = "ANALYSIS")]
+    about: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -56,8 +60,15 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         Ok(p) => p,
         Err(c) => return c,
     };
-    let result = linear::start_point(&p).and_then(|op| linear::modes(&p, &op));
-    let modes = match result {
+    let point = match &args.about {
+        Some(name) => linear::end_point(&p, name),
+        None => linear::start_point(&p),
+    };
+    let result = point.and_then(|op| {
+        let t = op.t;
+        linear::modes(&p, &op).map(|m| (t, m))
+    });
+    let (t, modes) = match result {
         Ok(m) => m,
         Err(e) => {
             eprintln!("error: {e}");
@@ -68,14 +79,18 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         println!(
             "{}",
             serde_json::to_string_pretty(
-                &serde_json::json!({ "model": p.model.name, "modes": modes })
+                &serde_json::json!({ "model": p.model.name, "t": t, "modes": modes })
             )
             .unwrap_or_default()
         );
         return ExitCode::SUCCESS;
     }
+    let about = match &args.about {
+        Some(name) => format!("the end of `{name}`, t = {}", format_sig(t, "s", 6)),
+        None => "the start point".to_string(),
+    };
     println!(
-        "{}: modes about the start point ({} states)",
+        "{}: modes about {about} ({} states)",
         p.model.name,
         p.reduced.states().count()
     );

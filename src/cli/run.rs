@@ -214,9 +214,28 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     if args.timings {
         print_timings(&outcome.timings, p.reduced.y_vars.len());
     }
-    let audit = args
-        .audit
-        .then(|| bondsim::analysis::audit::audit(p, &mut outcome));
+    let audit = args.audit.then(|| {
+        let periods = window_periods(analysis, &outcome);
+        let mut a = bondsim::analysis::audit::audit(p, &mut outcome, periods);
+        a.variant = args.variant.clone();
+        a
+    });
+    // Without --variant, the audit covers every variant too: where the power goes with and
+    // without each change.
+    let mut audits: Vec<bondsim::analysis::audit::Audit> = audit.iter().cloned().collect();
+    if args.audit && args.variant.is_none() {
+        for name in variant_names(ctx.source) {
+            match audit_variant(ctx, &name, &analysis.name) {
+                Ok(a) if same_audit(&a, &audits[0]) => {
+                    eprintln!(
+                        "note: variant `{name}` audits the same as the base model; not repeated"
+                    );
+                }
+                Ok(a) => audits.push(a),
+                Err(e) => eprintln!("warning: the audit of variant `{name}` could not be run: {e}"),
+            }
+        }
+    }
     if let Some(path) = &args.csv {
         if let Err(e) = write_csv(path, &outcome) {
             eprintln!("error: cannot write {}: {e}", path.display());
@@ -246,6 +265,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         if let Some(a) = &audit {
             report["audit"] = serde_json::to_value(a).unwrap_or_default();
         }
+        if audits.len() > 1 {
+            report["audits"] = serde_json::to_value(&audits).unwrap_or_default();
+        }
         println!(
             "{}",
             serde_json::to_string_pretty(&report).unwrap_or_default()
@@ -261,12 +283,12 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             wall,
         );
         print!("{text}");
-        if let Some(a) = &audit {
+        for a in &audits {
             print!("{}", audit_text(a));
         }
     }
-    if let (Some(a), Some(dir)) = (&audit, &args.out) {
-        if let Err(e) = audit_plot(dir, &p.model.name, a) {
+    if let (false, Some(dir)) = (audits.is_empty(), &args.out) {
+        if let Err(e) = audit_plot(dir, &p.model.name, &audits) {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
@@ -293,9 +315,17 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
 
 fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
     let mut out = String::new();
+    let which = match &a.variant {
+        Some(v) => format!("variant `{v}`"),
+        None => "the base model".to_string(),
+    };
+    let per = match a.periods {
+        Some(n) => format!(" ({n} periods)"),
+        None => String::new(),
+    };
     let _ = writeln!(
         out,
-        "\nenergy audit, mean power over t = {} .. {}:",
+        "\nenergy audit of {which}, mean power over t = {} .. {}{per}:",
         format_sig(a.from, "s", 6),
         format_sig(a.to, "s", 6)
     );
@@ -303,29 +333,57 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
         .lines
         .iter()
         .map(|l| l.component.len())
+        .chain(
+            a.lines
+                .iter()
+                .flat_map(|l| l.parts.iter().map(|p| p.what.len() + 2)),
+        )
         .max()
         .unwrap_or(9)
         .max(9);
+    let exchanged_header = if a.periods.is_some() {
+        "taken in (and given back) per period"
+    } else {
+        "taken in over the run"
+    };
     let _ = writeln!(
         out,
-        "{:<w$}  {:<20} {:<11} {:>14} {:>9}",
+        "{:<w$}  {:<20} {:<11} {:>14} {:>9}   {exchanged_header}",
         "component", "kind", "role", "mean power", "share"
     );
-    for l in &a.lines {
-        let share = if a.supplied != 0.0 {
-            100.0 * l.power / a.supplied
+    let share = |x: f64| {
+        if a.supplied != 0.0 {
+            100.0 * x / a.supplied
         } else {
             f64::NAN
-        };
+        }
+    };
+    for l in &a.lines {
+        let exchanged = l
+            .exchanged
+            .map(|e| format_sig(e, "J", 4))
+            .unwrap_or_default();
         let _ = writeln!(
             out,
-            "{:<w$}  {:<20} {:<11} {:>14} {:>8.2} %",
+            "{:<w$}  {:<20} {:<11} {:>14} {:>8.2} %   {exchanged}",
             l.component,
             l.kind,
             format!("{:?}", l.role).to_lowercase(),
             format_sig(l.power, "W", 6),
-            share
+            share(l.power)
         );
+        for part in &l.parts {
+            let _ = writeln!(
+                out,
+                "  {:<width$}  {:<20} {:<11} {:>14} {:>8.2} %",
+                part.what,
+                "",
+                "",
+                format_sig(part.power, "W", 6),
+                share(part.power),
+                width = w - 2
+            );
+        }
     }
     let rel = if a.supplied != 0.0 {
         a.balance / a.supplied
@@ -343,26 +401,101 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
     out
 }
 
-/// The audit as one stacked bar: where the supplied power goes.
-fn audit_plot(dir: &Path, model: &str, a: &bondsim::analysis::audit::Audit) -> Result<(), String> {
-    use bondsim::analysis::audit::Role;
-    // Storage and ideal couplings average to rounding noise: not a share worth a bar.
-    let parts: Vec<(String, f64)> = a
-        .lines
+/// Periods the measures' window spans: the periodic spec's count, or fewer when the run
+/// stopped before that many revolutions. None when the analysis is not periodic.
+fn window_periods(analysis: &Analysis, outcome: &Outcome) -> Option<usize> {
+    let per = analysis.periodic.as_ref()?;
+    let done = outcome
+        .settle
+        .as_ref()
+        .map(|s| s.periods)
+        .unwrap_or(per.periods);
+    Some(per.periods.min(done).max(1))
+}
+
+fn variant_names(source: &str) -> Vec<String> {
+    let mut report = bondsim::diagnostics::Report::default();
+    bondsim::model::read(source, &mut report)
+        .map(|m| m.variants.iter().map(|v| v.name.value.clone()).collect())
+        .unwrap_or_default()
+}
+
+fn same_audit(a: &bondsim::analysis::audit::Audit, b: &bondsim::analysis::audit::Audit) -> bool {
+    a.lines.len() == b.lines.len()
+        && a.lines.iter().zip(&b.lines).all(|(x, y)| {
+            // The same model run again: equal to the solver's tolerance, not bit for bit.
+            x.component == y.component && (x.power - y.power).abs() <= 1e-6 * b.supplied.abs()
+        })
+}
+
+/// The audit of one variant: its own compile and run of the same analysis.
+fn audit_variant(
+    ctx: &Context,
+    variant: &str,
+    analysis: &str,
+) -> Result<bondsim::analysis::audit::Audit, String> {
+    let c = bondsim::compile_source(ctx.source, Some(variant), ctx.sets);
+    let p = c
+        .prepared
+        .ok_or_else(|| "the variant does not compile".to_string())?;
+    let an = p
+        .model
+        .analyses
         .iter()
-        .filter(|l| l.role != Role::Supplies && l.power > 1e-6 * a.supplied.abs())
-        .map(|l| {
-            (
-                format!("{} {}", l.component, format_sig(l.power, "W", 4)),
-                l.power * 1e3,
-            )
+        .find(|a| a.name == analysis)
+        .cloned()
+        .ok_or_else(|| format!("it has no analysis `{analysis}`"))?;
+    let settings = Settings::of(&an);
+    let mut with_audit = an.clone();
+    with_audit
+        .measures
+        .extend(bondsim::analysis::audit::measures(&p));
+    let mut outcome = transient::run_analysis(&p, &with_audit, &settings, false, &mut |_| {})
+        .map_err(|e| e.to_string())?;
+    if let Some(f) = &outcome.failure {
+        return Err(f.to_string());
+    }
+    let periods = window_periods(&an, &outcome);
+    let mut a = bondsim::analysis::audit::audit(&p, &mut outcome, periods);
+    a.variant = Some(variant.to_string());
+    Ok(a)
+}
+
+/// The audit as stacked bars, one per variant: where the supplied power goes.
+fn audit_plot(
+    dir: &Path,
+    model: &str,
+    audits: &[bondsim::analysis::audit::Audit],
+) -> Result<(), String> {
+    use bondsim::analysis::audit::Role;
+    let bars: Vec<(String, Vec<(String, f64)>)> = audits
+        .iter()
+        .map(|a| {
+            // Converters show their losses part by part; storage and ideal couplings average
+            // to rounding noise: not a share worth a bar.
+            let mut parts = Vec::new();
+            for l in &a.lines {
+                if l.role == Role::Supplies {
+                    continue;
+                }
+                if l.parts.is_empty() {
+                    parts.push((l.component.clone(), l.power * 1e3));
+                } else {
+                    for p in &l.parts {
+                        parts.push((format!("{}: {}", l.component, p.what), p.power * 1e3));
+                    }
+                }
+            }
+            parts.retain(|p| p.1 > 1e-6 * a.supplied.abs() * 1e3);
+            let name = a.variant.clone().unwrap_or_else(|| "base".into());
+            (format!("{name}: {}", format_sig(a.supplied, "W", 4)), parts)
         })
         .collect();
-    bondsim::output::plot::stacked_bar(
+    bondsim::output::plot::stacked_bars(
         &dir.join("audit.svg"),
         &format!("{model}: where the supplied power goes"),
         "mean power [mW]",
-        &parts,
+        &bars,
     )
 }
 

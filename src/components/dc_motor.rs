@@ -32,6 +32,8 @@ pub static KIND: ComponentKind = ComponentKind {
         VarDef { name: "w", dim: SPEED, doc: "rotor speed" },
         VarDef { name: "tau", dim: TORQUE, doc: "torque delivered to the shaft node" },
         VarDef { name: "power", dim: POWER, doc: "power taken from the network (electrical in minus mechanical out): the motor's losses and stored energy rate" },
+        VarDef { name: "p_copper", dim: POWER, doc: "copper loss in the winding, R*i^2" },
+        VarDef { name: "p_friction", dim: POWER, doc: "rotor friction loss, (B*w + Tc*tanh(w/w_th))*w" },
     ],
     analogy: Analogy {
         bond_graph: "GY (with R, I on the electrical side and I, R on the mechanical side)",
@@ -64,7 +66,9 @@ pub static KIND: ComponentKind = ComponentKind {
         let (r, l, k, j) = (b.param("R"), b.param("L"), b.param("K"), b.param("J"));
         b.equation(v.clone(), add(add(mul(r, i.clone()), mul(l, di)), mul(k.clone(), w.clone())), "winding: v = R*i + L*der(i) + K*w");
         let friction = add(mul(b.param("B"), w.clone()), mul(b.param("Tc"), call(Func::Tanh, vec![div(w.clone(), b.param("w_th"))])));
-        b.equation(tau.clone(), sub(sub(mul(k, i.clone()), mul(j, dw)), friction), "rotor: tau = K*i - J*der(w) - B*w - Tc*tanh(w/w_th)");
+        b.equation(tau.clone(), sub(sub(mul(k, i.clone()), mul(j, dw)), friction.clone()), "rotor: tau = K*i - J*der(w) - B*w - Tc*tanh(w/w_th)");
+        b.observe("p_copper", mul(b.param("R"), mul(i.clone(), i.clone())));
+        b.observe("p_friction", mul(friction, w.clone()));
         b.observe("v", v.clone());
         b.observe("w", w.clone());
         b.observe("power", sub(mul(v, i.clone()), mul(w.clone(), tau)));

@@ -38,44 +38,75 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// One stacked bar of positive parts (label, value), bottom to top, with a legend.
-pub fn stacked_bar(
+/// Stacked bars of positive parts, one bar per (label, parts), bottom to top; a part's colour
+/// is the same in every bar, and the legend names each part once.
+pub fn stacked_bars(
     path: &Path,
     title: &str,
     y_label: &str,
-    parts: &[(String, f64)],
+    bars: &[(String, Vec<(String, f64)>)],
 ) -> Result<(), String> {
     let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
-    let root = SVGBackend::new(path, (640, 480)).into_drawing_area();
+    let width = (320 + 200 * bars.len() as u32).max(640);
+    let root = SVGBackend::new(path, (width, 520)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let total: f64 = parts.iter().map(|p| p.1.max(0.0)).sum::<f64>().max(1e-300);
+    let total = bars
+        .iter()
+        .map(|(_, parts)| parts.iter().map(|p| p.1.max(0.0)).sum::<f64>())
+        .fold(1e-300, f64::max);
+    let mut names: Vec<&str> = Vec::new();
+    for (_, parts) in bars {
+        for (name, _) in parts {
+            if !names.contains(&name.as_str()) {
+                names.push(name);
+            }
+        }
+    }
+    let n = bars.len() as f64;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))
         .margin(15)
         .y_label_area_size(70)
-        .x_label_area_size(30)
-        .build_cartesian_2d(0.0..3.0, 0.0..total * 1.1)
+        .x_label_area_size(40)
+        .build_cartesian_2d(0.0..(n + 1.6), 0.0..total * 1.1)
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
         .disable_x_mesh()
-        .disable_x_axis()
+        .x_labels(0)
         .y_desc(y_label)
         .draw()
         .map_err(|e| err(&e))?;
-    let mut base = 0.0;
-    for (i, (label, value)) in parts.iter().enumerate() {
-        let h = value.max(0.0);
+    for (k, (label, parts)) in bars.iter().enumerate() {
+        let x = 0.3 + k as f64;
+        let mut base = 0.0;
+        for (name, value) in parts {
+            let h = value.max(0.0);
+            let i = names.iter().position(|x| x == name).unwrap_or(0);
+            let colour = COLOURS[i % COLOURS.len()];
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x, base), (x + 0.7, base + h)],
+                    colour.filled(),
+                )))
+                .map_err(|e| err(&e))?;
+            base += h;
+        }
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.clone(),
+                (x, -total * 0.04),
+                ("sans-serif", 14),
+            )))
+            .map_err(|e| err(&e))?;
+    }
+    for (i, name) in names.iter().enumerate() {
         let colour = COLOURS[i % COLOURS.len()];
         chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(0.5, base), (1.5, base + h)],
-                colour.filled(),
-            )))
+            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
             .map_err(|e| err(&e))?
-            .label(label.clone())
+            .label(name.to_string())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
-        base += h;
     }
     chart
         .configure_series_labels()
