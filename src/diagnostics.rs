@@ -60,6 +60,7 @@ codes! {
     ThroughSourceCutset = "E305", "through sources in a cut-set";
     UnknownComponentRef = "E306", "a variant or output names a component that does not exist";
     UnknownDomainOfNode = "E307", "a node whose domain cannot be told";
+    UnknownLayoutNode = "E308", "a drawing hint (`layout.order`) that names no node of the model";
     BadAnalysis = "E401", "an analysis setting that is invalid";
     StructurallySingular = "E501", "equations that over- or under-determine part of the network";
     SolverFailed = "E502", "the solver could not continue the run";

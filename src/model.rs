@@ -128,6 +128,8 @@ pub struct Model {
     pub components: Vec<ComponentDecl>,
     pub variants: Vec<Variant>,
     pub analyses: Vec<AnalysisDecl>,
+    /// `layout.order`: drawing hints, nodes in the order `bondsim draw` should walk them.
+    pub layout_order: Vec<Spanned<String>>,
 }
 
 /// The top-level keys, for messages and the schema.
@@ -140,7 +142,9 @@ pub const TOP_KEYS: &[&str] = &[
     "components",
     "variants",
     "analyses",
+    "layout",
 ];
+pub const LAYOUT_KEYS: &[&str] = &["order"];
 pub const COMPONENT_KEYS: &[&str] = &["name", "type", "ports", "description"];
 pub const VARIANT_KEYS: &[&str] = &["remove", "add", "set", "description"];
 
@@ -497,6 +501,24 @@ impl Reader<'_> {
                     }
                     other => self.wrong_type(other, key, "an array of analyses"),
                 },
+                "layout" => {
+                    if let Some(lo) = self.object(&p.value, key) {
+                        for q in self.props(lo, key) {
+                            let path = join(key, q.name.as_str());
+                            match (q.name.as_str(), &q.value) {
+                                ("order", Value::Array(a)) => {
+                                    for (i, e) in a.elements.iter().enumerate() {
+                                        if let Some(n) = self.string(e, &format!("{path}[{i}]")) {
+                                            m.layout_order.push(n);
+                                        }
+                                    }
+                                }
+                                ("order", other) => self.wrong_type(other, &path, "an array of node names"),
+                                _ => self.unknown_key(q, key, LAYOUT_KEYS, "layout"),
+                            }
+                        }
+                    }
+                }
                 _ => self.unknown_key(p, "", TOP_KEYS, "model"),
             }
         }

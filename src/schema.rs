@@ -89,6 +89,10 @@ pub fn schema() -> Value {
             "parameters": { "type": "object", "additionalProperties": { "$ref": "#/$defs/value" } },
             "nodes": { "type": "object", "additionalProperties": { "enum": ["electrical", "translational", "rotational"] } },
             "components": { "type": "array", "items": { "$ref": "#/$defs/component" } },
+            "layout": { "type": "object", "additionalProperties": false,
+                "description": "drawing hints for `bondsim draw`",
+                "properties": { "order": { "type": "array", "items": { "type": "string" },
+                    "description": "nodes in the order the drawing walks them: the first is where it starts, and at each node the listed neighbours come first" } } },
             "variants": { "type": "object", "additionalProperties": {
                 "type": "object", "additionalProperties": false,
                 "properties": {

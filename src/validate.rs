@@ -296,6 +296,8 @@ pub struct Checked {
     pub variants: Vec<String>,
     /// The variant this model was built for (None: the base model).
     pub variant: Option<String>,
+    /// `layout.order`, as node indices: the drawing walks these nodes first, in this order.
+    pub layout_order: Vec<usize>,
 }
 
 impl Checked {
@@ -398,6 +400,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     let nodes = v.infer_domains(m, nodes, &mut comps);
     let components = v.component_params(comps, &nodes);
     let analyses = v.analyses(m, &components);
+    let layout_order = v.layout_order(m, &nodes);
     let checked = Checked {
         name: m
             .name
@@ -411,6 +414,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
         analyses,
         variants: m.variants.iter().map(|v| v.name.value.clone()).collect(),
         variant: variant.map(str::to_string),
+        layout_order,
     };
     if report.errors() > errors_before {
         None
@@ -447,6 +451,29 @@ fn inner_span(loc: &Location, r: &std::ops::Range<usize>) -> std::ops::Range<usi
 impl Validator<'_> {
     fn push(&mut self, d: Diagnostic) {
         self.report.push(d);
+    }
+
+    /// `layout.order`: every name must be a node (ground is where the drawing ends, not a
+    /// place to start from).
+    fn layout_order(&mut self, m: &Model, nodes: &[Node]) -> Vec<usize> {
+        let names: Vec<&str> = nodes.iter().map(|n| n.name.as_str()).collect();
+        let mut out = Vec::new();
+        for entry in &m.layout_order {
+            match names.iter().position(|n| *n == entry.value) {
+                Some(i) if !out.contains(&i) => out.push(i),
+                Some(_) => {}
+                None => {
+                    let d = Diagnostic::error(
+                        Code::UnknownLayoutNode,
+                        format!("`layout.order` names `{}`, which is not a node of the model", entry.value),
+                    )
+                    .at(entry.loc.path.clone(), entry.loc.span.clone())
+                    .help(suggest(&entry.value, &names, "its nodes"));
+                    self.push(d);
+                }
+            }
+        }
+        out
     }
 
     /// Parses a value as written; Number gives a free-dimension literal.

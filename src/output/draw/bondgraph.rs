@@ -450,9 +450,23 @@ pub fn draw(scene: &Scene) -> Svg {
             }
         }
     }
+    // The layout hint: junctions of the listed nodes first.
+    let rank = |v: usize| {
+        g.names[v]
+            .as_ref()
+            .and_then(|name| scene.nodes.iter().position(|n| &n.name == name))
+            .map(|i| scene.rank(i))
+            .unwrap_or(usize::MAX)
+    };
+    for list in &mut adjacent {
+        list.sort_by_key(|&w| rank(w));
+    }
     let on_spine = |v: usize| spine(v) || (g.alive[v] && !adjacent[v].is_empty());
     // Depth-first order from the first source's junction.
-    let mut starts: Vec<usize> = Vec::new();
+    let mut starts: Vec<usize> = (0..n)
+        .filter(|&v| on_spine(v) && rank(v) != usize::MAX)
+        .collect();
+    starts.sort_by_key(|&v| rank(v));
     for v in 0..n {
         if let V::Element(e) = g.vertices[v] {
             if g.alive[v] && scene.elems[e].is_source() {

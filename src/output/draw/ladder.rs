@@ -118,11 +118,26 @@ fn sequence(scene: &Scene) -> Vec<Kind> {
             _ => loose.push(k),
         }
     }
+    // The layout hint's nodes first, at every node.
+    for (u, list) in edges.iter_mut().enumerate() {
+        list.sort_by_key(|&k| {
+            let e = &scene.elems[k];
+            let ends = if e.is_two_port() { [e.terms[0], e.terms[2]] } else { [e.terms[0], e.terms[1]] };
+            ends.iter()
+                .filter_map(|t| match t {
+                    Term::Node(i) if *i != u => Some(scene.rank(*i)),
+                    _ => None,
+                })
+                .min()
+                .unwrap_or(usize::MAX)
+        });
+    }
     // Sources first at their node: the picture reads from what drives it.
     for s in &mut shunts {
         s.sort_by_key(|&(k, _)| (!scene.elems[k].is_source(), k));
     }
-    let mut starts: Vec<usize> = scene
+    let mut starts: Vec<usize> = scene.order.clone();
+    starts.extend(scene
         .elems
         .iter()
         .filter(|e| e.is_source())
@@ -132,7 +147,7 @@ fn sequence(scene: &Scene) -> Vec<Kind> {
                 Term::Ground => None,
             })
         })
-        .collect();
+        );
     starts.extend(0..n);
     let mut visited = vec![false; n];
     let mut used = vec![false; scene.elems.len()];

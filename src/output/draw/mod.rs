@@ -160,6 +160,8 @@ pub struct Scene {
     pub elems: Vec<Elem>,
     /// States whose derivative the index reduction replaced by a dummy (derivative causality).
     pub dummy_states: Vec<String>,
+    /// The model's `layout.order` hint: these nodes are walked first, in this order.
+    pub order: Vec<usize>,
 }
 
 impl Scene {
@@ -202,7 +204,13 @@ impl Scene {
             nodes,
             elems,
             dummy_states,
+            order: m.layout_order.clone(),
         }
+    }
+
+    /// Where a node comes in the walk: its place in `layout.order`, or after all listed ones.
+    pub fn rank(&self, node: usize) -> usize {
+        self.order.iter().position(|&n| n == node).unwrap_or(usize::MAX)
     }
 
     pub fn node_name(&self, t: Term) -> &str {
