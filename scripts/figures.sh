@@ -17,4 +17,18 @@ done
 for v in springs no_springs; do
   "$BONDSIM" run models/clipper/oned.json --analysis staircase --variant $v --out "$OUT/oned/$v" > "$OUT/oned/staircase-$v.txt"
 done
+# The drawings of docs/analogies.md: three views of a mass-spring-damper and of the clipper,
+# the circuit of the RLC, and the chain's spring-and-damper pairs.
+mkdir -p "$OUT/draw"
+for m in msd clipper; do
+  for v in circuit mechanical bondgraph; do
+    "$BONDSIM" draw models/$m.json --view $v --svg "$OUT/draw/$m-$v.svg" 2>/dev/null
+  done
+done
+"$BONDSIM" draw models/rlc.json --view circuit --svg "$OUT/draw/rlc-circuit.svg" 2>/dev/null
+"$BONDSIM" draw models/lever.json --view bondgraph --svg "$OUT/draw/lever-bondgraph.svg" 2>/dev/null
+"$BONDSIM" generate chain --n 3 --out "$OUT/draw/chain-3.json"
+"$BONDSIM" draw "$OUT/draw/chain-3.json" --view mechanical --svg "$OUT/draw/chain-3-mechanical.svg" 2>/dev/null
+"$BONDSIM" response models/rlc.json --input source --output C1.v --from 10 --to 1000 --svg "$OUT/draw/rlc-bode.svg" > /dev/null
+"$BONDSIM" run models/clipper/ch5.json --analysis steady --audit --out "$OUT/draw/audit" > "$OUT/draw/audit.txt" 2>/dev/null
 echo "figures written to $OUT"
