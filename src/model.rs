@@ -513,7 +513,9 @@ impl Reader<'_> {
                                         }
                                     }
                                 }
-                                ("order", other) => self.wrong_type(other, &path, "an array of node names"),
+                                ("order", other) => {
+                                    self.wrong_type(other, &path, "an array of node names")
+                                }
                                 _ => self.unknown_key(q, key, LAYOUT_KEYS, "layout"),
                             }
                         }

@@ -465,7 +465,10 @@ impl Validator<'_> {
                 None => {
                     let d = Diagnostic::error(
                         Code::UnknownLayoutNode,
-                        format!("`layout.order` names `{}`, which is not a node of the model", entry.value),
+                        format!(
+                            "`layout.order` names `{}`, which is not a node of the model",
+                            entry.value
+                        ),
                     )
                     .at(entry.loc.path.clone(), entry.loc.span.clone())
                     .help(suggest(&entry.value, &names, "its nodes"));

@@ -113,3 +113,45 @@ fn frequency_responses_match_the_transfer_functions() {
     // Asking for a response to something that is not a source is an error, not a panic.
     assert!(linear::frequency_response(&p, &op, "spring", "body.v", &hz).is_err());
 }
+
+/// Every shipped model linearizes: one mode per state, all finite, and a frequency response
+/// from its first source to the first output of its first analysis, finite at every frequency
+/// (or refused with a reason).
+#[test]
+fn every_model_has_modes_and_a_frequency_response() {
+    #[path = "common/mod.rs"]
+    #[allow(dead_code)]
+    mod common;
+    for path in common::model_files() {
+        let p = file(&path);
+        let op = linear::start_point(&p).unwrap();
+        let modes = linear::modes(&p, &op).unwrap();
+        // An oscillating mode stands for its conjugate pair.
+        let eigenvalues: usize = modes.iter().map(|m| if m.im > 0.0 { 2 } else { 1 }).sum();
+        assert_eq!(eigenvalues, p.reduced.states().count(), "{path}");
+        assert!(
+            modes.iter().all(|m| m.re.is_finite() && m.im.is_finite()),
+            "{path}"
+        );
+        let Some(source) = p.model.components.iter().find(|c| c.kind.is_source()) else {
+            continue;
+        };
+        let Some(output) = p.model.analyses.first().and_then(|a| a.outputs.first()) else {
+            continue;
+        };
+        let hz = [0.1, 1.0, 10.0, 100.0, 1000.0];
+        match linear::frequency_response(&p, &op, &source.name, &output.0, &hz) {
+            Ok(r) => assert!(
+                r.iter()
+                    .all(|x| x.magnitude.is_finite() && x.phase_deg.is_finite()),
+                "{path}"
+            ),
+            // A source whose own equation the reduction substituted away cannot be driven;
+            // that must be said, not failed silently.
+            Err(e) => assert!(
+                e.contains("cannot be driven") || e.contains("singular"),
+                "{path}: {e}"
+            ),
+        }
+    }
+}

@@ -122,7 +122,11 @@ fn sequence(scene: &Scene) -> Vec<Kind> {
     for (u, list) in edges.iter_mut().enumerate() {
         list.sort_by_key(|&k| {
             let e = &scene.elems[k];
-            let ends = if e.is_two_port() { [e.terms[0], e.terms[2]] } else { [e.terms[0], e.terms[1]] };
+            let ends = if e.is_two_port() {
+                [e.terms[0], e.terms[2]]
+            } else {
+                [e.terms[0], e.terms[1]]
+            };
             ends.iter()
                 .filter_map(|t| match t {
                     Term::Node(i) if *i != u => Some(scene.rank(*i)),
@@ -137,17 +141,18 @@ fn sequence(scene: &Scene) -> Vec<Kind> {
         s.sort_by_key(|&(k, _)| (!scene.elems[k].is_source(), k));
     }
     let mut starts: Vec<usize> = scene.order.clone();
-    starts.extend(scene
-        .elems
-        .iter()
-        .filter(|e| e.is_source())
-        .filter_map(|e| {
-            e.terms.iter().find_map(|t| match t {
-                Term::Node(i) => Some(*i),
-                Term::Ground => None,
-            })
-        })
-        );
+    starts.extend(
+        scene
+            .elems
+            .iter()
+            .filter(|e| e.is_source())
+            .filter_map(|e| {
+                e.terms.iter().find_map(|t| match t {
+                    Term::Node(i) => Some(*i),
+                    Term::Ground => None,
+                })
+            }),
+    );
     starts.extend(0..n);
     let mut visited = vec![false; n];
     let mut used = vec![false; scene.elems.len()];

@@ -210,7 +210,10 @@ impl Scene {
 
     /// Where a node comes in the walk: its place in `layout.order`, or after all listed ones.
     pub fn rank(&self, node: usize) -> usize {
-        self.order.iter().position(|&n| n == node).unwrap_or(usize::MAX)
+        self.order
+            .iter()
+            .position(|&n| n == node)
+            .unwrap_or(usize::MAX)
     }
 
     pub fn node_name(&self, t: Term) -> &str {
