@@ -120,7 +120,6 @@ fn frequency_responses_match_the_transfer_functions() {
 #[test]
 fn every_model_has_modes_and_a_frequency_response() {
     #[path = "common/mod.rs"]
-    #[allow(dead_code)]
     mod common;
     for path in common::model_files() {
         let p = file(&path);
