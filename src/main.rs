@@ -1,3 +1,8 @@
+// Compiling a large network allocates and frees millions of small expression nodes; mimalloc
+// does that about twice as fast as glibc's allocator (benches/README.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     // `bondsim ... | head` closes the pipe early: stop quietly, as Unix tools do, instead of
     // reporting a panic from the print that failed.

@@ -72,9 +72,52 @@ enum Key {
 
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
-    ops: Vec<Op>,
-    outputs: Vec<usize>,
+    ops: Vec<Inst>,
+    outputs: Vec<u32>,
     regs: Vec<f64>,
+}
+
+/// An [`Op`] as the evaluator reads it: 32-bit register numbers, 16 bytes an instruction
+/// (half of `Op`), because evaluating a large model's residual streams the whole tape through
+/// memory at every step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Inst {
+    Const(f64),
+    Y(u32),
+    Yp(u32),
+    Time,
+    Neg(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    PowI(u32, i32),
+    Pow(u32, u32),
+    Call(Func, u32, u32),
+    Locked(Func, u32, u32, u32),
+}
+
+impl Inst {
+    fn of(op: Op) -> Inst {
+        // Register and mode numbers fit: `build` refuses tapes of more than u32::MAX
+        // operations, and every mode comes from one of them.
+        let r = |k: usize| k as u32;
+        match op {
+            Op::Const(v) => Inst::Const(v),
+            Op::Y(i) => Inst::Y(r(i)),
+            Op::Yp(i) => Inst::Yp(r(i)),
+            Op::Time => Inst::Time,
+            Op::Neg(a) => Inst::Neg(r(a)),
+            Op::Add(a, b) => Inst::Add(r(a), r(b)),
+            Op::Sub(a, b) => Inst::Sub(r(a), r(b)),
+            Op::Mul(a, b) => Inst::Mul(r(a), r(b)),
+            Op::Div(a, b) => Inst::Div(r(a), r(b)),
+            Op::PowI(a, n) => Inst::PowI(r(a), n),
+            Op::Pow(a, b) => Inst::Pow(r(a), r(b)),
+            Op::Call(f, a, b) => Inst::Call(f, r(a), r(b)),
+            Op::Locked(f, m, a, b) => Inst::Locked(f, r(m), r(a), r(b)),
+        }
+    }
 }
 
 struct Compiler<'a> {
@@ -219,10 +262,16 @@ impl Tape {
         for e in exprs {
             outputs.push(c.expr(e)?);
         }
+        if c.ops.len() > u32::MAX as usize {
+            return Err(format!(
+                "a tape of {} operations is more than this evaluator addresses",
+                c.ops.len()
+            ));
+        }
         let regs = vec![0.0; c.ops.len()];
         Ok(Tape {
-            ops: c.ops,
-            outputs,
+            ops: c.ops.into_iter().map(Inst::of).collect(),
+            outputs: outputs.into_iter().map(|k| k as u32).collect(),
             regs,
         })
     }
@@ -248,22 +297,23 @@ impl Tape {
     pub fn eval_in_modes(&mut self, t: f64, y: &[f64], yp: &[f64], modes: &[f64], out: &mut [f64]) {
         let r = &mut self.regs;
         for (k, op) in self.ops.iter().enumerate() {
+            let g = |a: u32| r[a as usize];
             let v = match *op {
-                Op::Const(v) => v,
-                Op::Y(i) => y.get(i).copied().unwrap_or(f64::NAN),
-                Op::Yp(i) => yp.get(i).copied().unwrap_or(f64::NAN),
-                Op::Time => t,
-                Op::Neg(a) => -r[a],
-                Op::Add(a, b) => r[a] + r[b],
-                Op::Sub(a, b) => r[a] - r[b],
-                Op::Mul(a, b) => r[a] * r[b],
-                Op::Div(a, b) => r[a] / r[b],
-                Op::PowI(a, n) => r[a].powi(n),
-                Op::Pow(a, b) => r[a].powf(r[b]),
-                Op::Call(f, a, b) => f.apply(r[a], r[b]),
-                Op::Locked(f, m, a, b) => match modes.get(m) {
+                Inst::Const(v) => v,
+                Inst::Y(i) => y.get(i as usize).copied().unwrap_or(f64::NAN),
+                Inst::Yp(i) => yp.get(i as usize).copied().unwrap_or(f64::NAN),
+                Inst::Time => t,
+                Inst::Neg(a) => -g(a),
+                Inst::Add(a, b) => g(a) + g(b),
+                Inst::Sub(a, b) => g(a) - g(b),
+                Inst::Mul(a, b) => g(a) * g(b),
+                Inst::Div(a, b) => g(a) / g(b),
+                Inst::PowI(a, n) => g(a).powi(n),
+                Inst::Pow(a, b) => g(a).powf(g(b)),
+                Inst::Call(f, a, b) => f.apply(g(a), g(b)),
+                Inst::Locked(f, m, a, b) => match modes.get(m as usize) {
                     Some(&s) if s != 0.0 => match f {
-                        Func::Abs => s * r[a],
+                        Func::Abs => s * g(a),
                         Func::Sign => s,
                         Func::Step => {
                             if s > 0.0 {
@@ -274,27 +324,27 @@ impl Tape {
                         }
                         Func::Min => {
                             if s > 0.0 {
-                                r[b]
+                                g(b)
                             } else {
-                                r[a]
+                                g(a)
                             }
                         }
                         Func::Max => {
                             if s > 0.0 {
-                                r[a]
+                                g(a)
                             } else {
-                                r[b]
+                                g(b)
                             }
                         }
-                        _ => f.apply(r[a], r[b]),
+                        _ => f.apply(g(a), g(b)),
                     },
-                    _ => f.apply(r[a], r[b]),
+                    _ => f.apply(g(a), g(b)),
                 },
             };
             r[k] = v;
         }
         for (o, &reg) in out.iter_mut().zip(&self.outputs) {
-            *o = r[reg];
+            *o = r[reg as usize];
         }
     }
 }
@@ -328,7 +378,7 @@ mod tests {
         let sins = tape
             .ops
             .iter()
-            .filter(|o| matches!(o, Op::Call(Func::Sin, ..)))
+            .filter(|o| matches!(o, Inst::Call(Func::Sin, ..)))
             .count();
         assert_eq!(sins, 1);
     }

@@ -524,6 +524,10 @@ impl<S: Dae> Ida<S> {
                 }
                 return Err(setup("N_VNew_Serial failed"));
             }
+            // Fused vector operations: IDA's predictor and step completion then pass over the
+            // history arrays once instead of once per term (its clones inherit the setting).
+            sys::N_VEnableFusedOps_Serial(ida.y, 1);
+            sys::N_VEnableFusedOps_Serial(ida.yp, 1);
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.y), n).copy_from_slice(y0);
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.yp), n).copy_from_slice(yp0);
             for (k, d) in differential.iter().enumerate() {
