@@ -1,6 +1,6 @@
 #!/bin/sh
-# Per-stage times, solve time and peak memory of the generated chain and ladder at each size,
-# and ngspice on the same ladder when it is installed. Prints one markdown table.
+# Per-stage times, solve time and peak memory of the generated chain and ladder at each size.
+# Prints one markdown table. (ngspice at equal accuracy: scripts/vs_ngspice.py.)
 # Usage: scripts/scaling.sh [sizes...]   (default: 100 1000 10000 100000)
 set -e
 BONDSIM=${BONDSIM:-./target/release/bondsim}
@@ -21,23 +21,4 @@ for kind in chain ladder; do
       END { printf "| %s | %s | %s | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s | %.0f MB |\n", kind, n, u, r, v, w, e, s, t, i, steps, rss/1024 }' "$DIR/err.txt"
   done
 done
-if command -v ngspice > /dev/null 2>&1; then
-  printf '\n| ngspice, same ladder | N | wall time |\n| --- | --- | --- |\n'
-  for n in $SIZES; do
-    [ "$n" -gt 10000 ] && continue
-    net="$DIR/ladder$n.cir"
-    {
-      echo "RLC ladder of $n sections"
-      echo "V1 in 0 SIN(0 1 50)"
-      i=1; prev=in
-      while [ $i -le $n ]; do
-        echo "R$i $prev r$i 0.05"; echo "L$i r$i n$i 1m"; echo "C$i n$i 0 1m"; prev=n$i; i=$((i+1))
-      done
-      echo ".tran 1m 0.2"
-      echo ".end"
-    } > "$net"
-    s=$(date +%s%N); ngspice -b "$net" > /dev/null 2>&1 || true; e=$(( ($(date +%s%N) - s) / 1000000 ))
-    printf '| ngspice | %s | %s ms |\n' $n $e
-  done
-fi
 rm -rf "$DIR"

@@ -82,7 +82,7 @@ fn check_structure(m: &validate::Checked, report: &mut Report) {
     if report.has_errors() {
         return;
     }
-    match analysis::prepare(m) {
+    match analysis::prepare(m.clone()) {
         Ok(p) => {
             for w in p.start_point().warnings {
                 report.push(w);
@@ -175,14 +175,18 @@ pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, Stri
     let Some(checked) = validate::validate(&m, variant, &mut report) else {
         return done(report);
     };
+    // The model as written is not needed past validation: free it before the equations are
+    // built (at 10^5 masses it is hundreds of MB).
+    drop(m);
     lap("validate", &mut timings);
     let net = network::Network::build(&checked);
     network::check(&checked, &net, &declared, &mut report);
+    drop(net);
     if report.has_errors() {
         return done(report);
     }
     lap("network checks", &mut timings);
-    match analysis::prepare_timed(&checked, &mut timings) {
+    match analysis::prepare_timed(checked, &mut timings) {
         Ok(p) => {
             let start = std::time::Instant::now();
             for w in p.start_point().warnings {

@@ -13,31 +13,34 @@ pub mod study;
 pub mod transient;
 
 use crate::diagnostics::{Code, Diagnostic};
+use crate::equations;
 use crate::equations::symbolic::{self as sym, Wrt};
 use crate::equations::tape::Slot;
-use crate::equations::{self, Dae};
 use crate::expr::Expr;
 use crate::structure::{self, Reduced};
 use crate::validate::Checked;
 
 pub struct Prepared {
     pub model: Checked,
-    /// The equations as assembled, before any reduction (for `bondsim equations`).
-    pub assembled: Dae,
     pub reduced: Reduced,
+    /// How many variables and equations assembly made: the reduction only appends to the DAE
+    /// (and marks which variables it differentiated), so the assembled equations are the first
+    /// ones of `reduced.dae`, and no second copy is kept (at 10^5 masses it was 450 MB).
+    pub assembled_variables: usize,
+    pub assembled_equations: usize,
 }
 
-pub fn prepare(m: &Checked) -> Result<Prepared, Vec<Diagnostic>> {
+pub fn prepare(m: Checked) -> Result<Prepared, Vec<Diagnostic>> {
     prepare_timed(m, &mut Vec::new())
 }
 
 /// [`prepare`], adding the time of each stage to `timings`.
 pub fn prepare_timed(
-    m: &Checked,
+    m: Checked,
     timings: &mut Vec<(&'static str, std::time::Duration)>,
 ) -> Result<Prepared, Vec<Diagnostic>> {
     let clock = std::time::Instant::now();
-    let assembled = equations::assemble(m).map_err(|e| {
+    let assembled = equations::assemble(&m).map_err(|e| {
         vec![Diagnostic::error(
             Code::StructurallySingular,
             format!("the equations could not be assembled: {e}"),
@@ -46,15 +49,18 @@ pub fn prepare_timed(
     })?;
     timings.push(("equations (assembly)", clock.elapsed()));
     let clock = std::time::Instant::now();
-    let reduced = structure::reduce(assembled.clone(), m)?;
+    let (assembled_variables, assembled_equations) =
+        (assembled.variables.len(), assembled.equations.len());
+    let reduced = structure::reduce(assembled, &m)?;
     timings.push((
         "structure (aliases, Pantelides, dummies, BLT, Jacobian pattern)",
         clock.elapsed(),
     ));
     Ok(Prepared {
-        model: m.clone(),
-        assembled,
+        model: m,
         reduced,
+        assembled_variables,
+        assembled_equations,
     })
 }
 
@@ -75,7 +81,7 @@ impl Prepared {
             .model
             .component(comp)
             .ok_or_else(|| format!("no component `{comp}`"))?;
-        let e = self.assembled.observable(ci, var).ok_or_else(|| {
+        let e = self.reduced.dae.observable(ci, var).ok_or_else(|| {
             let names: Vec<&str> = c.kind.variables.iter().map(|v| v.name).collect();
             format!(
                 "`{comp}` ({}) has no variable `{var}`; it has {}",
@@ -114,7 +120,7 @@ impl Prepared {
         let yp = vec![0.0; n];
         let mut set = vec![false; n];
         let mut warnings = Vec::new();
-        for ini in &self.assembled.initial {
+        for ini in &self.reduced.dae.initial {
             let e = r.substitute_aliases(&ini.expr);
             let states: Vec<(usize, usize)> = sym::vars_of(&e)
                 .into_iter()
@@ -130,7 +136,7 @@ impl Prepared {
                 .or(states.first())
                 .copied();
             let Some((var, i)) = target else {
-                let shown = self.assembled.show(&ini.expr);
+                let shown = self.reduced.dae.show(&ini.expr);
                 warnings.push(
                     Diagnostic::warning(
                         Code::InitialValueIgnored,

@@ -9,22 +9,26 @@ use std::fmt::Write as _;
 
 /// The equations as assembled from the components and nodes.
 pub fn assembled(p: &Prepared) -> String {
-    let d = &p.assembled;
+    // The assembled DAE is the start of the reduced one (reduction only appends).
+    let d = &p.reduced.dae;
+    let variables = &d.variables[..p.assembled_variables.min(d.variables.len())];
+    let equations = &d.equations[..p.assembled_equations.min(d.equations.len())];
     let mut out = String::new();
     let _ = writeln!(
         out,
         "{}: {} equations in {} unknowns, as the components and nodes state them",
         p.model.name,
-        d.equations.len(),
-        d.variables.iter().filter(|v| v.der_of.is_none()).count()
+        equations.len(),
+        variables.iter().filter(|v| v.der_of.is_none()).count()
     );
     let _ = writeln!(
         out,
         "\nunknowns (a `der(...)` is the time derivative of one):"
     );
-    for v in d.variables.iter().filter(|v| v.der_of.is_none()) {
+    for v in variables.iter().filter(|v| v.der_of.is_none()) {
         let unit = v.dim.map(|x| x.unit()).unwrap_or_default();
-        let differentiated = if v.der.is_some() {
+        // A derivative the reduction made (Pantelides) is not in the assembled equations.
+        let differentiated = if v.der.is_some_and(|k| k < variables.len()) {
             "  (appears differentiated)"
         } else {
             ""
@@ -32,7 +36,7 @@ pub fn assembled(p: &Prepared) -> String {
         let _ = writeln!(out, "  {:<24} [{}]{differentiated}", v.name, unit);
     }
     let _ = writeln!(out, "\nequations:");
-    for (i, e) in d.equations.iter().enumerate() {
+    for (i, e) in equations.iter().enumerate() {
         let _ = writeln!(
             out,
             "  ({:>2}) {} = {}",
