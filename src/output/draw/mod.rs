@@ -320,7 +320,7 @@ fn elements_of(
     let e = match kind {
         "resistor" => one(
             S::Resistor,
-            P::Electrical,
+            if electrical { P::Electrical } else { P::Damper },
             "R",
             format!("R = {}", v("R")),
             String::new(),
@@ -328,7 +328,7 @@ fn elements_of(
         ),
         "capacitor" => one(
             S::Capacitor,
-            P::Electrical,
+            if electrical { P::Electrical } else { P::Mass },
             if electrical { "C" } else { "I" },
             format!("C = {}", v("C")),
             String::new(),
@@ -336,7 +336,7 @@ fn elements_of(
         ),
         "inductor" => one(
             S::Inductor,
-            P::Electrical,
+            if electrical { P::Electrical } else { P::Spring },
             if electrical { "I" } else { "C" },
             format!("L = {}", v("L")),
             String::new(),
@@ -344,7 +344,7 @@ fn elements_of(
         ),
         "voltage_source" => one(
             S::AcrossSource,
-            P::Electrical,
+            if electrical { P::Electrical } else { P::Velocity },
             if electrical { "Se" } else { "Sf" },
             format!("V = {}", v("V")),
             String::new(),
@@ -352,7 +352,7 @@ fn elements_of(
         ),
         "current_source" => one(
             S::ThroughSource,
-            P::Electrical,
+            if electrical { P::Electrical } else { P::Force },
             if electrical { "Sf" } else { "Se" },
             format!("I = {}", v("I")),
             String::new(),
