@@ -474,6 +474,9 @@ impl Reader<'_> {
                 }
                 "components" => match &p.value {
                     Value::Array(a) => {
+                        // Reserved at once: a component declaration is large, and growing the
+                        // list by doubling copied 10^5 of them over and over.
+                        m.components.reserve_exact(a.elements.len());
                         for (i, c) in a.elements.iter().enumerate() {
                             if let Some(c) = self.component(c, &format!("components[{i}]")) {
                                 m.components.push(c);

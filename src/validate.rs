@@ -821,7 +821,7 @@ impl Validator<'_> {
         let _ = &mut nodes;
         let mut index = node_index.clone();
         let mut extra_nodes: Vec<RawNode> = Vec::new();
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(m.components.len());
         let mut names: BTreeMap<&str, &Location> = BTreeMap::new();
         for c in &m.components {
             let name = c.name.value.as_str();
@@ -1104,7 +1104,7 @@ impl Validator<'_> {
         nodes: &[Node],
     ) -> Vec<Component> {
         let _ = nodes;
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(comps.0.len());
         for c in comps.0 {
             let cname = c.decl.name.value.clone();
             let kind = c.kind;

@@ -198,10 +198,13 @@ fn node_var_name(domain: Domain, node: &str) -> String {
 /// Builds the flat DAE of a validated model. Errors are internal inconsistencies (a reference
 /// validation let through), reported as text.
 pub fn assemble(m: &Checked) -> Result<Dae, String> {
+    // Most components bring one or two unknowns and equations, and a few observables: reserving
+    // that much spares copying large lists while they grow.
+    let guess = 2 * m.components.len() + m.nodes.len();
     let mut dae = Dae {
-        variables: Vec::new(),
-        equations: Vec::new(),
-        observables: Vec::new(),
+        variables: Vec::with_capacity(guess),
+        equations: Vec::with_capacity(guess),
+        observables: Vec::with_capacity(3 * m.components.len()),
         initial: Vec::new(),
         breakpoints: Vec::new(),
         component_names: m.components.iter().map(|c| c.name.clone()).collect(),
