@@ -2,6 +2,10 @@
 //! Results go to benches/README.md with the machine and the date.
 
 use bondsim::analysis::transient::{self, Settings};
+// The allocator the bondsim binary uses (src/main.rs), so the figures are the command's.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn prepared(path: &str) -> bondsim::analysis::Prepared {
