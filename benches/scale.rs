@@ -36,7 +36,9 @@ fn bench(c: &mut Criterion) {
             let source = generated(kind, n);
             g.bench_with_input(BenchmarkId::from_parameter(n), &source, |b, s| {
                 b.iter(|| {
-                    let p = bondsim::compile_source(s, None, &[]).prepared.expect("compiles");
+                    let p = bondsim::compile_source(s, None, &[])
+                        .prepared
+                        .expect("compiles");
                     let a = p.model.analyses[0].clone();
                     let settings = Settings::of(&a);
                     let o = transient::run_analysis(&p, &a, &settings, false, &mut |_| {})

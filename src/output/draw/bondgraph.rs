@@ -410,6 +410,8 @@ fn other_end(g: &Graph, k: usize, v: usize) -> usize {
 const FONT: f64 = 12.0;
 const SMALL: f64 = 10.0;
 const LEAF_Y: f64 = 90.0;
+/// Height of a junction hung under its neighbour (its elements go LEAF_Y further down).
+const HUNG_Y: f64 = 80.0;
 
 fn leaf_text(el: &Elem) -> (String, String) {
     let value = if el.physical_value.is_empty() {
@@ -450,6 +452,27 @@ pub fn draw(scene: &Scene) -> Svg {
             }
         }
     }
+    // A junction that only hangs elements off one neighbour (the junction a spring and its
+    // damper share between two masses) is drawn under that neighbour, with its elements under
+    // it, instead of on the line where it would push the next node away.
+    let mut hanging = vec![false; n];
+    let mut hung: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for v in 0..n {
+        if g.alive[v]
+            && matches!(g.vertices[v], V::Zero | V::One)
+            && g.names[v].is_none()
+            && adjacent[v].len() == 1
+            && !leaves[v].is_empty()
+        {
+            let parent = adjacent[v][0];
+            if adjacent[parent].len() > 1 && !hanging[parent] {
+                hanging[v] = true;
+                hung[parent].push(v);
+                adjacent[parent].retain(|&w| w != v);
+                adjacent[v].clear();
+            }
+        }
+    }
     // The layout hint: junctions of the listed nodes first.
     let rank = |v: usize| {
         g.names[v]
@@ -461,7 +484,7 @@ pub fn draw(scene: &Scene) -> Svg {
     for list in &mut adjacent {
         list.sort_by_key(|&w| rank(w));
     }
-    let on_spine = |v: usize| spine(v) || (g.alive[v] && !adjacent[v].is_empty());
+    let on_spine = |v: usize| !hanging[v] && (spine(v) || (g.alive[v] && !adjacent[v].is_empty()));
     // Depth-first order from the first source's junction.
     let mut starts: Vec<usize> = (0..n)
         .filter(|&v| on_spine(v) && rank(v) != usize::MAX)
@@ -524,8 +547,10 @@ pub fn draw(scene: &Scene) -> Svg {
     // Positions: spine on y = 0, leaves below their vertex.
     let mut pos = vec![(0.0f64, 0.0f64); n];
     let mut x = 0.0;
+    let hung_w = |h: usize| leaves[h].iter().map(|&l| leaf_w(l)).sum::<f64>().max(60.0);
     for &v in &order {
-        let lw: f64 = leaves[v].iter().map(|&l| leaf_w(l)).sum();
+        let lw: f64 = leaves[v].iter().map(|&l| leaf_w(l)).sum::<f64>()
+            + hung[v].iter().map(|&h| hung_w(h)).sum::<f64>();
         let own = match g.vertices[v] {
             V::Port(e) => {
                 let el = &scene.elems[e];
@@ -541,6 +566,18 @@ pub fn draw(scene: &Scene) -> Svg {
             let wl = leaf_w(l);
             pos[l] = (lx + wl / 2.0, LEAF_Y);
             lx += wl;
+        }
+        for &h in &hung[v] {
+            let wh = hung_w(h);
+            pos[h] = (lx + wh / 2.0, HUNG_Y);
+            let inner: f64 = leaves[h].iter().map(|&l| leaf_w(l)).sum();
+            let mut ix = lx + (wh - inner) / 2.0;
+            for &l in &leaves[h] {
+                let wl = leaf_w(l);
+                pos[l] = (ix + wl / 2.0, HUNG_Y + LEAF_Y);
+                ix += wl;
+            }
+            lx += wh;
         }
         x += w + 30.0;
     }
@@ -612,11 +649,21 @@ pub fn draw(scene: &Scene) -> Svg {
                         from.1 + (to.1 - from.1) * r / d,
                     )
                 };
-                // Leaves: the bond ends above the label.
-                let rb = if pb.1 > 0.0 { 16.0 } else { radius(b.b) };
-                let ra = if pa.1 > 0.0 { 16.0 } else { radius(b.a) };
-                let ta = if pa.1 > 0.0 { (pa.0, pa.1 - 12.0) } else { pa };
-                let tb = if pb.1 > 0.0 { (pb.0, pb.1 - 12.0) } else { pb };
+                // Elements below the line: the bond ends above their label.
+                let label =
+                    |v: usize, p: (f64, f64)| p.1 > 0.0 && matches!(g.vertices[v], V::Element(_));
+                let rb = if label(b.b, pb) { 16.0 } else { radius(b.b) };
+                let ra = if label(b.a, pa) { 16.0 } else { radius(b.a) };
+                let ta = if label(b.a, pa) {
+                    (pa.0, pa.1 - 12.0)
+                } else {
+                    pa
+                };
+                let tb = if label(b.b, pb) {
+                    (pb.0, pb.1 - 12.0)
+                } else {
+                    pb
+                };
                 vec![
                     trim(ta, tb, ra.min(radius(b.a))),
                     trim(tb, ta, rb.min(radius(b.b))),

@@ -344,7 +344,11 @@ fn elements_of(
         ),
         "voltage_source" => one(
             S::AcrossSource,
-            if electrical { P::Electrical } else { P::Velocity },
+            if electrical {
+                P::Electrical
+            } else {
+                P::Velocity
+            },
             if electrical { "Se" } else { "Sf" },
             format!("V = {}", v("V")),
             String::new(),
