@@ -465,7 +465,8 @@ pub fn draw(scene: &Scene) -> Svg {
             && !leaves[v].is_empty()
         {
             let parent = adjacent[v][0];
-            if adjacent[parent].len() > 1 && !hanging[parent] {
+            let junction_parent = matches!(g.vertices[parent], V::Zero | V::One);
+            if junction_parent && adjacent[parent].len() > 1 && !hanging[parent] {
                 hanging[v] = true;
                 hung[parent].push(v);
                 adjacent[parent].retain(|&w| w != v);
