@@ -450,18 +450,27 @@ pub fn run_request(
     let mut trace: Vec<(f64, Vec<f64>)> = Vec::new();
     let mut marks: Vec<Mark> = Vec::new();
     // A consistent point at the integrator's current state.
-    let consistent = |ida: &mut Ida<CompiledDae>, t: f64, unrefined: &mut usize| {
-        let (mut ys, mut yps) = (ida.y().to_vec(), ida.yp().to_vec());
+    // Into buffers kept for the whole run: a fresh copy of y per sample was 3 MB of new memory
+    // per sample at 10^5 masses.
+    let consistent = |ida: &mut Ida<CompiledDae>,
+                      t: f64,
+                      unrefined: &mut usize,
+                      ys: &mut Vec<f64>,
+                      yps: &mut Vec<f64>| {
+        ys.clear();
+        ys.extend_from_slice(ida.y());
+        yps.clear();
+        yps.extend_from_slice(ida.yp());
         if n <= PROJECT_LIMIT {
             let (y0, yp0) = (ys.clone(), yps.clone());
-            if ida.system().project(t, &mut ys, &mut yps).is_none() {
-                ys = y0;
-                yps = yp0;
+            if ida.system().project(t, ys, yps).is_none() {
+                *ys = y0;
+                *yps = yp0;
                 *unrefined += 1;
             }
         }
-        (ys, yps)
     };
+    let (mut sample_y, mut sample_yp) = (Vec::new(), Vec::new());
     let mut record = |ida: &mut Ida<CompiledDae>,
                       t: f64,
                       revolution_of: Option<usize>,
@@ -469,18 +478,25 @@ pub fn run_request(
                       outcome: &mut Outcome,
                       marks: &mut Vec<Mark>,
                       trace: &mut Vec<(f64, Vec<f64>)>| {
-        let (ys, yps) = consistent(ida, t, &mut outcome.unrefined_samples);
+        consistent(
+            ida,
+            t,
+            &mut outcome.unrefined_samples,
+            &mut sample_y,
+            &mut sample_yp,
+        );
+        let (ys, yps) = (&sample_y, &sample_yp);
         if sample_row && keep_rows {
-            out_tape.eval(t, &ys, &yps, &mut values);
+            out_tape.eval(t, ys, yps, &mut values);
             outcome.times.push(t);
             outcome.rows.push(values.clone());
         }
         if !points.is_empty() {
-            point_tape.eval(t, &ys, &yps, &mut point_vals);
+            point_tape.eval(t, ys, yps, &mut point_vals);
             trace.push((t, point_vals.clone()));
         }
         if !sample_row || revolution_of.is_some() || marks.is_empty() {
-            angle_tape.eval(t, &ys, &yps, &mut angle_vals);
+            angle_tape.eval(t, ys, yps, &mut angle_vals);
             marks.push(Mark {
                 t,
                 q: quad_cols.iter().map(|&c| ys[c]).collect(),
