@@ -546,15 +546,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
     group_boxes(&mut svg, scene, &slots, style);
     let top =
         bridge_base - 14.0 - 14.0 * bridges.iter().map(|b| b.level + 1).max().unwrap_or(0) as f64;
-    let title = super::title_lines(scene, 110);
-    for (k, line) in title.iter().enumerate() {
-        let y = top - 18.0 - 16.0 * (title.len() - 1 - k) as f64;
-        if k == 0 {
-            svg.text((0.0, y), line, 14.0, "start");
-        } else {
-            svg.text_styled((0.0, y), line, 12.0, "start", INK, "");
-        }
-    }
+    super::draw_title(&mut svg, scene, top);
     svg.text_styled((0.0, top), heading, SMALL, "start", FAINT, "");
     svg
 }

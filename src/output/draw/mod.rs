@@ -55,6 +55,19 @@ fn render(p: &Prepared, view: View) -> svg::Svg {
     }
 }
 
+/// The model's name and description, ending just above `top` (where the view's caption goes).
+fn draw_title(svg: &mut svg::Svg, scene: &Scene, top: f64) {
+    let title = title_lines(scene, 110);
+    for (k, line) in title.iter().enumerate() {
+        let y = top - 18.0 - 16.0 * (title.len() - 1 - k) as f64;
+        if k == 0 {
+            svg.text((0.0, y), line, 14.0, "start");
+        } else {
+            svg.text_styled((0.0, y), line, 12.0, "start", svg::INK, "");
+        }
+    }
+}
+
 /// The title lines: the model's name, and its description wrapped to `width` characters.
 pub fn title_lines(scene: &Scene, width: usize) -> Vec<String> {
     let mut lines = vec![scene.name.clone()];
