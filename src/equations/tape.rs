@@ -8,7 +8,10 @@
 //! results are the caller's to check).
 
 use crate::expr::{BinOp, Expr, Func};
-use std::collections::HashMap;
+// Only looked up, never iterated: no hash order reaches the tape. Fx hashing, because the
+// subexpression table of a 10^5-mass chain holds millions of keys and SipHash was a tenth of
+// compiling the tapes.
+use rustc_hash::FxHashMap;
 
 /// Where a DAE variable's value lives at evaluation time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -222,7 +225,7 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
 
 struct Compiler<'a> {
     ops: Vec<Op>,
-    seen: HashMap<Key, usize>,
+    seen: FxHashMap<Key, usize>,
     slot: &'a dyn Fn(usize) -> Slot,
     modes: Option<&'a mut ModeTable>,
 }
@@ -354,7 +357,7 @@ impl Tape {
     ) -> Result<Tape, String> {
         let mut c = Compiler {
             ops: Vec::new(),
-            seen: HashMap::new(),
+            seen: FxHashMap::default(),
             slot,
             modes,
         };
