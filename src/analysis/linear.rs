@@ -44,7 +44,22 @@ pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
         .analyses
         .iter()
         .find(|a| a.name == name)
-        .ok_or_else(|| format!("the model has no analysis `{name}`"))?;
+        .ok_or_else(|| {
+            let known: Vec<String> = p
+                .model
+                .analyses
+                .iter()
+                .map(|a| format!("`{}`", a.name))
+                .collect();
+            format!(
+                "the model has no analysis `{name}`; it has {}",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            )
+        })?;
     if a.sweep.is_some() || a.target.is_some() {
         return Err(format!(
             "`{name}` is a study; linearize about a transient analysis"
