@@ -70,10 +70,6 @@ const SERIES_LABEL: f64 = -30.0;
 /// Height of each raised branch of parallel elements.
 const PARALLEL: f64 = 56.0;
 
-fn el_domain(scene: &Scene, el: &Elem) -> Domain {
-    scene.domain_of(el, 0)
-}
-
 fn label_width(scene: &Scene, e: &Elem, style: Style) -> f64 {
     let mut w = text_width(&e.name, FONT).max(text_width(value_text(e, style), SMALL));
     if scene.in_derivative_causality(e) {
@@ -424,7 +420,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                 {
                     svg.circle((cx, 0.0), 2.5, INK);
                 }
-                shunt(&mut svg, el, (cx, 0.0), flipped, style, scene);
+                shunt(&mut svg, el, (cx, 0.0), flipped, style);
                 let ty = if style == Style::Mechanical && el.physical == Physical::Mass {
                     52.0
                 } else {
@@ -436,8 +432,8 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                 let el = &scene.elems[e];
                 let y = -PARALLEL * level as f64;
                 let (x0, x1) = (s.x, s.x + s.w);
-                rail(&mut svg, (x0, 0.0), (x0, y), el_domain(scene, el), style);
-                rail(&mut svg, (x1, 0.0), (x1, y), el_domain(scene, el), style);
+                rail(&mut svg, (x0, 0.0), (x0, y), scene.domain_of(el, 0), style);
+                rail(&mut svg, (x1, 0.0), (x1, y), scene.domain_of(el, 0), style);
                 svg.circle((x0, 0.0), 2.5, INK);
                 svg.circle((x1, 0.0), 2.5, INK);
                 let (a, b) = if flipped {
@@ -797,14 +793,10 @@ fn mechanical_body(svg: &mut Svg, el: &Elem, p: &dyn Fn(f64, f64) -> (f64, f64),
             svg.stroke_line(p(c1, 0.0), p(s1, 0.0), INK, 3.0, "");
             let piston = (c0 + c1) / 2.0 - 4.0;
             svg.stroke_line(p(piston, -7.0), p(piston, 7.0), INK, 2.4, "");
-            svg.stroke_line(p(s0 + 8.0 - 8.0, 0.0), p(piston, 0.0), INK, 3.0, "");
+            svg.stroke_line(p(s0, 0.0), p(piston, 0.0), INK, 3.0, "");
         }
-        Physical::Friction => {
-            svg.stroke_line(p(s0, 0.0), p(s1, 0.0), INK, 3.0, "");
-        }
-        Physical::Force | Physical::Velocity => {
-            svg.stroke_line(p(s0, 0.0), p(s1, 0.0), INK, 3.0, "");
-        }
+        // Between two nodes, friction, a force or a drive has no symbol of its own in a
+        // mechanical sketch: a rigid link, with its label.
         _ => {
             svg.stroke_line(p(s0, 0.0), p(s1, 0.0), INK, 3.0, "");
         }
@@ -818,7 +810,7 @@ fn arrow(svg: &mut Svg, from: (f64, f64), to: (f64, f64)) {
 }
 
 /// An element from the rail point `top` down to ground.
-fn shunt(svg: &mut Svg, el: &Elem, top: (f64, f64), flipped: bool, style: Style, _scene: &Scene) {
+fn shunt(svg: &mut Svg, el: &Elem, top: (f64, f64), flipped: bool, style: Style) {
     let (cx, _) = top;
     let bottom = (cx, BOTTOM);
     if style == Style::Circuit || el.physical == Physical::Electrical {
