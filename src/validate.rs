@@ -1266,7 +1266,6 @@ impl Validator<'_> {
             });
         }
         // References to other components' variables are checked once every component is known.
-        let snapshot = out.clone();
         for c in &out {
             for p in &c.params {
                 // Waveforms were checked field by field; only values that refer to model
@@ -1279,7 +1278,7 @@ impl Validator<'_> {
                         loc,
                     };
                     let dims =
-                        self.check_refs(e, &src, &snapshot, &format!("`{}.{}`", c.name, p.name));
+                        self.check_refs(e, &src, &out, &format!("`{}.{}`", c.name, p.name));
                     if let Some(dims) = dims {
                         let def = c.kind.param(p.name).unwrap();
                         let expected = def
