@@ -1277,8 +1277,7 @@ impl Validator<'_> {
                         value: ValueSrc::Text(p.text.clone()),
                         loc,
                     };
-                    let dims =
-                        self.check_refs(e, &src, &out, &format!("`{}.{}`", c.name, p.name));
+                    let dims = self.check_refs(e, &src, &out, &format!("`{}.{}`", c.name, p.name));
                     if let Some(dims) = dims {
                         let def = c.kind.param(p.name).unwrap();
                         let expected = def
