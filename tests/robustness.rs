@@ -97,11 +97,23 @@ proptest! {
         }
         let mutated = String::from_utf8_lossy(&bytes);
         let _ = bondsim::check_source(&mutated);
+        // A mutation that still compiles is drawn too: every view, whatever the values.
+        if let Some(p) = bondsim::compile_source(&mutated, None, &[]).prepared {
+            draw_every_view(&p);
+        }
     }
 
     #[test]
     fn random_expressions_never_panic(s in "[-+*/^() 0-9.eamsVNkgHzpi,tqu_]{0,40}") {
         let _ = bondsim::expr::parse(&s).map(|e| e.eval(&mut |_| Some(1.0)));
+    }
+}
+
+fn draw_every_view(p: &bondsim::analysis::Prepared) {
+    use bondsim::output::draw::{draw, View};
+    for view in [View::Circuit, View::Mechanical, View::BondGraph] {
+        let svg = draw(p, view);
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
     }
 }
 
@@ -135,6 +147,7 @@ fn extreme_parameter_values_never_panic_a_run() {
                     );
                     continue;
                 };
+                draw_every_view(&prepared);
                 let mut s = Settings::of(&prepared.model.analyses[0]);
                 s.stop = s.start + (s.stop - s.start).min(20.0 * s.step);
                 let outputs: Vec<String> = prepared.model.analyses[0]
