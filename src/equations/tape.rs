@@ -65,12 +65,14 @@ impl ModeTable {
 
 /// Hashable form of an op, for sharing common subexpressions (the f64 by its bits).
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
+/// 16 bytes: the table of a 10^5-mass chain holds millions of keys. Indices beyond 32 bits
+/// would alias, but `build` refuses such tapes before any is used.
 enum Key {
     Const(u64),
-    Y(usize),
-    Yp(usize),
+    Y(u32),
+    Yp(u32),
     Time,
-    Un(u8, usize, usize, i32),
+    Un(u8, u32, u32, i32),
 }
 
 #[derive(Clone, Debug, Default)]
@@ -225,7 +227,7 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
 
 struct Compiler<'a> {
     ops: Vec<Op>,
-    seen: FxHashMap<Key, usize>,
+    seen: FxHashMap<Key, u32>,
     slot: &'a dyn Fn(usize) -> Slot,
     modes: Option<&'a mut ModeTable>,
 }
@@ -238,27 +240,28 @@ fn depends_on_unknowns(e: &Expr) -> bool {
 
 impl Compiler<'_> {
     fn push(&mut self, op: Op) -> usize {
+        let w = |k: usize| k as u32;
         let key = match op {
             Op::Const(v) => Key::Const(v.to_bits()),
-            Op::Y(i) => Key::Y(i),
-            Op::Yp(i) => Key::Yp(i),
+            Op::Y(i) => Key::Y(w(i)),
+            Op::Yp(i) => Key::Yp(w(i)),
             Op::Time => Key::Time,
-            Op::Neg(a) => Key::Un(0, a, 0, 0),
-            Op::Add(a, b) => Key::Un(1, a, b, 0),
-            Op::Sub(a, b) => Key::Un(2, a, b, 0),
-            Op::Mul(a, b) => Key::Un(3, a, b, 0),
-            Op::Div(a, b) => Key::Un(4, a, b, 0),
-            Op::PowI(a, n) => Key::Un(5, a, 0, n),
-            Op::Pow(a, b) => Key::Un(6, a, b, 0),
-            Op::Call(f, a, b) => Key::Un(7 + f as u8, a, b, 0),
-            Op::Locked(f, m, a, b) => Key::Un(100 + f as u8, a, b, m as i32),
+            Op::Neg(a) => Key::Un(0, w(a), 0, 0),
+            Op::Add(a, b) => Key::Un(1, w(a), w(b), 0),
+            Op::Sub(a, b) => Key::Un(2, w(a), w(b), 0),
+            Op::Mul(a, b) => Key::Un(3, w(a), w(b), 0),
+            Op::Div(a, b) => Key::Un(4, w(a), w(b), 0),
+            Op::PowI(a, n) => Key::Un(5, w(a), 0, n),
+            Op::Pow(a, b) => Key::Un(6, w(a), w(b), 0),
+            Op::Call(f, a, b) => Key::Un(7 + f as u8, w(a), w(b), 0),
+            Op::Locked(f, m, a, b) => Key::Un(100 + f as u8, w(a), w(b), m as i32),
         };
         if let Some(&r) = self.seen.get(&key) {
-            return r;
+            return r as usize;
         }
         self.ops.push(op);
         let r = self.ops.len() - 1;
-        self.seen.insert(key, r);
+        self.seen.insert(key, r as u32);
         r
     }
 
