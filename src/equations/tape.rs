@@ -24,20 +24,20 @@ pub enum Slot {
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Op {
     Const(f64),
-    Y(usize),
-    Yp(usize),
+    Y(u32),
+    Yp(u32),
     Time,
-    Neg(usize),
-    Add(usize, usize),
-    Sub(usize, usize),
-    Mul(usize, usize),
-    Div(usize, usize),
-    PowI(usize, i32),
-    Pow(usize, usize),
-    Call(Func, usize, usize),
+    Neg(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    PowI(u32, i32),
+    Pow(u32, u32),
+    Call(Func, u32, u32),
     /// A non-smooth function of the unknowns, evaluated on the branch its mode holds (see
     /// [`ModeTable`]): abs = s*x, sign = s, step = (s > 0), min/max pick by s.
-    Locked(Func, usize, usize, usize),
+    Locked(Func, u32, u32, u32),
 }
 
 /// The non-smooth functions of the unknowns (`abs(yoke.fx)`), each with the argument whose sign
@@ -114,25 +114,26 @@ enum Inst {
 /// operand of a fusable operation are folded into it, and the registers left are renumbered
 /// densely. Register and mode numbers fit in 32 bits: `build` refuses tapes of more than
 /// u32::MAX operations, and every mode comes from one of them.
-fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
+fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
+    let at = |k: u32| k as usize;
     let mut output = vec![false; ops.len()];
     for &o in outputs {
-        output[o] = true;
+        output[at(o)] = true;
     }
     // A load or constant that is not an output can be folded into each of its readers that
     // has a fused form; it keeps its register only when some reader has none.
-    let leaf = |k: usize| matches!(ops[k], Op::Const(_) | Op::Y(_) | Op::Yp(_)) && !output[k];
+    let leaf = |k: u32| matches!(ops[at(k)], Op::Const(_) | Op::Y(_) | Op::Yp(_)) && !output[at(k)];
     let fused = |op: &Op| -> Option<Inst> {
-        let c = |k: usize| match ops[k] {
+        let c = |k: u32| match ops[at(k)] {
             Op::Const(v) if leaf(k) => Some(v),
             _ => None,
         };
-        let y = |k: usize| match ops[k] {
-            Op::Y(i) if leaf(k) => Some(i as u32),
+        let y = |k: u32| match ops[at(k)] {
+            Op::Y(i) if leaf(k) => Some(i),
             _ => None,
         };
-        let yp = |k: usize| match ops[k] {
-            Op::Yp(i) if leaf(k) => Some(i as u32),
+        let yp = |k: u32| match ops[at(k)] {
+            Op::Yp(i) if leaf(k) => Some(i),
             _ => None,
         };
         match *op {
@@ -140,23 +141,23 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
                 (Some(v), _) => Some(match (y(b), yp(b)) {
                     (Some(i), _) => Inst::MulCY(v, i),
                     (_, Some(i)) => Inst::MulCYp(v, i),
-                    _ => Inst::MulCR(v, b as u32),
+                    _ => Inst::MulCR(v, b),
                 }),
                 (None, Some(v)) => Some(match (y(a), yp(a)) {
                     (Some(i), _) => Inst::MulCY(v, i),
                     (_, Some(i)) => Inst::MulCYp(v, i),
-                    _ => Inst::MulCR(v, a as u32),
+                    _ => Inst::MulCR(v, a),
                 }),
                 _ => None,
             },
             Op::Sub(a, b) => match (y(a), y(b)) {
                 (Some(i), Some(j)) => Some(Inst::SubYY(i, j)),
-                (None, Some(j)) if !leaf(a) => Some(Inst::SubRY(a as u32, j)),
+                (None, Some(j)) if !leaf(a) => Some(Inst::SubRY(a, j)),
                 _ => None,
             },
             Op::Add(a, b) => match (y(a), y(b)) {
-                (None, Some(j)) if !leaf(a) => Some(Inst::AddRY(a as u32, j)),
-                (Some(i), None) if !leaf(b) => Some(Inst::AddRY(b as u32, i)),
+                (None, Some(j)) if !leaf(a) => Some(Inst::AddRY(a, j)),
+                (Some(i), None) if !leaf(b) => Some(Inst::AddRY(b, i)),
                 _ => None,
             },
             _ => None,
@@ -165,10 +166,10 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
     // Which leaves some reader still needs in a register.
     let mut needed = vec![false; ops.len()];
     for (k, op) in ops.iter().enumerate() {
-        let plain_reads: Vec<usize> = match (fused(op), *op) {
+        let plain_reads: Vec<u32> = match (fused(op), *op) {
             (Some(Inst::MulCR(_, r)), _)
             | (Some(Inst::SubRY(r, _)), _)
-            | (Some(Inst::AddRY(r, _)), _) => vec![r as usize],
+            | (Some(Inst::AddRY(r, _)), _) => vec![r],
             (Some(_), _) => vec![],
             (None, Op::Neg(a) | Op::PowI(a, _)) => vec![a],
             (
@@ -184,7 +185,7 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
             (None, _) => vec![],
         };
         for r in plain_reads {
-            needed[r] = true;
+            needed[at(r)] = true;
         }
         if output[k] {
             needed[k] = true;
@@ -193,19 +194,19 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
     let mut index = vec![u32::MAX; ops.len()];
     let mut insts = Vec::with_capacity(ops.len());
     for (k, op) in ops.iter().enumerate() {
-        if leaf(k) && !needed[k] {
+        if leaf(k as u32) && !needed[k] {
             continue;
         }
-        let r = |j: usize| index[j];
+        let r = |j: u32| index[at(j)];
         let inst = match fused(op) {
-            Some(Inst::MulCR(v, a)) => Inst::MulCR(v, r(a as usize)),
-            Some(Inst::SubRY(a, j)) => Inst::SubRY(r(a as usize), j),
-            Some(Inst::AddRY(a, j)) => Inst::AddRY(r(a as usize), j),
+            Some(Inst::MulCR(v, a)) => Inst::MulCR(v, r(a)),
+            Some(Inst::SubRY(a, j)) => Inst::SubRY(r(a), j),
+            Some(Inst::AddRY(a, j)) => Inst::AddRY(r(a), j),
             Some(other) => other,
             None => match *op {
                 Op::Const(v) => Inst::Const(v),
-                Op::Y(i) => Inst::Y(i as u32),
-                Op::Yp(i) => Inst::Yp(i as u32),
+                Op::Y(i) => Inst::Y(i),
+                Op::Yp(i) => Inst::Yp(i),
                 Op::Time => Inst::Time,
                 Op::Neg(a) => Inst::Neg(r(a)),
                 Op::Add(a, b) => Inst::Add(r(a), r(b)),
@@ -215,13 +216,13 @@ fn lower(ops: &[Op], outputs: &[usize]) -> (Vec<Inst>, Vec<u32>) {
                 Op::PowI(a, n) => Inst::PowI(r(a), n),
                 Op::Pow(a, b) => Inst::Pow(r(a), r(b)),
                 Op::Call(f, a, b) => Inst::Call(f, r(a), r(b)),
-                Op::Locked(f, m, a, b) => Inst::Locked(f, m as u32, r(a), r(b)),
+                Op::Locked(f, m, a, b) => Inst::Locked(f, m, r(a), r(b)),
             },
         };
         index[k] = insts.len() as u32;
         insts.push(inst);
     }
-    let outs = outputs.iter().map(|&o| index[o]).collect();
+    let outs = outputs.iter().map(|&o| index[at(o)]).collect();
     (insts, outs)
 }
 
@@ -239,8 +240,8 @@ fn depends_on_unknowns(e: &Expr) -> bool {
 }
 
 impl Compiler<'_> {
-    fn push(&mut self, op: Op) -> usize {
-        let w = |k: usize| k as u32;
+    fn push(&mut self, op: Op) -> u32 {
+        let w = |k: u32| k;
         let key = match op {
             Op::Const(v) => Key::Const(v.to_bits()),
             Op::Y(i) => Key::Y(w(i)),
@@ -257,20 +258,20 @@ impl Compiler<'_> {
             Op::Locked(f, m, a, b) => Key::Un(100 + f as u8, w(a), w(b), m as i32),
         };
         if let Some(&r) = self.seen.get(&key) {
-            return r as usize;
+            return r;
         }
         self.ops.push(op);
-        let r = self.ops.len() - 1;
-        self.seen.insert(key, r as u32);
+        let r = (self.ops.len() - 1) as u32;
+        self.seen.insert(key, r);
         r
     }
 
-    fn expr(&mut self, e: &Expr) -> Result<usize, String> {
+    fn expr(&mut self, e: &Expr) -> Result<u32, String> {
         Ok(match e {
             Expr::Num { value, .. } => self.push(Op::Const(*value)),
             Expr::Var(k) => match (self.slot)(*k) {
-                Slot::Y(i) => self.push(Op::Y(i)),
-                Slot::Yp(i) => self.push(Op::Yp(i)),
+                Slot::Y(i) => self.push(Op::Y(i as u32)),
+                Slot::Yp(i) => self.push(Op::Yp(i as u32)),
                 Slot::Const(v) => self.push(Op::Const(v)),
             },
             Expr::Time => self.push(Op::Time),
@@ -319,7 +320,7 @@ impl Compiler<'_> {
                     Some(b) => self.expr(b)?,
                     None => a,
                 };
-                self.push(Op::Locked(*f, mode, a, b))
+                self.push(Op::Locked(*f, mode as u32, a, b))
             }
             Expr::Call(f, args) => {
                 let a = match args.first() {
