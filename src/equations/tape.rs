@@ -21,25 +21,6 @@ pub enum Slot {
     Const(f64),
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Op {
-    Const(f64),
-    Y(u32),
-    Yp(u32),
-    Time,
-    Neg(u32),
-    Add(u32, u32),
-    Sub(u32, u32),
-    Mul(u32, u32),
-    Div(u32, u32),
-    PowI(u32, i32),
-    Pow(u32, u32),
-    Call(Func, u32, u32),
-    /// A non-smooth function of the unknowns, evaluated on the branch its mode holds (see
-    /// [`ModeTable`]): abs = s*x, sign = s, step = (s > 0), min/max pick by s.
-    Locked(Func, u32, u32, u32),
-}
-
 /// The non-smooth functions of the unknowns (`abs(yoke.fx)`), each with the argument whose sign
 /// selects its branch. Between events every tape evaluates them on a fixed branch, so the
 /// residual stays smooth while IDA steps; the argument is an event function, and when it
@@ -73,6 +54,7 @@ enum Key {
     Yp(u32),
     Time,
     Un(u8, u32, u32, i32),
+    Fused(u8, u32, u64),
 }
 
 #[derive(Clone, Debug, Default)]
@@ -82,9 +64,10 @@ pub struct Tape {
     regs: Vec<f64>,
 }
 
-/// An [`Op`] as the evaluator reads it: 32-bit register numbers, 16 bytes an instruction
-/// (half of `Op`), because evaluating a large model's residual streams the whole tape through
-/// memory at every step.
+/// One straight-line operation: 32-bit register numbers, 16 bytes an instruction, because
+/// evaluating a large model's residual streams the whole tape through memory at every step.
+/// The compiler emits the plain forms, one register per operation; [`lower`] then folds loads
+/// and constants into the fused forms and renumbers the registers densely.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Inst {
     Const(f64),
@@ -110,11 +93,63 @@ enum Inst {
     SubRY(u32, u32),
 }
 
+impl Inst {
+    /// The registers it reads.
+    fn registers(&self) -> Vec<u32> {
+        match *self {
+            Inst::Neg(a)
+            | Inst::PowI(a, _)
+            | Inst::MulCR(_, a)
+            | Inst::AddRY(a, _)
+            | Inst::SubRY(a, _) => vec![a],
+            Inst::Add(a, b)
+            | Inst::Sub(a, b)
+            | Inst::Mul(a, b)
+            | Inst::Div(a, b)
+            | Inst::Pow(a, b)
+            | Inst::Call(_, a, b)
+            | Inst::Locked(_, _, a, b) => vec![a, b],
+            Inst::Const(_)
+            | Inst::Y(_)
+            | Inst::Yp(_)
+            | Inst::Time
+            | Inst::MulCY(..)
+            | Inst::MulCYp(..)
+            | Inst::SubYY(..) => vec![],
+        }
+    }
+
+    /// The same instruction reading register `r(k)` where it read `k`.
+    fn map_registers(self, r: impl Fn(u32) -> u32) -> Inst {
+        match self {
+            Inst::Neg(a) => Inst::Neg(r(a)),
+            Inst::Add(a, b) => Inst::Add(r(a), r(b)),
+            Inst::Sub(a, b) => Inst::Sub(r(a), r(b)),
+            Inst::Mul(a, b) => Inst::Mul(r(a), r(b)),
+            Inst::Div(a, b) => Inst::Div(r(a), r(b)),
+            Inst::PowI(a, n) => Inst::PowI(r(a), n),
+            Inst::Pow(a, b) => Inst::Pow(r(a), r(b)),
+            Inst::Call(f, a, b) => Inst::Call(f, r(a), r(b)),
+            Inst::Locked(f, m, a, b) => Inst::Locked(f, m, r(a), r(b)),
+            Inst::MulCR(v, a) => Inst::MulCR(v, r(a)),
+            Inst::AddRY(a, j) => Inst::AddRY(r(a), j),
+            Inst::SubRY(a, j) => Inst::SubRY(r(a), j),
+            leaf @ (Inst::Const(_)
+            | Inst::Y(_)
+            | Inst::Yp(_)
+            | Inst::Time
+            | Inst::MulCY(..)
+            | Inst::MulCYp(..)
+            | Inst::SubYY(..)) => leaf,
+        }
+    }
+}
+
 /// Lowers the compiler's operations to instructions: loads and constants used only as an
 /// operand of a fusable operation are folded into it, and the registers left are renumbered
 /// densely. Register and mode numbers fit in 32 bits: `build` refuses tapes of more than
 /// u32::MAX operations, and every mode comes from one of them.
-fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
+fn lower(ops: &[Inst], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
     let at = |k: u32| k as usize;
     let mut output = vec![false; ops.len()];
     for &o in outputs {
@@ -122,22 +157,23 @@ fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
     }
     // A load or constant that is not an output can be folded into each of its readers that
     // has a fused form; it keeps its register only when some reader has none.
-    let leaf = |k: u32| matches!(ops[at(k)], Op::Const(_) | Op::Y(_) | Op::Yp(_)) && !output[at(k)];
-    let fused = |op: &Op| -> Option<Inst> {
+    let leaf =
+        |k: u32| matches!(ops[at(k)], Inst::Const(_) | Inst::Y(_) | Inst::Yp(_)) && !output[at(k)];
+    let fused = |op: &Inst| -> Option<Inst> {
         let c = |k: u32| match ops[at(k)] {
-            Op::Const(v) if leaf(k) => Some(v),
+            Inst::Const(v) if leaf(k) => Some(v),
             _ => None,
         };
         let y = |k: u32| match ops[at(k)] {
-            Op::Y(i) if leaf(k) => Some(i),
+            Inst::Y(i) if leaf(k) => Some(i),
             _ => None,
         };
         let yp = |k: u32| match ops[at(k)] {
-            Op::Yp(i) if leaf(k) => Some(i),
+            Inst::Yp(i) if leaf(k) => Some(i),
             _ => None,
         };
         match *op {
-            Op::Mul(a, b) => match (c(a), c(b)) {
+            Inst::Mul(a, b) => match (c(a), c(b)) {
                 (Some(v), _) => Some(match (y(b), yp(b)) {
                     (Some(i), _) => Inst::MulCY(v, i),
                     (_, Some(i)) => Inst::MulCYp(v, i),
@@ -150,12 +186,12 @@ fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
                 }),
                 _ => None,
             },
-            Op::Sub(a, b) => match (y(a), y(b)) {
+            Inst::Sub(a, b) => match (y(a), y(b)) {
                 (Some(i), Some(j)) => Some(Inst::SubYY(i, j)),
                 (None, Some(j)) if !leaf(a) => Some(Inst::SubRY(a, j)),
                 _ => None,
             },
-            Op::Add(a, b) => match (y(a), y(b)) {
+            Inst::Add(a, b) => match (y(a), y(b)) {
                 (None, Some(j)) if !leaf(a) => Some(Inst::AddRY(a, j)),
                 (Some(i), None) if !leaf(b) => Some(Inst::AddRY(b, i)),
                 _ => None,
@@ -166,24 +202,7 @@ fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
     // Which leaves some reader still needs in a register.
     let mut needed = vec![false; ops.len()];
     for (k, op) in ops.iter().enumerate() {
-        let plain_reads: Vec<u32> = match (fused(op), *op) {
-            (Some(Inst::MulCR(_, r)), _)
-            | (Some(Inst::SubRY(r, _)), _)
-            | (Some(Inst::AddRY(r, _)), _) => vec![r],
-            (Some(_), _) => vec![],
-            (None, Op::Neg(a) | Op::PowI(a, _)) => vec![a],
-            (
-                None,
-                Op::Add(a, b)
-                | Op::Sub(a, b)
-                | Op::Mul(a, b)
-                | Op::Div(a, b)
-                | Op::Pow(a, b)
-                | Op::Call(_, a, b)
-                | Op::Locked(_, _, a, b),
-            ) => vec![a, b],
-            (None, _) => vec![],
-        };
+        let plain_reads = fused(op).unwrap_or(*op).registers();
         for r in plain_reads {
             needed[at(r)] = true;
         }
@@ -197,28 +216,7 @@ fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
         if leaf(k as u32) && !needed[k] {
             continue;
         }
-        let r = |j: u32| index[at(j)];
-        let inst = match fused(op) {
-            Some(Inst::MulCR(v, a)) => Inst::MulCR(v, r(a)),
-            Some(Inst::SubRY(a, j)) => Inst::SubRY(r(a), j),
-            Some(Inst::AddRY(a, j)) => Inst::AddRY(r(a), j),
-            Some(other) => other,
-            None => match *op {
-                Op::Const(v) => Inst::Const(v),
-                Op::Y(i) => Inst::Y(i),
-                Op::Yp(i) => Inst::Yp(i),
-                Op::Time => Inst::Time,
-                Op::Neg(a) => Inst::Neg(r(a)),
-                Op::Add(a, b) => Inst::Add(r(a), r(b)),
-                Op::Sub(a, b) => Inst::Sub(r(a), r(b)),
-                Op::Mul(a, b) => Inst::Mul(r(a), r(b)),
-                Op::Div(a, b) => Inst::Div(r(a), r(b)),
-                Op::PowI(a, n) => Inst::PowI(r(a), n),
-                Op::Pow(a, b) => Inst::Pow(r(a), r(b)),
-                Op::Call(f, a, b) => Inst::Call(f, r(a), r(b)),
-                Op::Locked(f, m, a, b) => Inst::Locked(f, m, r(a), r(b)),
-            },
-        };
+        let inst = fused(op).unwrap_or(*op).map_registers(|j| index[at(j)]);
         index[k] = insts.len() as u32;
         insts.push(inst);
     }
@@ -227,7 +225,7 @@ fn lower(ops: &[Op], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
 }
 
 struct Compiler<'a> {
-    ops: Vec<Op>,
+    ops: Vec<Inst>,
     seen: FxHashMap<Key, u32>,
     slot: &'a dyn Fn(usize) -> Slot,
     modes: Option<&'a mut ModeTable>,
@@ -240,22 +238,28 @@ fn depends_on_unknowns(e: &Expr) -> bool {
 }
 
 impl Compiler<'_> {
-    fn push(&mut self, op: Op) -> u32 {
-        let w = |k: u32| k;
+    fn push(&mut self, op: Inst) -> u32 {
         let key = match op {
-            Op::Const(v) => Key::Const(v.to_bits()),
-            Op::Y(i) => Key::Y(w(i)),
-            Op::Yp(i) => Key::Yp(w(i)),
-            Op::Time => Key::Time,
-            Op::Neg(a) => Key::Un(0, w(a), 0, 0),
-            Op::Add(a, b) => Key::Un(1, w(a), w(b), 0),
-            Op::Sub(a, b) => Key::Un(2, w(a), w(b), 0),
-            Op::Mul(a, b) => Key::Un(3, w(a), w(b), 0),
-            Op::Div(a, b) => Key::Un(4, w(a), w(b), 0),
-            Op::PowI(a, n) => Key::Un(5, w(a), 0, n),
-            Op::Pow(a, b) => Key::Un(6, w(a), w(b), 0),
-            Op::Call(f, a, b) => Key::Un(7 + f as u8, w(a), w(b), 0),
-            Op::Locked(f, m, a, b) => Key::Un(100 + f as u8, w(a), w(b), m as i32),
+            Inst::Const(v) => Key::Const(v.to_bits()),
+            Inst::Y(i) => Key::Y(i),
+            Inst::Yp(i) => Key::Yp(i),
+            Inst::Time => Key::Time,
+            Inst::Neg(a) => Key::Un(0, a, 0, 0),
+            Inst::Add(a, b) => Key::Un(1, a, b, 0),
+            Inst::Sub(a, b) => Key::Un(2, a, b, 0),
+            Inst::Mul(a, b) => Key::Un(3, a, b, 0),
+            Inst::Div(a, b) => Key::Un(4, a, b, 0),
+            Inst::PowI(a, n) => Key::Un(5, a, 0, n),
+            Inst::Pow(a, b) => Key::Un(6, a, b, 0),
+            Inst::Call(f, a, b) => Key::Un(7 + f as u8, a, b, 0),
+            Inst::Locked(f, m, a, b) => Key::Un(100 + f as u8, a, b, m as i32),
+            // The compiler emits only plain forms; the fused ones appear in `lower`.
+            Inst::MulCR(v, a) => Key::Fused(0, a, v.to_bits()),
+            Inst::MulCY(v, a) => Key::Fused(1, a, v.to_bits()),
+            Inst::MulCYp(v, a) => Key::Fused(2, a, v.to_bits()),
+            Inst::SubYY(a, b) => Key::Un(201, a, b, 0),
+            Inst::AddRY(a, b) => Key::Un(202, a, b, 0),
+            Inst::SubRY(a, b) => Key::Un(203, a, b, 0),
         };
         if let Some(&r) = self.seen.get(&key) {
             return r;
@@ -268,31 +272,31 @@ impl Compiler<'_> {
 
     fn expr(&mut self, e: &Expr) -> Result<u32, String> {
         Ok(match e {
-            Expr::Num { value, .. } => self.push(Op::Const(*value)),
+            Expr::Num { value, .. } => self.push(Inst::Const(*value)),
             Expr::Var(k) => match (self.slot)(*k) {
-                Slot::Y(i) => self.push(Op::Y(i as u32)),
-                Slot::Yp(i) => self.push(Op::Yp(i as u32)),
-                Slot::Const(v) => self.push(Op::Const(v)),
+                Slot::Y(i) => self.push(Inst::Y(i as u32)),
+                Slot::Yp(i) => self.push(Inst::Yp(i as u32)),
+                Slot::Const(v) => self.push(Inst::Const(v)),
             },
-            Expr::Time => self.push(Op::Time),
+            Expr::Time => self.push(Inst::Time),
             Expr::Neg(a) => {
                 let a = self.expr(a)?;
-                self.push(Op::Neg(a))
+                self.push(Inst::Neg(a))
             }
             Expr::Bin(op, a, b) => {
                 if let (BinOp::Pow, Expr::Num { value, .. }) = (op, b.as_ref()) {
                     if value.fract() == 0.0 && value.abs() <= 64.0 {
                         let a = self.expr(a)?;
-                        return Ok(self.push(Op::PowI(a, *value as i32)));
+                        return Ok(self.push(Inst::PowI(a, *value as i32)));
                     }
                 }
                 let (a, b) = (self.expr(a)?, self.expr(b)?);
                 self.push(match op {
-                    BinOp::Add => Op::Add(a, b),
-                    BinOp::Sub => Op::Sub(a, b),
-                    BinOp::Mul => Op::Mul(a, b),
-                    BinOp::Div => Op::Div(a, b),
-                    BinOp::Pow => Op::Pow(a, b),
+                    BinOp::Add => Inst::Add(a, b),
+                    BinOp::Sub => Inst::Sub(a, b),
+                    BinOp::Mul => Inst::Mul(a, b),
+                    BinOp::Div => Inst::Div(a, b),
+                    BinOp::Pow => Inst::Pow(a, b),
                 })
             }
             Expr::Call(f, args)
@@ -320,7 +324,7 @@ impl Compiler<'_> {
                     Some(b) => self.expr(b)?,
                     None => a,
                 };
-                self.push(Op::Locked(*f, mode as u32, a, b))
+                self.push(Inst::Locked(*f, mode as u32, a, b))
             }
             Expr::Call(f, args) => {
                 let a = match args.first() {
@@ -331,7 +335,7 @@ impl Compiler<'_> {
                     Some(b) => self.expr(b)?,
                     None => a,
                 };
-                self.push(Op::Call(*f, a, b))
+                self.push(Inst::Call(*f, a, b))
             }
             Expr::Name(n) | Expr::Ref(n) => return Err(format!("unresolved name `{n}`")),
             Expr::Der(k) => return Err(format!("unresolved derivative of unknown {k}")),

@@ -67,29 +67,29 @@ impl Svg {
         self.polyline_styled(pts, INK, 1.4, "none");
     }
 
-    pub fn polyline_styled(&mut self, pts: &[(f64, f64)], colour: &str, width: f64, fill: &str) {
+    /// `x,y x,y ...` for a points attribute, growing the extent to cover them.
+    fn points(&mut self, pts: &[(f64, f64)]) -> String {
         let mut d = String::new();
         for &(x, y) in pts {
             self.grow(x, y);
             let _ = write!(d, "{x:.1},{y:.1} ");
         }
+        d.trim_end().to_string()
+    }
+
+    pub fn polyline_styled(&mut self, pts: &[(f64, f64)], colour: &str, width: f64, fill: &str) {
+        let d = self.points(pts);
         let _ = writeln!(
             self.body,
-            "<polyline points=\"{}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"{width}\" stroke-linejoin=\"round\"/>",
-            d.trim_end()
+            "<polyline points=\"{d}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"{width}\" stroke-linejoin=\"round\"/>"
         );
     }
 
     pub fn polygon(&mut self, pts: &[(f64, f64)], fill: &str) {
-        let mut d = String::new();
-        for &(x, y) in pts {
-            self.grow(x, y);
-            let _ = write!(d, "{x:.1},{y:.1} ");
-        }
+        let d = self.points(pts);
         let _ = writeln!(
             self.body,
-            "<polygon points=\"{}\" fill=\"{fill}\" stroke=\"{INK}\" stroke-width=\"1.2\"/>",
-            d.trim_end()
+            "<polygon points=\"{d}\" fill=\"{fill}\" stroke=\"{INK}\" stroke-width=\"1.2\"/>"
         );
     }
 
