@@ -1,42 +1,66 @@
-//! faer's sparse LU as IDA's linear solver: the symbolic factorization (fill-reducing ordering)
-//! is computed once from the Jacobian's pattern; every IDA setup refactors the values only.
+//! faer's sparse LU as IDA's linear solver: the fill-reducing column ordering (COLAMD) is
+//! computed once from the Jacobian's pattern; every IDA setup refactors the values only.
+//!
+//! The factorization is faer's simplicial (left-looking, partial pivoting) LU, the method of
+//! KLU and of circuit simulators: network Jacobians have a few entries a column and almost no
+//! fill, so supernodes do not pay. The triangular solves are our own loops over faer's
+//! factors, with the pivots inverted once per factorization: in a chain each column's
+//! unknown waits on the previous one, and a division in that chain was most of the solve.
 //!
 //! Contract: safe code only (the C glue lives in `ida.rs`). A numerically singular matrix is
-//! reported as `Err`/`false` (IDA treats it as recoverable and cuts the step); faer reports only
-//! structural singularity itself, so solutions are checked for non-finite entries.
+//! reported as `Err`/`false` (IDA treats it as recoverable and cuts the step): a zero or
+//! non-finite pivot fails the factorization, and solutions are checked for non-finite entries.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
+use faer::perm::PermRef;
+use faer::sparse::linalg::colamd;
+use faer::sparse::linalg::lu::simplicial::{
+    factorize_simplicial_numeric_lu, factorize_simplicial_numeric_lu_scratch, SimplicialLu,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par};
 
 pub struct SparseLu {
     n: usize,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
-    symbolic: SymbolicLu<usize>,
-    numeric: NumericLu<usize, f64>,
+    col_perm: Vec<usize>,
+    col_perm_inv: Vec<usize>,
+    row_perm: Vec<usize>,
+    row_perm_inv: Vec<usize>,
+    lu: SimplicialLu<usize, f64>,
+    inverse_pivots: Vec<f64>,
+    work: Vec<f64>,
     scratch: MemBuffer,
     factored: bool,
 }
 
 impl SparseLu {
-    /// The symbolic factorization of an n x n pattern in CSC form (rows sorted in each column).
+    /// The column ordering of an n x n pattern in CSC form (rows sorted in each column).
     pub fn new(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<SparseLu, String> {
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_lu(pattern, Default::default()).map_err(|e| {
-            format!("the sparse LU could not analyse the Jacobian's pattern: {e:?}")
-        })?;
-        let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
+        let (mut col_perm, mut col_perm_inv) = (vec![0; n], vec![0; n]);
+        let mut ordering_scratch =
+            MemBuffer::new(colamd::order_scratch::<usize>(n, n, row_idx.len()));
+        colamd::order(
+            &mut col_perm,
+            &mut col_perm_inv,
+            pattern,
+            Default::default(),
+            MemStack::new(&mut ordering_scratch),
+        )
+        .map_err(|e| format!("the sparse LU could not order the Jacobian's columns: {e:?}"))?;
+        let req = StackReq::any_of(&[factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n)]);
         Ok(SparseLu {
             n,
             col_ptr,
             row_idx,
-            symbolic,
-            numeric: NumericLu::new(),
+            col_perm,
+            col_perm_inv,
+            row_perm: vec![0; n],
+            row_perm_inv: vec![0; n],
+            lu: SimplicialLu::new(),
+            inverse_pivots: vec![0.0; n],
+            work: vec![0.0; n],
             scratch: MemBuffer::new(req),
             factored: false,
         })
@@ -60,27 +84,67 @@ impl SparseLu {
             &self.row_idx,
         );
         let a = SparseColMatRef::new(pattern, values);
-        self.symbolic
-            .factorize_numeric_lu(
-                &mut self.numeric,
-                a,
-                Par::Seq,
-                MemStack::new(&mut self.scratch),
-                Default::default(),
-            )
-            .map_err(|e| format!("the sparse LU failed: {e:?}"))?;
+        factorize_simplicial_numeric_lu(
+            &mut self.row_perm,
+            &mut self.row_perm_inv,
+            &mut self.lu,
+            a,
+            PermRef::new_checked(&self.col_perm, &self.col_perm_inv, self.n),
+            MemStack::new(&mut self.scratch),
+        )
+        .map_err(|e| format!("the sparse LU failed: {e:?}"))?;
+        // U keeps each column's pivot as its last entry.
+        let u = self.lu.u_factor_unsorted();
+        let (ptr, rows, vals) = (u.col_ptr(), u.row_idx(), u.val());
+        for j in 0..self.n {
+            let last = ptr[j + 1]
+                .checked_sub(1)
+                .filter(|&p| p >= ptr[j] && rows[p] == j);
+            let pivot = last.map_or(0.0, |p| vals[p]);
+            if pivot == 0.0 || !pivot.is_finite() {
+                return Err(format!("the sparse LU met a zero pivot in column {j}"));
+            }
+            self.inverse_pivots[j] = 1.0 / pivot;
+        }
         self.factored = true;
         Ok(())
     }
 
-    /// Solves in place; false when not factored or the solution is not finite (a singular pivot).
+    /// Solves in place; false when not factored or the solution is not finite.
     pub fn solve(&mut self, rhs: &mut [f64]) -> bool {
         if !self.factored || rhs.len() != self.n {
             return false;
         }
-        let lu = LuRef::new_unchecked(&self.symbolic, &self.numeric);
-        let m = MatMut::from_column_major_slice_mut(rhs, self.n, 1);
-        lu.solve_in_place_with_conj(Conj::No, m, Par::Seq, MemStack::new(&mut self.scratch));
+        let x = &mut self.work;
+        for (xi, &r) in x.iter_mut().zip(&self.row_perm) {
+            *xi = rhs[r];
+        }
+        // L: unit diagonal, stored first in each column.
+        let l = self.lu.l_factor_unsorted();
+        let (ptr, rows, vals) = (l.col_ptr(), l.row_idx(), l.val());
+        for j in 0..self.n {
+            let xj = x[j];
+            if xj != 0.0 {
+                for p in ptr[j] + 1..ptr[j + 1] {
+                    x[rows[p]] -= vals[p] * xj;
+                }
+            }
+        }
+        // U: the pivot stored last in each column.
+        let u = self.lu.u_factor_unsorted();
+        let (ptr, rows, vals) = (u.col_ptr(), u.row_idx(), u.val());
+        for j in (0..self.n).rev() {
+            let xj = x[j] * self.inverse_pivots[j];
+            x[j] = xj;
+            if xj != 0.0 {
+                for p in ptr[j]..ptr[j + 1] - 1 {
+                    x[rows[p]] -= vals[p] * xj;
+                }
+            }
+        }
+        for (r, &k) in rhs.iter_mut().zip(&self.col_perm_inv) {
+            *r = x[k];
+        }
         rhs.iter().all(|x| x.is_finite())
     }
 }
