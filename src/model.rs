@@ -25,7 +25,8 @@ pub struct Spanned<T> {
 pub enum ValueSrc {
     Number(f64),
     Text(String),
-    Waveform(Waveform),
+    /// Boxed: a handful of sources have one, while every parameter pays for the enum's size.
+    Waveform(Box<Waveform>),
 }
 
 /// `{ "waveform": "sine", "amplitude": "1 V", ... }`, fields as written.
@@ -365,7 +366,7 @@ impl Reader<'_> {
                 }
             },
             Value::StringLit(s) => ValueSrc::Text(s.value.to_string()),
-            Value::Object(o) => ValueSrc::Waveform(self.waveform(o, path)?),
+            Value::Object(o) => ValueSrc::Waveform(Box::new(self.waveform(o, path)?)),
             other => {
                 self.wrong_type(
                     other,
@@ -584,10 +585,18 @@ impl Reader<'_> {
         let mut type_name = None;
         let mut ports = Vec::new();
         let mut ports_loc = None;
-        let mut params = Vec::new();
+        let props = self.props(o, path);
+        // Exact sizes: the declarations of a large network are most of its memory.
+        let fixed = ["name", "type", "description", "ports"];
+        let mut params = Vec::with_capacity(
+            props
+                .iter()
+                .filter(|p| !fixed.contains(&p.name.as_str()))
+                .count(),
+        );
         let mut description = None;
         let mut unreadable = Vec::new();
-        for p in self.props(o, path) {
+        for p in props {
             let key = p.name.as_str();
             let kpath = join(path, key);
             match key {
@@ -600,7 +609,9 @@ impl Reader<'_> {
                             path: kpath.clone(),
                             span: po.range.start..po.range.end,
                         });
-                        for q in self.props(po, &kpath) {
+                        let port_props = self.props(po, &kpath);
+                        ports.reserve_exact(port_props.len());
+                        for q in port_props {
                             let qpath = join(&kpath, q.name.as_str());
                             let port = Spanned {
                                 value: q.name.as_str().to_string(),

@@ -51,11 +51,13 @@ pub fn prepare_timed(
     let clock = std::time::Instant::now();
     let (assembled_variables, assembled_equations) =
         (assembled.variables.len(), assembled.equations.len());
-    let reduced = structure::reduce(assembled, &m)?;
+    let mut passes = Vec::new();
+    let reduced = structure::reduce_timed(assembled, &m, &mut passes)?;
     timings.push((
         "structure (aliases, Pantelides, dummies, BLT, Jacobian pattern)",
         clock.elapsed(),
     ));
+    timings.extend(passes);
     Ok(Prepared {
         model: m,
         reduced,

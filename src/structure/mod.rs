@@ -171,7 +171,22 @@ impl Reduced {
 }
 
 /// Runs the passes. Errors are model mistakes, in the network's terms, located at a component.
-pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
+pub fn reduce(dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
+    reduce_timed(dae, m, &mut Vec::new())
+}
+
+/// [`reduce`], adding the time of each pass to `timings` (names start with `·`, as the
+/// sub-stages of "structure").
+pub fn reduce_timed(
+    mut dae: Dae,
+    m: &Checked,
+    timings: &mut Vec<(&'static str, std::time::Duration)>,
+) -> Result<Reduced, Vec<Diagnostic>> {
+    let mut clock = std::time::Instant::now();
+    let mut lap = |name: &'static str| {
+        timings.push((name, clock.elapsed()));
+        clock = std::time::Instant::now();
+    };
     let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
     let sources: Vec<bool> = m.components.iter().map(|c| c.kind.is_source()).collect();
     eliminate_explicit(&dae, &sources, &mut alias, &mut alias_equations);
@@ -191,6 +206,7 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
     let mut active: Vec<usize> = (0..dae.equations.len()).filter(|&e| !removed[e]).collect();
     let mut residual: Vec<Expr> = dae.equations.iter().map(|e| subst(&e.residual)).collect();
     check_structure(&dae, &alias, &active, &residual, m)?;
+    lap("· aliases and structural check");
 
     // ----- Pantelides -----
     let n0 = dae.equations.len();
@@ -269,6 +285,7 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
         }
     }
     alias.resize(dae.variables.len(), None);
+    lap("· matching and Pantelides");
 
     // ----- dummy derivatives -----
     let level = |mut e: usize| {
@@ -346,6 +363,8 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
         candidates = Some(next);
     }
 
+    lap("· dummy derivatives");
+
     // ----- IDA layout -----
     let nvars = dae.variables.len();
     let mut slots = vec![Slot::Const(0.0); nvars];
@@ -413,37 +432,60 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
             y_vars.len()
         ))]);
     }
+    lap("· IDA layout");
     let residuals: Vec<Expr> = equations.iter().map(|&e| residual[e].clone()).collect();
-    let mut entries: BTreeMap<(usize, usize), (Option<Expr>, Option<Expr>)> = BTreeMap::new();
+    // Row by row, each row's entries sorted by column: the pattern comes out in (row, col)
+    // order. A residual linear in the unknowns (most of a network's) has its coefficients read
+    // off its linear form instead of differentiated once per unknown.
+    let mut jacobian: Vec<JacEntry> = Vec::new();
+    let mut row_entries: Vec<(usize, bool, Expr)> = Vec::new();
     for (row, r) in residuals.iter().enumerate() {
-        for k in sym::vars_of(r) {
-            let d = sym::diff(r, Wrt::Var(k));
-            if sym::as_num(&d) == Some(0.0) {
-                continue;
+        row_entries.clear();
+        let mut push = |k: usize, d: Expr| match slots[k] {
+            Slot::Y(i) => row_entries.push((i, false, d)),
+            Slot::Yp(i) => row_entries.push((i, true, d)),
+            Slot::Const(_) => {}
+        };
+        match sym::linear_form(r) {
+            Some((terms, _)) => {
+                for (k, c) in terms {
+                    push(k, sym::num(c));
+                }
             }
-            match slots[k] {
-                Slot::Y(i) => {
-                    let e = entries.entry((row, i)).or_default();
-                    e.0 = Some(match e.0.take() {
-                        Some(prev) => sym::add(prev, d),
-                        None => d,
-                    });
+            None => {
+                for k in sym::vars_of(r) {
+                    let d = sym::diff(r, Wrt::Var(k));
+                    if sym::as_num(&d) != Some(0.0) {
+                        push(k, d);
+                    }
                 }
-                Slot::Yp(i) => {
-                    let e = entries.entry((row, i)).or_default();
-                    e.1 = Some(match e.1.take() {
-                        Some(prev) => sym::add(prev, d),
-                        None => d,
-                    });
-                }
-                Slot::Const(_) => {}
             }
         }
+        // Stable: two unknowns in one slot add up in the order of their variables.
+        row_entries.sort_by_key(|e| e.0);
+        for (col, wrt_derivative, d) in row_entries.drain(..) {
+            if !matches!(jacobian.last(), Some(last) if last.row == row && last.col == col) {
+                jacobian.push(JacEntry {
+                    row,
+                    col,
+                    dy: None,
+                    dyp: None,
+                });
+            }
+            let at = jacobian.len() - 1;
+            let entry = &mut jacobian[at];
+            let part = if wrt_derivative {
+                &mut entry.dyp
+            } else {
+                &mut entry.dy
+            };
+            *part = Some(match part.take() {
+                Some(prev) => sym::add(prev, d),
+                None => d,
+            });
+        }
     }
-    let jacobian: Vec<JacEntry> = entries
-        .into_iter()
-        .map(|((row, col), (dy, dyp))| JacEntry { row, col, dy, dyp })
-        .collect();
+    lap("· Jacobian (symbolic)");
 
     // ----- BLT of the index-1 system -----
     let n = y_vars.len();
@@ -482,6 +524,7 @@ pub fn reduce(mut dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
             (rows, cols)
         })
         .collect();
+    lap("· BLT");
 
     Ok(Reduced {
         dae,
