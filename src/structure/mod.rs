@@ -433,11 +433,18 @@ pub fn reduce_timed(
         ))]);
     }
     lap("· IDA layout");
-    let residuals: Vec<Expr> = equations.iter().map(|&e| residual[e].clone()).collect();
+    // Moved, not copied: each equation appears once, and the substituted forms of the others
+    // are not needed past this point (at 10^5 masses the copy was most of this pass).
+    let residuals: Vec<Expr> = equations
+        .iter()
+        .map(|&e| std::mem::replace(&mut residual[e], sym::num(0.0)))
+        .collect();
+    drop(residual);
     // Row by row, each row's entries sorted by column: the pattern comes out in (row, col)
     // order. A residual linear in the unknowns (most of a network's) has its coefficients read
     // off its linear form instead of differentiated once per unknown.
-    let mut jacobian: Vec<JacEntry> = Vec::new();
+    // A network's rows have a few entries each: reserved for three, grown if more.
+    let mut jacobian: Vec<JacEntry> = Vec::with_capacity(3 * residuals.len());
     let mut row_entries: Vec<(usize, bool, Expr)> = Vec::new();
     for (row, r) in residuals.iter().enumerate() {
         row_entries.clear();
