@@ -345,31 +345,38 @@ impl Compiler<'_> {
 
 impl Tape {
     /// Compiles with every function evaluated as written (no modes).
-    pub fn compile(exprs: &[Expr], slot: &dyn Fn(usize) -> Slot) -> Result<Tape, String> {
+    pub fn compile<'e>(
+        exprs: impl IntoIterator<Item = &'e Expr>,
+        slot: &dyn Fn(usize) -> Slot,
+    ) -> Result<Tape, String> {
         Tape::build(exprs, slot, None)
     }
 
     /// Compiles with the non-smooth functions of the unknowns locked to modes of `modes`.
-    pub fn compile_locked(
-        exprs: &[Expr],
+    pub fn compile_locked<'e>(
+        exprs: impl IntoIterator<Item = &'e Expr>,
         slot: &dyn Fn(usize) -> Slot,
         modes: &mut ModeTable,
     ) -> Result<Tape, String> {
         Tape::build(exprs, slot, Some(modes))
     }
 
-    fn build(
-        exprs: &[Expr],
+    fn build<'e>(
+        exprs: impl IntoIterator<Item = &'e Expr>,
         slot: &dyn Fn(usize) -> Slot,
         modes: Option<&mut ModeTable>,
     ) -> Result<Tape, String> {
+        let exprs = exprs.into_iter();
+        // A network's expressions are a few operations each: sized for eight, so that a table
+        // of millions of keys is not rehashed into fresh memory as it grows.
+        let guess = 8 * exprs.size_hint().0;
         let mut c = Compiler {
-            ops: Vec::new(),
-            seen: FxHashMap::default(),
+            ops: Vec::with_capacity(guess),
+            seen: FxHashMap::with_capacity_and_hasher(guess, Default::default()),
             slot,
             modes,
         };
-        let mut outputs = Vec::with_capacity(exprs.len());
+        let mut outputs = Vec::with_capacity(exprs.size_hint().0);
         for e in exprs {
             outputs.push(c.expr(e)?);
         }

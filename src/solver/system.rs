@@ -40,34 +40,47 @@ impl CompiledDae {
         let slot = |k: usize| r.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
         let mut table = ModeTable::default();
         let residual = Tape::compile_locked(&r.residuals, &slot, &mut table)?;
-        let mut exprs = Vec::new();
-        let mut layout = Vec::new();
+        // The entries compiled where they are, in (row, col) order, dF/dy before dF/dy'.
+        let mut layout = Vec::with_capacity(r.jacobian.len());
+        let mut count = 0;
         for e in &r.jacobian {
-            let dy = e.dy.as_ref().map(|d| {
-                exprs.push(d.clone());
-                exprs.len() - 1
-            });
-            let dyp = e.dyp.as_ref().map(|d| {
-                exprs.push(d.clone());
-                exprs.len() - 1
-            });
+            let mut next = |present: bool| {
+                present.then(|| {
+                    count += 1;
+                    count - 1
+                })
+            };
+            let dy = next(e.dy.is_some());
+            let dyp = next(e.dyp.is_some());
             layout.push((e.row, e.col, dy, dyp));
         }
-        let jac = Tape::compile_locked(&exprs, &slot, &mut table)?;
+        let entries = r
+            .jacobian
+            .iter()
+            .flat_map(|e| e.dy.iter().chain(e.dyp.iter()));
+        let jac = Tape::compile_locked(entries, &slot, &mut table)?;
         let n = r.y_vars.len();
-        // Column-major order of the nonzeros (rows sorted within a column).
-        let mut order: Vec<usize> = (0..layout.len()).collect();
-        order.sort_by_key(|&k| (layout[k].1, layout[k].0));
+        // Column-major order of the nonzeros, rows sorted within a column: the layout's rows
+        // never decrease (the structure stage and its quadratures emit them row by row), so a
+        // stable counting pass by column keeps them sorted.
+        if layout.windows(2).any(|w| w[1].0 < w[0].0) {
+            return Err("the Jacobian's entries are not in row order (a bondsim bug)".into());
+        }
         let mut csc_col_ptr = vec![0usize; n + 1];
-        let mut csc_row_idx = Vec::with_capacity(layout.len());
-        let mut csc_position = vec![0usize; layout.len()];
-        for (pos, &k) in order.iter().enumerate() {
-            csc_position[k] = pos;
-            csc_row_idx.push(layout[k].0);
-            csc_col_ptr[layout[k].1 + 1] += 1;
+        for &(_, col, _, _) in &layout {
+            csc_col_ptr[col + 1] += 1;
         }
         for j in 0..n {
             csc_col_ptr[j + 1] += csc_col_ptr[j];
+        }
+        let mut next = csc_col_ptr.clone();
+        let mut csc_row_idx = vec![0usize; layout.len()];
+        let mut csc_position = vec![0usize; layout.len()];
+        for (k, &(row, col, _, _)) in layout.iter().enumerate() {
+            let pos = next[col];
+            next[col] += 1;
+            csc_position[k] = pos;
+            csc_row_idx[pos] = row;
         }
         let mode_arguments = Tape::compile(&table.arguments, &slot)?;
         let events: Vec<_> = events.iter().map(|e| r.substitute_aliases(e)).collect();
@@ -75,7 +88,7 @@ impl CompiledDae {
         Ok(CompiledDae {
             n,
             residual,
-            jac_values: vec![0.0; exprs.len()],
+            jac_values: vec![0.0; count],
             jac,
             layout,
             csc_col_ptr,
