@@ -55,6 +55,55 @@ fn sparse_and_dense_solvers_agree_on_every_model() {
     }
 }
 
+/// Above 10^4 unknowns IDA's vector operations run on two threads (OpenMP vectors): the chain
+/// of 5000 masses (10^4 unknowns) integrated with one thread and with two gives the same
+/// answer, up to the order in which the partial sums were added.
+#[test]
+fn one_and_two_vector_threads_agree() {
+    let (code, source, err) = bondsim(&["generate", "chain", "--n", "5000"]);
+    assert_eq!(code, 0, "{err}");
+    let p = bondsim::compile_source(&source, None, &[])
+        .prepared
+        .unwrap();
+    assert_eq!(
+        p.reduced.y_vars.len(),
+        bondsim::solver::THREADED_VECTORS_FROM
+    );
+    let a = &p.model.analyses[0];
+    let outputs = vec![
+        "m1.v".to_string(),
+        "k1.f".to_string(),
+        "m5000.v".to_string(),
+    ];
+    let mut s = Settings::of(a);
+    s.stop = 0.05;
+    let runs: Vec<_> = [1, 2]
+        .iter()
+        .map(|&t| {
+            s.vector_threads = Some(t);
+            let o = transient::run(&p, &s, &outputs, &[], &mut |_| {}).unwrap();
+            assert!(o.failure.is_none(), "{t} threads: {:?}", o.failure);
+            o
+        })
+        .collect();
+    assert_eq!(runs[0].times, runs[1].times);
+    for c in 0..outputs.len() {
+        let range = runs[0].rows.iter().fold(1e-30f64, |m, r| m.max(r[c].abs()));
+        let err = runs[0]
+            .rows
+            .iter()
+            .zip(&runs[1].rows)
+            .fold(0.0f64, |m, (a, b)| m.max((a[c] - b[c]).abs()));
+        assert!(
+            err <= 1e-9 * range,
+            "{}: 1 and 2 threads differ by {err:e} (range {range:e})",
+            outputs[c]
+        );
+    }
+    // The first mass moved: the comparison is not between two silent runs.
+    assert!(runs[0].rows.iter().any(|r| r[0].abs() > 0.01));
+}
+
 #[test]
 fn generated_models_are_valid_and_run() {
     let dir = std::env::temp_dir().join(format!("bondsim-gen-{}", std::process::id()));

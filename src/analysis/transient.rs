@@ -35,6 +35,9 @@ pub struct Settings {
     pub error_test_all: bool,
     /// Some(true): faer's sparse LU; Some(false): SUNDIALS' dense LU; None: by size.
     pub sparse: Option<bool>,
+    /// Threads for IDA's vector operations (1 or 2); None: by size and the machine's cores
+    /// ([`crate::solver::vector_threads_for`]).
+    pub vector_threads: Option<usize>,
 }
 
 pub const DEFAULT_RTOL: f64 = 1e-6;
@@ -51,6 +54,7 @@ impl Settings {
             max_step: a.max_step,
             error_test_all: a.error_test_all,
             sparse: a.sparse,
+            vector_threads: None,
         }
     }
 }
@@ -381,6 +385,10 @@ pub fn run_request(
     opts.max_step = s.max_step;
     opts.suppress_algebraic = !s.error_test_all;
     opts.sparse = s.sparse.unwrap_or(n > SPARSE_FROM);
+    opts.vector_threads = s
+        .vector_threads
+        .unwrap_or_else(|| crate::solver::vector_threads_for(n));
+    let vector_threads = opts.vector_threads;
     // Angles wind up to thousands of radians; their error is measured against one radian.
     // Integrals grow without bound; their error is relative.
     opts.scale = r
@@ -728,9 +736,12 @@ pub fn run_request(
     }
     outcome.measures = final_measures(req, &plan, &marks, &trace, t0, r, p);
     outcome.final_state = ida.y()[..n_model].to_vec();
-    outcome
-        .timings
-        .push(("integrate (IDA) and sample", clock.elapsed()));
+    let label = if vector_threads > 1 {
+        "integrate (IDA, vector operations on 2 threads) and sample"
+    } else {
+        "integrate (IDA) and sample"
+    };
+    outcome.timings.push((label, clock.elapsed()));
     Ok(outcome)
 }
 

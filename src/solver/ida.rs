@@ -503,8 +503,9 @@ impl<S: Dae> Ida<S> {
         };
         let setup = |what: &str| IdaError::Setup(what.to_string());
         // SAFETY: each handle is created here, checked for NULL, and stored in `ida` at once, so
-        // Drop frees whatever was made even when a later step fails. Vectors are serial of length
-        // n, filled through their data pointers within bounds.
+        // Drop frees whatever was made even when a later step fails. Vectors are serial or
+        // OpenMP, both contiguous arrays of length n, filled through their data pointers within
+        // bounds.
         unsafe {
             if sys::SUNContext_Create(0, &mut ida.ctx) != 0 || ida.ctx.is_null() {
                 return Err(setup("SUNContext_Create failed"));
@@ -512,22 +513,37 @@ impl<S: Dae> Ida<S> {
             // We report errors ourselves; SUNDIALS' default handler would print to stderr.
             sys::SUNContext_ClearErrHandlers(ida.ctx);
             let ni = n as i64;
-            ida.y = sys::N_VNew_Serial(ni, ida.ctx);
-            ida.yp = sys::N_VNew_Serial(ni, ida.ctx);
-            let id = sys::N_VNew_Serial(ni, ida.ctx);
-            let atol = sys::N_VNew_Serial(ni, ida.ctx);
+            // OpenMP vectors split every operation over `threads`; IDA clones this kind.
+            let threads = opts.vector_threads.clamp(1, 2) as i32;
+            let ctx = ida.ctx;
+            let new_vec = |ni: i64| {
+                if threads > 1 {
+                    sys::N_VNew_OpenMP(ni, threads, ctx)
+                } else {
+                    sys::N_VNew_Serial(ni, ctx)
+                }
+            };
+            ida.y = new_vec(ni);
+            ida.yp = new_vec(ni);
+            let id = new_vec(ni);
+            let atol = new_vec(ni);
             if ida.y.is_null() || ida.yp.is_null() || id.is_null() || atol.is_null() {
                 for v in [id, atol] {
                     if !v.is_null() {
                         sys::N_VDestroy(v);
                     }
                 }
-                return Err(setup("N_VNew_Serial failed"));
+                return Err(setup("N_VNew_Serial / N_VNew_OpenMP failed"));
             }
             // Fused vector operations: IDA's predictor and step completion then pass over the
             // history arrays once instead of once per term (its clones inherit the setting).
-            sys::N_VEnableFusedOps_Serial(ida.y, 1);
-            sys::N_VEnableFusedOps_Serial(ida.yp, 1);
+            if threads > 1 {
+                sys::N_VEnableFusedOps_OpenMP(ida.y, 1);
+                sys::N_VEnableFusedOps_OpenMP(ida.yp, 1);
+            } else {
+                sys::N_VEnableFusedOps_Serial(ida.y, 1);
+                sys::N_VEnableFusedOps_Serial(ida.yp, 1);
+            }
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.y), n).copy_from_slice(y0);
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ida.yp), n).copy_from_slice(yp0);
             for (k, d) in differential.iter().enumerate() {

@@ -75,6 +75,25 @@ pub struct Options {
     pub suppress_algebraic: bool,
     /// faer's sparse LU on a CSC Jacobian instead of SUNDIALS' dense LU.
     pub sparse: bool,
+    /// Threads for IDA's vector operations: 1 (serial vectors) or 2 (OpenMP vectors; more is
+    /// taken as 2, because with two partial sums the order of adding them cannot change the
+    /// result, and with three it could).
+    pub vector_threads: usize,
+}
+
+/// From this many unknowns on, IDA's vector operations run on two threads when the machine
+/// has them: measured on the chain, 6000 unknowns break even, 20 000 integrate 14 % faster and
+/// 200 000 about 25 % (benches/README.md).
+pub const THREADED_VECTORS_FROM: usize = 10_000;
+
+/// The threads [`Options::vector_threads`] should get for `n` unknowns on this machine.
+pub fn vector_threads_for(n: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if n >= THREADED_VECTORS_FROM {
+        cores.min(2)
+    } else {
+        1
+    }
 }
 
 impl Options {
@@ -87,6 +106,7 @@ impl Options {
             scale: Vec::new(),
             suppress_algebraic: false,
             sparse: false,
+            vector_threads: 1,
         }
     }
 }
