@@ -129,3 +129,47 @@ fn generated_models_are_valid_and_run() {
     assert!(vmax > 0.01 && vmax < 10.0, "{vmax}");
     assert_eq!(bondsim(&["generate", "chain", "--n", "0"]).0, 2);
 }
+
+/// `run --timings` names every stage and every pass of the structure stage, each with a time,
+/// and says when IDA's vectors run on two threads (from 10^4 unknowns on, on two cores).
+#[test]
+fn timings_name_every_stage_and_the_threads() {
+    let dir = std::env::temp_dir().join(format!("bondsim-timings-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (n, threaded) in [("10", false), ("5000", true)] {
+        let file = dir.join(format!("chain{n}.json"));
+        let f = file.to_str().unwrap();
+        assert_eq!(bondsim(&["generate", "chain", "--n", n, "--out", f]).0, 0);
+        let (code, _, err) = bondsim(&["run", f, "--timings"]);
+        assert_eq!(code, 0, "{err}");
+        let stages = [
+            "read (JSON, spans)",
+            "validate",
+            "network checks",
+            "equations (assembly)",
+            "structure (",
+            "· aliases and structural check",
+            "· matching and Pantelides",
+            "· dummy derivatives",
+            "· IDA layout",
+            "· Jacobian (symbolic)",
+            "· BLT",
+            "tapes, start point, IDA set-up",
+            "integrate (IDA",
+        ];
+        for stage in stages {
+            let line = err
+                .lines()
+                .find(|l| l.contains(&format!("ms  {stage}")))
+                .unwrap_or_else(|| panic!("chain {n}: no `{stage}` in\n{err}"));
+            let ms: f64 = line.split_whitespace().next().unwrap().parse().unwrap();
+            assert!(ms >= 0.0 && ms.is_finite(), "{line}");
+        }
+        let two_cores = std::thread::available_parallelism().map_or(1, |c| c.get()) >= 2;
+        assert_eq!(
+            err.contains("vector operations on 2 threads"),
+            threaded && two_cores,
+            "chain {n}:\n{err}"
+        );
+    }
+}
