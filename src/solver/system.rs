@@ -9,18 +9,21 @@
 
 use super::{Dae, Recoverable};
 use crate::equations::tape::{ModeTable, Slot, Tape};
-use crate::structure::Reduced;
+use crate::structure::{Partial, Reduced};
 
 pub struct CompiledDae {
     n: usize,
     residual: Tape,
     jac: Tape,
-    /// (row, col, output index of dF/dy, of dF/dy') per nonzero.
-    layout: Vec<(usize, usize, Option<usize>, Option<usize>)>,
+    /// Per nonzero, in (row, col) order: where its two parts are in `jac_values`.
+    layout: Vec<Nonzero>,
     /// The pattern in CSC form, and each layout entry's position in it.
     csc_col_ptr: Vec<usize>,
     csc_row_idx: Vec<usize>,
-    csc_position: Vec<usize>,
+    csc_position: Vec<u32>,
+    /// The Jacobian tape's outputs, then a zero (the part an entry does not have), then the
+    /// constant parts, written once here: most of a network's entries are constants, and they
+    /// cost the tape nothing.
     jac_values: Vec<f64>,
     differential: Vec<bool>,
     /// Branch of each non-smooth function (+1/-1), and the arguments that decide them.
@@ -34,53 +37,90 @@ pub struct CompiledDae {
     projection: ProjectionBuffers,
 }
 
+/// One nonzero of the Jacobian, 16 bytes: its place and the positions of `dF/dy` and `dF/dy'`
+/// in `jac_values`.
+#[derive(Clone, Copy, Debug)]
+struct Nonzero {
+    row: u32,
+    col: u32,
+    dy: u32,
+    dyp: u32,
+}
+
 impl CompiledDae {
     /// Compiles the residuals, the Jacobian entries and the event functions (over the same slots).
     pub fn new(r: &Reduced, events: &[crate::expr::Expr]) -> Result<CompiledDae, String> {
         let slot = |k: usize| r.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
         let mut table = ModeTable::default();
         let residual = Tape::compile_locked(&r.residuals, &slot, &mut table)?;
-        // The entries compiled where they are, in (row, col) order, dF/dy before dF/dy'.
-        let mut layout = Vec::with_capacity(r.jacobian.len());
-        let mut count = 0;
-        for e in &r.jacobian {
-            let mut next = |present: bool| {
-                present.then(|| {
-                    count += 1;
-                    count - 1
-                })
-            };
-            let dy = next(e.dy.is_some());
-            let dyp = next(e.dyp.is_some());
-            layout.push((e.row, e.col, dy, dyp));
+        let parts = || {
+            r.jacobian
+                .iter()
+                .flat_map(|e| e.dy.iter().chain(e.dyp.iter()))
+        };
+        let expressions = parts().filter(|p| matches!(p, Partial::Expr(_))).count();
+        if expressions + 2 * r.jacobian.len() >= u32::MAX as usize {
+            return Err(format!(
+                "a Jacobian of {} nonzeros is more than this solver addresses",
+                r.jacobian.len()
+            ));
         }
-        let entries = r
+        // Entries in (row, col) order, dF/dy before dF/dy'; the expressions compiled where
+        // they are.
+        let zero = expressions as u32;
+        let mut jac_values = vec![0.0; expressions + 1];
+        let mut next_expression = 0;
+        let mut place = |part: &Option<Partial>| match part {
+            None => zero,
+            Some(Partial::Expr(_)) => {
+                next_expression += 1;
+                next_expression - 1
+            }
+            Some(Partial::Const(v)) => {
+                jac_values.push(*v);
+                (jac_values.len() - 1) as u32
+            }
+        };
+        let layout: Vec<Nonzero> = r
             .jacobian
             .iter()
-            .flat_map(|e| e.dy.iter().chain(e.dyp.iter()));
-        let jac = Tape::compile_locked(entries, &slot, &mut table)?;
+            .map(|e| Nonzero {
+                row: e.row,
+                col: e.col,
+                dy: place(&e.dy),
+                dyp: place(&e.dyp),
+            })
+            .collect();
+        let jac = Tape::compile_locked(
+            parts().filter_map(|p| match p {
+                Partial::Expr(e) => Some(e.as_ref()),
+                Partial::Const(_) => None,
+            }),
+            &slot,
+            &mut table,
+        )?;
         let n = r.y_vars.len();
         // Column-major order of the nonzeros, rows sorted within a column: the layout's rows
         // never decrease (the structure stage and its quadratures emit them row by row), so a
         // stable counting pass by column keeps them sorted.
-        if layout.windows(2).any(|w| w[1].0 < w[0].0) {
+        if layout.windows(2).any(|w| w[1].row < w[0].row) {
             return Err("the Jacobian's entries are not in row order (a bondsim bug)".into());
         }
         let mut csc_col_ptr = vec![0usize; n + 1];
-        for &(_, col, _, _) in &layout {
-            csc_col_ptr[col + 1] += 1;
+        for e in &layout {
+            csc_col_ptr[e.col as usize + 1] += 1;
         }
         for j in 0..n {
             csc_col_ptr[j + 1] += csc_col_ptr[j];
         }
         let mut next = csc_col_ptr.clone();
         let mut csc_row_idx = vec![0usize; layout.len()];
-        let mut csc_position = vec![0usize; layout.len()];
-        for (k, &(row, col, _, _)) in layout.iter().enumerate() {
-            let pos = next[col];
-            next[col] += 1;
-            csc_position[k] = pos;
-            csc_row_idx[pos] = row;
+        let mut csc_position = vec![0u32; layout.len()];
+        for (k, e) in layout.iter().enumerate() {
+            let pos = next[e.col as usize];
+            next[e.col as usize] += 1;
+            csc_position[k] = pos as u32;
+            csc_row_idx[pos] = e.row as usize;
         }
         let mode_arguments = Tape::compile(&table.arguments, &slot)?;
         let events: Vec<_> = events.iter().map(|e| r.substitute_aliases(e)).collect();
@@ -88,7 +128,7 @@ impl CompiledDae {
         Ok(CompiledDae {
             n,
             residual,
-            jac_values: vec![0.0; count],
+            jac_values,
             jac,
             layout,
             csc_col_ptr,
@@ -173,6 +213,18 @@ impl CompiledDae {
         changed
     }
 
+    /// The Jacobian entries that are expressions, into the front of `jac_values`.
+    fn eval_jacobian_tape(&mut self, t: f64, y: &[f64], yp: &[f64]) {
+        let expressions = self.jac.len();
+        self.jac
+            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values[..expressions]);
+    }
+
+    /// `dF/dy + cj*dF/dy'` of one nonzero, once the tape has been evaluated.
+    fn entry_value(&self, e: &Nonzero, cj: f64) -> f64 {
+        self.jac_values[e.dy as usize] + cj * self.jac_values[e.dyp as usize]
+    }
+
     pub fn residual_ops(&self) -> usize {
         self.residual.op_count()
     }
@@ -194,18 +246,14 @@ impl CompiledDae {
 
     /// Fills `dy` and `dyp` (dense, column-major n*n) with the two parts of the Jacobian.
     fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
-        self.jac
-            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
+        self.eval_jacobian_tape(t, y, yp);
         dy.fill(0.0);
         dyp.fill(0.0);
         let n = self.n;
-        for &(row, col, a, b) in &self.layout {
-            if let Some(a) = a {
-                dy[col * n + row] = self.jac_values[a];
-            }
-            if let Some(b) = b {
-                dyp[col * n + row] = self.jac_values[b];
-            }
+        for e in &self.layout {
+            let at = e.col as usize * n + e.row as usize;
+            dy[at] = self.jac_values[e.dy as usize];
+            dyp[at] = self.jac_values[e.dyp as usize];
         }
     }
 
@@ -430,19 +478,11 @@ impl Dae for CompiledDae {
         yp: &[f64],
         jac: &mut [f64],
     ) -> Option<Result<(), Recoverable>> {
-        self.jac
-            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
+        self.eval_jacobian_tape(t, y, yp);
         jac.fill(0.0);
         let n = self.n;
-        for &(row, col, a, b) in &self.layout {
-            let mut v = 0.0;
-            if let Some(a) = a {
-                v += self.jac_values[a];
-            }
-            if let Some(b) = b {
-                v += cj * self.jac_values[b];
-            }
-            jac[col * n + row] = v;
+        for e in &self.layout {
+            jac[e.col as usize * n + e.row as usize] = self.entry_value(e, cj);
         }
         if jac.iter().all(|x| x.is_finite()) {
             Some(Ok(()))
@@ -461,17 +501,9 @@ impl Dae for CompiledDae {
         yp: &[f64],
         values: &mut [f64],
     ) -> Result<(), Recoverable> {
-        self.jac
-            .eval_in_modes(t, y, yp, &self.modes, &mut self.jac_values);
-        for (k, &(_, _, a, b)) in self.layout.iter().enumerate() {
-            let mut v = 0.0;
-            if let Some(a) = a {
-                v += self.jac_values[a];
-            }
-            if let Some(b) = b {
-                v += cj * self.jac_values[b];
-            }
-            values[self.csc_position[k]] = v;
+        self.eval_jacobian_tape(t, y, yp);
+        for (e, &at) in self.layout.iter().zip(&self.csc_position) {
+            values[at as usize] = self.entry_value(e, cj);
         }
         Ok(())
     }

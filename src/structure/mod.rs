@@ -35,13 +35,45 @@ pub struct Dummy {
     pub reason: String,
 }
 
-/// One nonzero of the Jacobian `dF/dy + cj*dF/dy'`.
+/// One nonzero of the Jacobian `dF/dy + cj*dF/dy'`. Compact (40 bytes), because a network of
+/// 10^5 masses has about a million and the memory they take is most of this stage's cost.
 #[derive(Clone, Debug)]
 pub struct JacEntry {
-    pub row: usize,
-    pub col: usize,
-    pub dy: Option<Expr>,
-    pub dyp: Option<Expr>,
+    pub row: u32,
+    pub col: u32,
+    pub dy: Option<Partial>,
+    pub dyp: Option<Partial>,
+}
+
+/// One part of a Jacobian entry: a constant, as most of a network's are, or an expression.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Partial {
+    Const(f64),
+    Expr(Box<Expr>),
+}
+
+impl Partial {
+    pub fn new(e: Expr) -> Partial {
+        match sym::as_num(&e) {
+            Some(v) => Partial::Const(v),
+            None => Partial::Expr(Box::new(e)),
+        }
+    }
+
+    /// The sum of two parts (two unknowns that share one slot of `y` or `y'`).
+    fn plus(self, other: Partial) -> Partial {
+        match (self, other) {
+            (Partial::Const(a), Partial::Const(b)) => Partial::Const(a + b),
+            (a, b) => Partial::new(sym::add(a.into_expr(), b.into_expr())),
+        }
+    }
+
+    pub fn into_expr(self) -> Expr {
+        match self {
+            Partial::Const(v) => sym::num(v),
+            Partial::Expr(e) => *e,
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -120,10 +152,10 @@ impl Reduced {
             r.differential.push(true);
             r.residuals.push(residual.clone());
             r.jacobian.push(JacEntry {
-                row,
-                col,
+                row: row as u32,
+                col: col as u32,
                 dy: None,
-                dyp: Some(sym::num(1.0)),
+                dyp: Some(Partial::Const(1.0)),
             });
             let mut cols: BTreeMap<usize, (Option<Expr>, Option<Expr>)> = BTreeMap::new();
             for k in sym::vars_of(&f) {
@@ -151,10 +183,10 @@ impl Reduced {
             }
             for (c, (dy, dyp)) in cols {
                 r.jacobian.push(JacEntry {
-                    row,
-                    col: c,
-                    dy,
-                    dyp,
+                    row: row as u32,
+                    col: c as u32,
+                    dy: dy.map(Partial::new),
+                    dyp: dyp.map(Partial::new),
                 });
             }
         }
@@ -204,7 +236,20 @@ pub fn reduce_timed(
         })
     };
     let mut active: Vec<usize> = (0..dae.equations.len()).filter(|&e| !removed[e]).collect();
-    let mut residual: Vec<Expr> = dae.equations.iter().map(|e| subst(&e.residual)).collect();
+    // The removed equations' residuals are never read again: not substituted (at 10^5 masses
+    // that is half the equations and a copy of their trees).
+    let mut residual: Vec<Expr> = dae
+        .equations
+        .iter()
+        .zip(&removed)
+        .map(|(e, &gone)| {
+            if gone {
+                sym::num(0.0)
+            } else {
+                subst(&e.residual)
+            }
+        })
+        .collect();
     check_structure(&dae, &alias, &active, &residual, m)?;
     lap("· aliases and structural check");
 
@@ -443,27 +488,39 @@ pub fn reduce_timed(
     // Row by row, each row's entries sorted by column: the pattern comes out in (row, col)
     // order. A residual linear in the unknowns (most of a network's) has its coefficients read
     // off its linear form instead of differentiated once per unknown.
-    // A network's rows have a few entries each: reserved for three, grown if more.
-    let mut jacobian: Vec<JacEntry> = Vec::with_capacity(3 * residuals.len());
-    let mut row_entries: Vec<(usize, bool, Expr)> = Vec::new();
+    if y_vars.len() > u32::MAX as usize / 2 {
+        return Err(vec![internal(format!(
+            "{} unknowns are more than this solver addresses",
+            y_vars.len()
+        ))]);
+    }
+    // Reserved at its bound, the occurrences of unknowns in the residuals, so that the list is
+    // written once into memory of about its final size rather than grown and copied.
+    let mut bound = 0;
+    for r in &residuals {
+        sym::visit_vars(r, &mut |_| bound += 1);
+    }
+    let mut jacobian: Vec<JacEntry> = Vec::with_capacity(bound);
+    let mut row_entries: Vec<(u32, bool, Partial)> = Vec::new();
     for (row, r) in residuals.iter().enumerate() {
+        let row = row as u32;
         row_entries.clear();
-        let mut push = |k: usize, d: Expr| match slots[k] {
-            Slot::Y(i) => row_entries.push((i, false, d)),
-            Slot::Yp(i) => row_entries.push((i, true, d)),
+        let mut push = |k: usize, d: Partial| match slots[k] {
+            Slot::Y(i) => row_entries.push((i as u32, false, d)),
+            Slot::Yp(i) => row_entries.push((i as u32, true, d)),
             Slot::Const(_) => {}
         };
         match sym::linear_form(r) {
             Some((terms, _)) => {
                 for (k, c) in terms {
-                    push(k, sym::num(c));
+                    push(k, Partial::Const(c));
                 }
             }
             None => {
                 for k in sym::vars_of(r) {
                     let d = sym::diff(r, Wrt::Var(k));
                     if sym::as_num(&d) != Some(0.0) {
-                        push(k, d);
+                        push(k, Partial::new(d));
                     }
                 }
             }
@@ -487,7 +544,7 @@ pub fn reduce_timed(
                 &mut entry.dy
             };
             *part = Some(match part.take() {
-                Some(prev) => sym::add(prev, d),
+                Some(prev) => prev.plus(d),
                 None => d,
             });
         }
@@ -498,13 +555,14 @@ pub fn reduce_timed(
     let n = y_vars.len();
     let mut blt_rows: Vec<Vec<usize>> = vec![Vec::new(); n];
     for j in &jacobian {
-        let solved_for = if differential[j.col] {
+        let (row, col) = (j.row as usize, j.col as usize);
+        let solved_for = if differential[col] {
             j.dyp.is_some()
         } else {
             j.dy.is_some()
         };
         if solved_for {
-            blt_rows[j.row].push(j.col);
+            blt_rows[row].push(col);
         }
     }
     let (row_of_col, col_of_row) = graph::max_matching(&blt_rows, n);
