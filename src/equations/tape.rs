@@ -8,10 +8,9 @@
 //! results are the caller's to check).
 
 use crate::expr::{BinOp, Expr, Func};
-// Only looked up, never iterated: no hash order reaches the tape. Fx hashing, because the
-// subexpression table of a 10^5-mass chain holds millions of keys and SipHash was a tenth of
-// compiling the tapes.
-use rustc_hash::FxHashMap;
+// Fx hashing places operations in the table of recent ones; no hash order reaches the tape.
+use rustc_hash::FxHasher;
+use std::hash::{Hash, Hasher};
 
 /// Where a DAE variable's value lives at evaluation time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,9 +44,8 @@ impl ModeTable {
 }
 
 /// Hashable form of an op, for sharing common subexpressions (the f64 by its bits).
+/// Indices beyond 32 bits would alias, but `build` refuses such tapes before any is used.
 #[derive(Clone, Copy, PartialEq, Eq, Hash)]
-/// 16 bytes: the table of a 10^5-mass chain holds millions of keys. Indices beyond 32 bits
-/// would alias, but `build` refuses such tapes before any is used.
 enum Key {
     Const(u64),
     Y(u32),
@@ -95,28 +93,29 @@ enum Inst {
 
 impl Inst {
     /// The registers it reads.
-    fn registers(&self) -> Vec<u32> {
-        match *self {
+    fn registers(&self) -> impl Iterator<Item = u32> {
+        let (a, b) = match *self {
             Inst::Neg(a)
             | Inst::PowI(a, _)
             | Inst::MulCR(_, a)
             | Inst::AddRY(a, _)
-            | Inst::SubRY(a, _) => vec![a],
+            | Inst::SubRY(a, _) => (Some(a), None),
             Inst::Add(a, b)
             | Inst::Sub(a, b)
             | Inst::Mul(a, b)
             | Inst::Div(a, b)
             | Inst::Pow(a, b)
             | Inst::Call(_, a, b)
-            | Inst::Locked(_, _, a, b) => vec![a, b],
+            | Inst::Locked(_, _, a, b) => (Some(a), Some(b)),
             Inst::Const(_)
             | Inst::Y(_)
             | Inst::Yp(_)
             | Inst::Time
             | Inst::MulCY(..)
             | Inst::MulCYp(..)
-            | Inst::SubYY(..) => vec![],
-        }
+            | Inst::SubYY(..) => (None, None),
+        };
+        a.into_iter().chain(b)
     }
 
     /// The same instruction reading register `r(k)` where it read `k`.
@@ -226,9 +225,72 @@ fn lower(ops: &[Inst], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
 
 struct Compiler<'a> {
     ops: Vec<Inst>,
-    seen: FxHashMap<Key, u32>,
+    recent: Recent,
+    /// The register of each load of `y[i]` and `y'[i]` (u32::MAX: none yet), looked up
+    /// directly: loads are a third of a network's operations, and every use of one shares it.
+    y_reg: Vec<u32>,
+    yp_reg: Vec<u32>,
     slot: &'a dyn Fn(usize) -> Slot,
     modes: Option<&'a mut ModeTable>,
+}
+
+/// The common subexpressions worth finding are near each other: a network's equations share
+/// a branch's force with the next node's sum, not with one a million operations away. So
+/// operations other than loads are looked up among the recent ones only, in a set-associative
+/// table (four ways, the most recently used first) that grows with the tape up to 2^17
+/// entries. Bounded, it stays in cache: a table of every operation of a 10^5-mass chain's
+/// residuals was most of compiling them. A miss only costs a repeated operation, never a
+/// different value; the result is deterministic.
+struct Recent {
+    /// Per way: (tag from the hash, operation number + 1; 0 is empty).
+    sets: Vec<[(u32, u32); WAYS]>,
+}
+
+const WAYS: usize = 4;
+const MAX_SETS: usize = 1 << 15;
+
+impl Recent {
+    fn new(sets: usize) -> Recent {
+        Recent {
+            sets: vec![[(0, 0); WAYS]; sets.next_power_of_two().clamp(16, MAX_SETS)],
+        }
+    }
+
+    fn place(&self, hash: u64) -> (usize, u32) {
+        ((hash as usize) & (self.sets.len() - 1), (hash >> 32) as u32)
+    }
+
+    fn find(&mut self, hash: u64, is: impl Fn(u32) -> bool) -> Option<u32> {
+        let (set, tag) = self.place(hash);
+        let ways = &mut self.sets[set];
+        let w = (0..WAYS).find(|&w| ways[w].1 != 0 && ways[w].0 == tag && is(ways[w].1 - 1))?;
+        let hit = ways[w];
+        ways.copy_within(0..w, 1);
+        ways[0] = hit;
+        Some(hit.1 - 1)
+    }
+
+    fn insert(&mut self, hash: u64, op: u32) {
+        let (set, tag) = self.place(hash);
+        let ways = &mut self.sets[set];
+        ways.copy_within(0..WAYS - 1, 1);
+        ways[0] = (tag, op + 1);
+    }
+
+    /// Twice the sets once the tape outgrows them, refilled with the latest operations.
+    fn grow_for(&mut self, ops: &[Inst]) {
+        let capacity = self.sets.len() * WAYS;
+        if ops.len() < 2 * capacity || self.sets.len() >= MAX_SETS {
+            return;
+        }
+        *self = Recent::new(2 * self.sets.len());
+        let from = ops.len().saturating_sub(capacity);
+        for (k, op) in ops.iter().enumerate().skip(from) {
+            if !matches!(op, Inst::Y(_) | Inst::Yp(_)) {
+                self.insert(hash_of(&key_of(op)), k as u32);
+            }
+        }
+    }
 }
 
 fn depends_on_unknowns(e: &Expr) -> bool {
@@ -237,36 +299,70 @@ fn depends_on_unknowns(e: &Expr) -> bool {
     any
 }
 
+fn key_of(op: &Inst) -> Key {
+    match *op {
+        Inst::Const(v) => Key::Const(v.to_bits()),
+        Inst::Y(i) => Key::Y(i),
+        Inst::Yp(i) => Key::Yp(i),
+        Inst::Time => Key::Time,
+        Inst::Neg(a) => Key::Un(0, a, 0, 0),
+        Inst::Add(a, b) => Key::Un(1, a, b, 0),
+        Inst::Sub(a, b) => Key::Un(2, a, b, 0),
+        Inst::Mul(a, b) => Key::Un(3, a, b, 0),
+        Inst::Div(a, b) => Key::Un(4, a, b, 0),
+        Inst::PowI(a, n) => Key::Un(5, a, 0, n),
+        Inst::Pow(a, b) => Key::Un(6, a, b, 0),
+        Inst::Call(f, a, b) => Key::Un(7 + f as u8, a, b, 0),
+        Inst::Locked(f, m, a, b) => Key::Un(100 + f as u8, a, b, m as i32),
+        // The compiler emits only plain forms; the fused ones appear in `lower`.
+        Inst::MulCR(v, a) => Key::Fused(0, a, v.to_bits()),
+        Inst::MulCY(v, a) => Key::Fused(1, a, v.to_bits()),
+        Inst::MulCYp(v, a) => Key::Fused(2, a, v.to_bits()),
+        Inst::SubYY(a, b) => Key::Un(201, a, b, 0),
+        Inst::AddRY(a, b) => Key::Un(202, a, b, 0),
+        Inst::SubRY(a, b) => Key::Un(203, a, b, 0),
+    }
+}
+
+fn hash_of(key: &Key) -> u64 {
+    let mut h = FxHasher::default();
+    key.hash(&mut h);
+    h.finish()
+}
+
+/// The entry for `i` in a register list grown on demand.
+fn entry(regs: &mut Vec<u32>, i: u32) -> &mut u32 {
+    let i = i as usize;
+    if regs.len() <= i {
+        regs.resize(i + 1, u32::MAX);
+    }
+    &mut regs[i]
+}
+
 impl Compiler<'_> {
     fn push(&mut self, op: Inst) -> u32 {
-        let key = match op {
-            Inst::Const(v) => Key::Const(v.to_bits()),
-            Inst::Y(i) => Key::Y(i),
-            Inst::Yp(i) => Key::Yp(i),
-            Inst::Time => Key::Time,
-            Inst::Neg(a) => Key::Un(0, a, 0, 0),
-            Inst::Add(a, b) => Key::Un(1, a, b, 0),
-            Inst::Sub(a, b) => Key::Un(2, a, b, 0),
-            Inst::Mul(a, b) => Key::Un(3, a, b, 0),
-            Inst::Div(a, b) => Key::Un(4, a, b, 0),
-            Inst::PowI(a, n) => Key::Un(5, a, 0, n),
-            Inst::Pow(a, b) => Key::Un(6, a, b, 0),
-            Inst::Call(f, a, b) => Key::Un(7 + f as u8, a, b, 0),
-            Inst::Locked(f, m, a, b) => Key::Un(100 + f as u8, a, b, m as i32),
-            // The compiler emits only plain forms; the fused ones appear in `lower`.
-            Inst::MulCR(v, a) => Key::Fused(0, a, v.to_bits()),
-            Inst::MulCY(v, a) => Key::Fused(1, a, v.to_bits()),
-            Inst::MulCYp(v, a) => Key::Fused(2, a, v.to_bits()),
-            Inst::SubYY(a, b) => Key::Un(201, a, b, 0),
-            Inst::AddRY(a, b) => Key::Un(202, a, b, 0),
-            Inst::SubRY(a, b) => Key::Un(203, a, b, 0),
+        let load = match op {
+            Inst::Y(i) => Some(entry(&mut self.y_reg, i)),
+            Inst::Yp(i) => Some(entry(&mut self.yp_reg, i)),
+            _ => None,
         };
-        if let Some(&r) = self.seen.get(&key) {
+        if let Some(reg) = load {
+            if *reg == u32::MAX {
+                self.ops.push(op);
+                *reg = (self.ops.len() - 1) as u32;
+            }
+            return *reg;
+        }
+        let key = key_of(&op);
+        let hash = hash_of(&key);
+        let ops = &self.ops;
+        if let Some(r) = self.recent.find(hash, |r| key_of(&ops[r as usize]) == key) {
             return r;
         }
         self.ops.push(op);
         let r = (self.ops.len() - 1) as u32;
-        self.seen.insert(key, r);
+        self.recent.insert(hash, r);
+        self.recent.grow_for(&self.ops);
         r
     }
 
@@ -343,6 +439,50 @@ impl Compiler<'_> {
     }
 }
 
+/// The order to compile expressions in: by the first unknown each reads, so that expressions
+/// sharing subexpressions are compiled near each other and [`Recent`] finds them (a chain's
+/// force balance on a mass and the equations of its spring are N rows apart as assembled).
+/// The order of evaluation changes, never a value. Kept as given when modes are being
+/// assigned and some expression has a non-smooth function: mode numbers follow the order of
+/// first appearance, and that order is the order of the events users see.
+fn compile_order(
+    exprs: &[&Expr],
+    slot: &dyn Fn(usize) -> Slot,
+    assigning_modes: bool,
+) -> Vec<usize> {
+    fn non_smooth(e: &Expr) -> bool {
+        match e {
+            Expr::Call(f, args) => {
+                matches!(
+                    f,
+                    Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
+                ) || args.iter().any(non_smooth)
+            }
+            Expr::Neg(a) => non_smooth(a),
+            Expr::Bin(_, a, b) => non_smooth(a) || non_smooth(b),
+            _ => false,
+        }
+    }
+    let mut order: Vec<usize> = (0..exprs.len()).collect();
+    if assigning_modes && exprs.iter().any(|e| non_smooth(e)) {
+        return order;
+    }
+    let first_unknown: Vec<usize> = exprs
+        .iter()
+        .map(|e| {
+            let mut first = usize::MAX;
+            super::symbolic::visit_vars(e, &mut |k| {
+                if let Slot::Y(i) | Slot::Yp(i) = slot(k) {
+                    first = first.min(i);
+                }
+            });
+            first
+        })
+        .collect();
+    order.sort_by_key(|&i| first_unknown[i]);
+    order
+}
+
 impl Tape {
     /// Compiles with every function evaluated as written (no modes).
     pub fn compile<'e>(
@@ -367,18 +507,21 @@ impl Tape {
         modes: Option<&mut ModeTable>,
     ) -> Result<Tape, String> {
         let exprs = exprs.into_iter();
-        // A network's expressions are a few operations each: sized for eight, so that a table
-        // of millions of keys is not rehashed into fresh memory as it grows.
+        // A network's expressions are a few operations each: sized for eight.
         let guess = 8 * exprs.size_hint().0;
         let mut c = Compiler {
             ops: Vec::with_capacity(guess),
-            seen: FxHashMap::with_capacity_and_hasher(guess, Default::default()),
+            recent: Recent::new(guess / WAYS),
+            y_reg: Vec::new(),
+            yp_reg: Vec::new(),
             slot,
             modes,
         };
-        let mut outputs = Vec::with_capacity(exprs.size_hint().0);
-        for e in exprs {
-            outputs.push(c.expr(e)?);
+        let exprs: Vec<&Expr> = exprs.collect();
+        let mut outputs = vec![0; exprs.len()];
+        let order = compile_order(&exprs, slot, c.modes.is_some());
+        for i in order {
+            outputs[i] = c.expr(exprs[i])?;
         }
         if c.ops.len() > u32::MAX as usize {
             return Err(format!(
@@ -476,7 +619,29 @@ impl Tape {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::equations::symbolic as sym;
     use crate::expr::parse;
+
+    /// Spring forces `k*(y[i] - y[i+1])` shared by a first list of equations and a second one
+    /// n rows later, as an assembled chain has them: the operations per spring must not grow
+    /// with n (they would if sharing were lost beyond the table of recent operations).
+    #[test]
+    fn subexpressions_n_rows_apart_are_shared_at_any_size() {
+        let ops_for = |n: usize| {
+            let force =
+                |i: usize| sym::mul(sym::num(1000.0), sym::sub(Expr::Var(i), Expr::Var(i + 1)));
+            let mut exprs: Vec<Expr> = (0..n)
+                .map(|i| sym::add(force(i), Expr::Var(n + 1 + i)))
+                .collect();
+            exprs.extend(
+                (0..n).map(|i| sym::sub(force(i), sym::mul(sym::num(0.05), Expr::Var(n + 1 + i)))),
+            );
+            Tape::compile(&exprs, &|k| Slot::Y(k)).unwrap().op_count()
+        };
+        let (small, double) = (ops_for(100), ops_for(200));
+        let per_spring = double - small;
+        assert_eq!(ops_for(100_000), small + (100_000 - 100) / 100 * per_spring);
+    }
 
     #[test]
     fn tape_agrees_with_the_tree_walk_and_shares_subexpressions() {

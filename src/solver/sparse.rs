@@ -19,6 +19,30 @@ use faer::sparse::linalg::lu::simplicial::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 
+/// COLAMD's fill-reducing column permutation of an n x n pattern, and its inverse.
+fn column_ordering<I: faer::Index>(
+    n: usize,
+    col_ptr: &[I],
+    row_idx: &[I],
+) -> Result<(Vec<I>, Vec<I>), String> {
+    let fail = |e: &dyn std::fmt::Debug| {
+        format!("the sparse LU could not order the Jacobian's columns: {e:?}")
+    };
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+    let (mut perm, mut perm_inv) = (vec![I::truncate(0); n], vec![I::truncate(0); n]);
+    let mut scratch = MemBuffer::try_new(colamd::order_scratch::<I>(n, n, row_idx.len()))
+        .map_err(|e| fail(&e))?;
+    colamd::order(
+        &mut perm,
+        &mut perm_inv,
+        pattern,
+        Default::default(),
+        MemStack::new(&mut scratch),
+    )
+    .map_err(|e| fail(&e))?;
+    Ok((perm, perm_inv))
+}
+
 pub struct SparseLu {
     n: usize,
     col_ptr: Vec<usize>,
@@ -37,18 +61,18 @@ pub struct SparseLu {
 impl SparseLu {
     /// The column ordering of an n x n pattern in CSC form (rows sorted in each column).
     pub fn new(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<SparseLu, String> {
-        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let (mut col_perm, mut col_perm_inv) = (vec![0; n], vec![0; n]);
-        let mut ordering_scratch =
-            MemBuffer::new(colamd::order_scratch::<usize>(n, n, row_idx.len()));
-        colamd::order(
-            &mut col_perm,
-            &mut col_perm_inv,
-            pattern,
-            Default::default(),
-            MemStack::new(&mut ordering_scratch),
-        )
-        .map_err(|e| format!("the sparse LU could not order the Jacobian's columns: {e:?}"))?;
+        // Ordered with 32-bit indices when they fit: COLAMD's workspace is a few integers per
+        // nonzero, and at 10^5 masses the 64-bit one was 31 MB of fresh memory.
+        let (col_perm, col_perm_inv) = if row_idx.len() < u32::MAX as usize && n < u32::MAX as usize
+        {
+            let narrow = |v: &[usize]| v.iter().map(|&x| x as u32).collect::<Vec<u32>>();
+            let (cp, ri) = (narrow(&col_ptr), narrow(&row_idx));
+            let (perm, perm_inv) = column_ordering::<u32>(n, &cp, &ri)?;
+            let widen = |v: Vec<u32>| v.into_iter().map(|x| x as usize).collect::<Vec<usize>>();
+            (widen(perm), widen(perm_inv))
+        } else {
+            column_ordering::<usize>(n, &col_ptr, &row_idx)?
+        };
         let req = StackReq::any_of(&[factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n)]);
         Ok(SparseLu {
             n,
