@@ -57,7 +57,9 @@ pub enum EqOrigin {
 
 #[derive(Clone, Debug)]
 pub struct Equation {
-    /// `residual = 0` (lhs - rhs, simplified).
+    /// `residual = 0` (lhs - rhs, simplified). [`crate::structure::reduce`] moves the residuals
+    /// of the equations it keeps into `Reduced::residuals`, substituted, and leaves 0 here;
+    /// `lhs` and `rhs` stay for display.
     pub residual: Expr,
     /// The equation as the component wrote it, for display.
     pub lhs: Expr,

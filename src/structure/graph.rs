@@ -1,20 +1,102 @@
 //! Bipartite matching and strongly connected components, iterative so that deep networks cannot
 //! overflow the stack, and linear in the edges for the sparse graphs networks make.
 
-/// A maximum matching of rows to columns: `rows[r]` lists the columns row r may take.
+/// A graph's adjacency lists, one per node.
+pub trait Adjacency {
+    fn nodes(&self) -> usize;
+    fn of(&self, node: usize) -> &[usize];
+}
+
+impl Adjacency for [Vec<usize>] {
+    fn nodes(&self) -> usize {
+        self.len()
+    }
+    fn of(&self, node: usize) -> &[usize] {
+        &self[node]
+    }
+}
+
+impl Adjacency for Vec<Vec<usize>> {
+    fn nodes(&self) -> usize {
+        self.len()
+    }
+    fn of(&self, node: usize) -> &[usize] {
+        &self[node]
+    }
+}
+
+/// Adjacency lists in one array (compressed rows): a large network's hundreds of thousands of
+/// short lists without as many allocations.
+#[derive(Clone, Debug)]
+pub struct Compressed {
+    start: Vec<usize>,
+    targets: Vec<usize>,
+}
+
+impl Default for Compressed {
+    fn default() -> Compressed {
+        Compressed::with_capacity(0, 0)
+    }
+}
+
+impl Compressed {
+    pub fn with_capacity(nodes: usize, edges: usize) -> Compressed {
+        let mut start = Vec::with_capacity(nodes + 1);
+        start.push(0);
+        Compressed {
+            start,
+            targets: Vec::with_capacity(edges),
+        }
+    }
+
+    /// Appends the next node's list.
+    pub fn push(&mut self, targets: impl IntoIterator<Item = usize>) {
+        self.targets.extend(targets);
+        self.start.push(self.targets.len());
+    }
+
+    /// Sorts the last node's list and removes repeats.
+    pub fn sort_last(&mut self) {
+        let from = self.start[self.start.len() - 2];
+        self.targets[from..].sort_unstable();
+        let mut kept = from;
+        for i in from..self.targets.len() {
+            if i == from || self.targets[i] != self.targets[kept - 1] {
+                self.targets[kept] = self.targets[i];
+                kept += 1;
+            }
+        }
+        self.targets.truncate(kept);
+        *self.start.last_mut().expect("pushed") = kept;
+    }
+}
+
+impl Adjacency for Compressed {
+    fn nodes(&self) -> usize {
+        self.start.len() - 1
+    }
+    fn of(&self, node: usize) -> &[usize] {
+        &self.targets[self.start[node]..self.start[node + 1]]
+    }
+}
+
+/// A maximum matching of rows to columns: `rows.of(r)` lists the columns row r may take.
 /// Returns `row_of_col` (None: unmatched column) and `col_of_row`.
-pub fn max_matching(rows: &[Vec<usize>], ncols: usize) -> (Vec<Option<usize>>, Vec<Option<usize>>) {
+pub fn max_matching<A: Adjacency + ?Sized>(
+    rows: &A,
+    ncols: usize,
+) -> (Vec<Option<usize>>, Vec<Option<usize>>) {
     let mut row_of_col: Vec<Option<usize>> = vec![None; ncols];
-    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.len()];
+    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.nodes()];
     // Cheap assignment first: most rows of a network match greedily.
-    for (r, cols) in rows.iter().enumerate() {
-        if let Some(&c) = cols.iter().find(|&&c| row_of_col[c].is_none()) {
+    for r in 0..rows.nodes() {
+        if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c].is_none()) {
             row_of_col[c] = Some(r);
             col_of_row[r] = Some(c);
         }
     }
     let mut visited = vec![usize::MAX; ncols];
-    for r in 0..rows.len() {
+    for r in 0..rows.nodes() {
         if col_of_row[r].is_none() {
             augment(r, rows, &mut row_of_col, &mut col_of_row, &mut visited, r);
         }
@@ -24,9 +106,9 @@ pub fn max_matching(rows: &[Vec<usize>], ncols: usize) -> (Vec<Option<usize>>, V
 
 /// Looks for an augmenting path from the unmatched row `root` (depth-first, explicit stack).
 /// `visited[c] == stamp` marks columns seen in this search.
-pub fn augment(
+pub fn augment<A: Adjacency + ?Sized>(
     root: usize,
-    rows: &[Vec<usize>],
+    rows: &A,
     row_of_col: &mut [Option<usize>],
     col_of_row: &mut [Option<usize>],
     visited: &mut [usize],
@@ -38,7 +120,7 @@ pub fn augment(
     let mut via: Vec<usize> = Vec::new();
     while let Some(&mut (r, ref mut pos)) = stack.last_mut() {
         if *pos == 0 {
-            if let Some(&c) = rows[r].iter().find(|&&c| row_of_col[c].is_none()) {
+            if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c].is_none()) {
                 row_of_col[c] = Some(r);
                 col_of_row[r] = Some(c);
                 for (l, &c) in via.iter().enumerate().rev() {
@@ -49,7 +131,7 @@ pub fn augment(
                 return true;
             }
         }
-        let cols = &rows[r];
+        let cols = rows.of(r);
         let mut next = None;
         while *pos < cols.len() {
             let c = cols[*pos];
@@ -77,14 +159,16 @@ pub fn augment(
 }
 
 /// Tarjan's strongly connected components of `succ`, each emitted after every component it
-/// reaches: for "row r needs the value computed by row s" edges, that is solving order.
-pub fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
-    let n = succ.len();
+/// reaches: for "row r needs the value computed by row s" edges, that is solving order. Each
+/// component's nodes are sorted.
+pub fn tarjan<A: Adjacency + ?Sized>(succ: &A) -> Compressed {
+    let n = succ.nodes();
     let mut index = vec![usize::MAX; n];
     let mut low = vec![0usize; n];
     let mut on_stack = vec![false; n];
     let mut stack: Vec<usize> = Vec::new();
-    let mut out = Vec::new();
+    let mut out = Compressed::with_capacity(n, n);
+    let mut comp = Vec::new();
     let mut next_index = 0;
     for start in 0..n {
         if index[start] != usize::MAX {
@@ -97,8 +181,8 @@ pub fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
         stack.push(start);
         on_stack[start] = true;
         while let Some(&mut (v, ref mut pos)) = call.last_mut() {
-            if *pos < succ[v].len() {
-                let w = succ[v][*pos];
+            if *pos < succ.of(v).len() {
+                let w = succ.of(v)[*pos];
                 *pos += 1;
                 if index[w] == usize::MAX {
                     index[w] = next_index;
@@ -116,7 +200,7 @@ pub fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
                     low[parent] = low[parent].min(low[v]);
                 }
                 if low[v] == index[v] {
-                    let mut comp = Vec::new();
+                    comp.clear();
                     while let Some(w) = stack.pop() {
                         on_stack[w] = false;
                         comp.push(w);
@@ -124,8 +208,8 @@ pub fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
                             break;
                         }
                     }
-                    comp.sort_unstable();
-                    out.push(comp);
+                    out.push(comp.iter().copied());
+                    out.sort_last();
                 }
             }
         }
@@ -144,7 +228,7 @@ mod tests {
         let (_, col_of_row) = max_matching(&rows, 2);
         assert_eq!(col_of_row, vec![Some(1), Some(0)]);
         // Deficient: two rows, one column.
-        let (_, c) = max_matching(&[vec![0], vec![0]], 1);
+        let (_, c) = max_matching(&vec![vec![0], vec![0]], 1);
         assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
     }
 
@@ -158,13 +242,34 @@ mod tests {
         let (_, c) = max_matching(&rows, n);
         assert!(c.iter().all(|x| x.is_some()));
         let succ: Vec<Vec<usize>> = (0..n).map(|i| vec![(i + 1) % n]).collect();
-        assert_eq!(tarjan(&succ).len(), 1);
+        assert_eq!(tarjan(&succ).nodes(), 1);
+    }
+
+    #[test]
+    fn compressed_lists_match_nested_ones() {
+        let mut c = Compressed::with_capacity(3, 4);
+        c.push([2, 0, 2]);
+        c.sort_last();
+        c.push([]);
+        c.push([1]);
+        assert_eq!(
+            (c.nodes(), c.of(0), c.of(1), c.of(2)),
+            (3, &[0, 2][..], &[][..], &[1][..])
+        );
+        assert_eq!(
+            max_matching(&c, 3).1,
+            max_matching(&vec![vec![0, 2], vec![], vec![1]], 3).1
+        );
     }
 
     #[test]
     fn components_come_in_solving_order() {
         // 0 needs 1, 1 and 2 need each other.
         let succ = vec![vec![1], vec![2], vec![1]];
-        assert_eq!(tarjan(&succ), vec![vec![1, 2], vec![0]]);
+        let order = tarjan(&succ);
+        assert_eq!(
+            (order.nodes(), order.of(0), order.of(1)),
+            (2, &[1, 2][..], &[0][..])
+        );
     }
 }

@@ -26,6 +26,7 @@ use crate::equations::tape::Slot;
 use crate::equations::{Dae, EqOrigin, Equation, VarOrigin};
 use crate::expr::Expr;
 use crate::validate::Checked;
+use graph::Adjacency;
 use std::collections::BTreeMap;
 
 /// A derivative chosen to be algebraic, with why.
@@ -76,6 +77,35 @@ impl Partial {
     }
 }
 
+/// The block-lower-triangular order: block b solves rows `rows.of(b)` for unknowns
+/// `cols.of(b)`. Compressed, because a large network has a block per row.
+#[derive(Clone, Debug, Default)]
+pub struct Blocks {
+    rows: graph::Compressed,
+    cols: graph::Compressed,
+}
+
+impl Blocks {
+    pub fn len(&self) -> usize {
+        self.rows.nodes()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Each block's rows and unknowns, in solving order.
+    pub fn iter(&self) -> impl Iterator<Item = (&[usize], &[usize])> {
+        (0..self.len()).map(|b| (self.rows.of(b), self.cols.of(b)))
+    }
+}
+
+impl<'a> IntoIterator for &'a Blocks {
+    type Item = (&'a [usize], &'a [usize]);
+    type IntoIter = Box<dyn Iterator<Item = (&'a [usize], &'a [usize])> + 'a>;
+    fn into_iter(self) -> Self::IntoIter {
+        Box::new(self.iter())
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Reduced {
     /// The DAE with the variables and equations index reduction added.
@@ -98,7 +128,7 @@ pub struct Reduced {
     pub jacobian: Vec<JacEntry>,
     /// Blocks of rows (indices into `equations`) in solving order, each with the unknowns it
     /// determines (`y` indices; for a state, its derivative).
-    pub blocks: Vec<(Vec<usize>, Vec<usize>)>,
+    pub blocks: Blocks,
 }
 
 impl Reduced {
@@ -236,17 +266,24 @@ pub fn reduce_timed(
         })
     };
     let mut active: Vec<usize> = (0..dae.equations.len()).filter(|&e| !removed[e]).collect();
-    // The removed equations' residuals are never read again: not substituted (at 10^5 masses
-    // that is half the equations and a copy of their trees).
+    // The kept equations' residuals move here, substituted where they mention an eliminated
+    // variable; the removed ones are never read again. At 10^5 masses a substituted copy of
+    // every residual beside its original was tens of MB of fresh memory.
     let mut residual: Vec<Expr> = dae
         .equations
-        .iter()
+        .iter_mut()
         .zip(&removed)
         .map(|(e, &gone)| {
             if gone {
-                sym::num(0.0)
+                return sym::num(0.0);
+            }
+            let mut aliased = false;
+            sym::visit_vars(&e.residual, &mut |k| aliased |= alias[k].is_some());
+            let original = std::mem::replace(&mut e.residual, sym::num(0.0));
+            if aliased {
+                subst(&original)
             } else {
-                subst(&e.residual)
+                original
             }
         })
         .collect();
@@ -553,17 +590,24 @@ pub fn reduce_timed(
 
     // ----- BLT of the index-1 system -----
     let n = y_vars.len();
-    let mut blt_rows: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for j in &jacobian {
-        let (row, col) = (j.row as usize, j.col as usize);
-        let solved_for = if differential[col] {
-            j.dyp.is_some()
-        } else {
-            j.dy.is_some()
-        };
-        if solved_for {
-            blt_rows[row].push(col);
-        }
+    // The entries come row by row: each row's list is the run of its entries.
+    let mut blt_rows = graph::Compressed::with_capacity(n, jacobian.len());
+    let mut entries = jacobian.iter().peekable();
+    for row in 0..n as u32 {
+        blt_rows.push(std::iter::from_fn(|| {
+            while let Some(j) = entries.next_if(|j| j.row == row) {
+                let col = j.col as usize;
+                let solved_for = if differential[col] {
+                    j.dyp.is_some()
+                } else {
+                    j.dy.is_some()
+                };
+                if solved_for {
+                    return Some(col);
+                }
+            }
+            None
+        }));
     }
     let (row_of_col, col_of_row) = graph::max_matching(&blt_rows, n);
     if let Some(r) = col_of_row.iter().position(|c| c.is_none()) {
@@ -572,23 +616,17 @@ pub fn reduce_timed(
             dae.describe_origin(&dae.equations[equations[r]].origin)
         ))]);
     }
-    let succ: Vec<Vec<usize>> = blt_rows
-        .iter()
-        .enumerate()
-        .map(|(r, cols)| {
-            cols.iter()
-                .filter_map(|&c| row_of_col[c])
-                .filter(|&s| s != r)
-                .collect()
-        })
-        .collect();
-    let blocks = graph::tarjan(&succ)
-        .into_iter()
-        .map(|rows| {
-            let cols = rows.iter().filter_map(|&r| col_of_row[r]).collect();
-            (rows, cols)
-        })
-        .collect();
+    let mut succ = graph::Compressed::with_capacity(n, jacobian.len());
+    for r in 0..n {
+        let needs = blt_rows.of(r).iter().filter_map(|&c| row_of_col[c]);
+        succ.push(needs.filter(|&s| s != r));
+    }
+    let rows = graph::tarjan(&succ);
+    let mut cols = graph::Compressed::with_capacity(rows.nodes(), n);
+    for b in 0..rows.nodes() {
+        cols.push(rows.of(b).iter().filter_map(|&r| col_of_row[r]));
+    }
+    let blocks = Blocks { rows, cols };
     lap("· BLT");
 
     Ok(Reduced {
@@ -806,21 +844,21 @@ fn check_structure(
     for (i, &k) in cols.iter().enumerate() {
         col_index[k] = i;
     }
-    let rows: Vec<Vec<usize>> = active
-        .iter()
-        .map(|&e| {
-            let mut c: Vec<usize> = sym::vars_of(&residual[e])
-                .into_iter()
-                .map(|k| col_index[base(k)])
-                .filter(|&c| c != usize::MAX)
-                .collect();
-            c.sort_unstable();
-            c.dedup();
-            c
-        })
-        .collect();
+    let mut rows = graph::Compressed::with_capacity(active.len(), 4 * active.len());
+    let mut mentioned = Vec::new();
+    for &e in active {
+        mentioned.clear();
+        sym::visit_vars(&residual[e], &mut |k| {
+            let c = col_index[base(k)];
+            if c != usize::MAX {
+                mentioned.push(c);
+            }
+        });
+        rows.push(mentioned.iter().copied());
+        rows.sort_last();
+    }
     let (row_of_col, col_of_row) = graph::max_matching(&rows, cols.len());
-    let unmatched_rows: Vec<usize> = (0..rows.len())
+    let unmatched_rows: Vec<usize> = (0..rows.nodes())
         .filter(|&r| col_of_row[r].is_none())
         .collect();
     let unmatched_cols: Vec<usize> = (0..cols.len())
@@ -831,8 +869,8 @@ fn check_structure(
     }
     let mut diags = Vec::new();
     let mut col_rows: Vec<Vec<usize>> = vec![Vec::new(); cols.len()];
-    for (r, cs) in rows.iter().enumerate() {
-        for &c in cs {
+    for r in 0..rows.nodes() {
+        for &c in rows.of(r) {
             col_rows[c].push(r);
         }
     }
@@ -841,7 +879,7 @@ fn check_structure(
     // variables the other way round.
     if !unmatched_rows.is_empty() {
         let (seen_r, seen_c) = alternating_reach(&unmatched_rows, &rows, &row_of_col, cols.len());
-        let eqs: Vec<usize> = (0..rows.len())
+        let eqs: Vec<usize> = (0..rows.nodes())
             .filter(|&r| seen_r[r])
             .map(|r| active[r])
             .collect();
@@ -853,8 +891,8 @@ fn check_structure(
     }
     if !unmatched_cols.is_empty() {
         let (seen_c, seen_r) =
-            alternating_reach(&unmatched_cols, &col_rows, &col_of_row, rows.len());
-        let eqs: Vec<usize> = (0..rows.len())
+            alternating_reach(&unmatched_cols, &col_rows, &col_of_row, rows.nodes());
+        let eqs: Vec<usize> = (0..rows.nodes())
             .filter(|&r| seen_r[r])
             .map(|r| active[r])
             .collect();
@@ -874,20 +912,20 @@ fn check_structure(
 /// From `starts` (one side of a bipartite graph), alternate: a node to its neighbours
 /// (`adjacent`), a neighbour to the node it is matched to (`matched_of`). Returns which nodes of
 /// each side were reached (starts' side, other side).
-fn alternating_reach(
+fn alternating_reach<A: Adjacency + ?Sized>(
     starts: &[usize],
-    adjacent: &[Vec<usize>],
+    adjacent: &A,
     matched_of: &[Option<usize>],
     other_len: usize,
 ) -> (Vec<bool>, Vec<bool>) {
-    let mut seen = vec![false; adjacent.len()];
+    let mut seen = vec![false; adjacent.nodes()];
     let mut seen_other = vec![false; other_len];
     let mut queue: Vec<usize> = starts.to_vec();
     for &s in starts {
         seen[s] = true;
     }
     while let Some(a) = queue.pop() {
-        for &b in &adjacent[a] {
+        for &b in adjacent.of(a) {
             if !seen_other[b] {
                 seen_other[b] = true;
                 if let Some(a2) = matched_of[b] {
