@@ -89,10 +89,10 @@ pub fn max_matching<A: Adjacency + ?Sized>(
     let mut row_of_col: Vec<Option<usize>> = vec![None; ncols];
     let mut col_of_row: Vec<Option<usize>> = vec![None; rows.nodes()];
     // Cheap assignment first: most rows of a network match greedily.
-    for r in 0..rows.nodes() {
+    for (r, col) in col_of_row.iter_mut().enumerate() {
         if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c].is_none()) {
             row_of_col[c] = Some(r);
-            col_of_row[r] = Some(c);
+            *col = Some(c);
         }
     }
     let mut visited = vec![usize::MAX; ncols];
