@@ -55,6 +55,13 @@ impl Compressed {
         self.start.push(self.targets.len());
     }
 
+    /// Appends the next node's list, written by `fill`, sorted and without repeats.
+    pub fn push_sorted_with(&mut self, fill: impl FnOnce(&mut Vec<usize>)) {
+        fill(&mut self.targets);
+        self.start.push(self.targets.len());
+        self.sort_last();
+    }
+
     /// Sorts the last node's list and removes repeats.
     pub fn sort_last(&mut self) {
         let from = self.start[self.start.len() - 2];

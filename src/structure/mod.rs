@@ -287,12 +287,17 @@ pub fn reduce_timed(
             }
         })
         .collect();
-    check_structure(&dae, &alias, &active, &residual, m)?;
+    // The variables of each equation, read once: the structural check, Pantelides and the
+    // Jacobian's size all need them, and walking a large network's trees is cache misses.
+    let mut inc = graph::Compressed::with_capacity(residual.len(), 4 * residual.len());
+    for r in &residual {
+        push_vars(&mut inc, r);
+    }
+    check_structure(&dae, &alias, &active, &inc, m)?;
     lap("· aliases and structural check");
 
     // ----- Pantelides -----
     let n0 = dae.equations.len();
-    let mut inc: Vec<Vec<usize>> = residual.iter().map(sym::vars_of).collect();
     let mut eq_der: Vec<Option<usize>> = vec![None; n0];
     let mut eq_parent: Vec<Option<usize>> = vec![None; n0];
     let mut assign: Vec<Option<usize>> = vec![None; dae.variables.len()];
@@ -337,7 +342,7 @@ pub fn reduce_timed(
                     origin,
                 });
                 let id = dae.equations.len() - 1;
-                inc.push(sym::vars_of(&d));
+                push_vars(&mut inc, &d);
                 residual.push(d);
                 eq_der.push(None);
                 eq_parent.push(Some(l));
@@ -406,7 +411,7 @@ pub fn reduce_timed(
             None => {
                 let mut c: Vec<usize> = rows
                     .iter()
-                    .flat_map(|&r| inc[r].iter().copied())
+                    .flat_map(|&r| inc.of(r).iter().copied())
                     .filter(|&v| {
                         dae.variables[v].der.is_none() && dae.variables[v].der_of.is_some()
                     })
@@ -531,12 +536,12 @@ pub fn reduce_timed(
             y_vars.len()
         ))]);
     }
-    // Reserved at its bound, the occurrences of unknowns in the residuals, so that the list is
-    // written once into memory of about its final size rather than grown and copied.
-    let mut bound = 0;
-    for r in &residuals {
-        sym::visit_vars(r, &mut |_| bound += 1);
-    }
+    // Reserved at its bound, the variables each row mentions (a state chain's row: two), so
+    // that the list is written once into memory of its final size rather than grown and copied.
+    let bound: usize = equations
+        .iter()
+        .map(|&e| if e < inc.nodes() { inc.of(e).len() } else { 2 })
+        .sum();
     let mut jacobian: Vec<JacEntry> = Vec::with_capacity(bound);
     let mut row_entries: Vec<(u32, bool, Partial)> = Vec::new();
     for (row, r) in residuals.iter().enumerate() {
@@ -645,6 +650,11 @@ pub fn reduce_timed(
     })
 }
 
+/// Appends the variables of `e`, sorted and each once, as the next list of `inc`.
+fn push_vars(inc: &mut graph::Compressed, e: &Expr) {
+    inc.push_sorted_with(|out| sym::visit_vars(e, &mut |k| out.push(k)));
+}
+
 fn internal(msg: String) -> Diagnostic {
     Diagnostic::error(Code::StructurallySingular, format!("index reduction failed: {msg}"))
         .help("this is a bondsim bug when the model passes `bondsim check`; please report it with the model")
@@ -666,6 +676,7 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         (s, r)
     }
     let mut removed = Vec::new();
+    let mut merged: Vec<(usize, f64)> = Vec::new();
     for (e, eq) in dae.equations.iter().enumerate() {
         let Some((terms, c0)) = sym::linear_form(&eq.residual) else {
             continue;
@@ -673,19 +684,19 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         if c0 != 0.0 {
             continue;
         }
-        let mut merged: BTreeMap<usize, f64> = BTreeMap::new();
+        // The coefficients per representative, in representative order (a few terms: a
+        // sorted list, summed in the order the terms come).
+        merged.clear();
         for (k, c) in terms {
             let (s, r) = find(&mut parent, k);
-            *merged.entry(r).or_default() += c * s;
+            match merged.binary_search_by_key(&r, |&(v, _)| v) {
+                Ok(i) => merged[i].1 += c * s,
+                Err(i) => merged.insert(i, (r, c * s)),
+            }
         }
-        merged.retain(|_, c| *c != 0.0);
-        if merged.len() != 2 {
+        merged.retain(|&(_, c)| c != 0.0);
+        let [(a, ca), (b, cb)] = merged[..] else {
             continue;
-        }
-        let mut it = merged.into_iter();
-        let ((a, ca), (b, cb)) = match (it.next(), it.next()) {
-            (Some(x), Some(y)) => (x, y),
-            _ => continue,
         };
         if ca.abs() != cb.abs() {
             continue;
@@ -769,6 +780,7 @@ fn eliminate_explicit(
             None => Expr::Var(k),
         })
     }
+    let mut mentioned = Vec::new();
     for (e, eq) in dae.equations.iter().enumerate() {
         if is_removed[e] {
             continue;
@@ -779,10 +791,29 @@ fn eliminate_explicit(
         {
             continue;
         }
-        let res = resolve(&eq.residual, alias, 0);
-        let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
-        sym::visit_vars(&res, &mut |k| *counts.entry(k).or_default() += 1);
-        let candidate = counts.iter().find_map(|(&k, &c)| {
+        // Resolved only when it mentions an eliminated variable (a copy of every residual was
+        // most of this pass at 10^5 masses).
+        let mut aliased = false;
+        mentioned.clear();
+        sym::visit_vars(&eq.residual, &mut |k| {
+            aliased |= alias[k].is_some();
+            mentioned.push(k);
+        });
+        let resolved;
+        let res = if aliased {
+            resolved = resolve(&eq.residual, alias, 0);
+            mentioned.clear();
+            sym::visit_vars(&resolved, &mut |k| mentioned.push(k));
+            &resolved
+        } else {
+            &eq.residual
+        };
+        // Each variable with the number of times it appears, in variable order.
+        mentioned.sort_unstable();
+        let counts = mentioned
+            .chunk_by(|a, b| a == b)
+            .map(|run| (run[0], run.len()));
+        let candidate = counts.into_iter().find_map(|(k, c)| {
             let v = &dae.variables[k];
             let eligible = c == 1
                 && alias[k].is_none()
@@ -792,12 +823,12 @@ fn eliminate_explicit(
             if !eligible {
                 return None;
             }
-            let coef = sym::as_num(&sym::diff(&res, Wrt::Var(k)))?;
+            let coef = sym::as_num(&sym::diff(res, Wrt::Var(k)))?;
             (coef != 0.0 && coef.is_finite()).then_some((k, coef))
         });
         let Some((x, coef)) = candidate else { continue };
         // res = coef*x + rest  =>  x = -rest/coef
-        let rest = sym::map_vars(&res, &mut |k| {
+        let rest = sym::map_vars(res, &mut |k| {
             if k == x {
                 sym::num(0.0)
             } else {
@@ -828,7 +859,7 @@ fn check_structure(
     dae: &Dae,
     alias: &[Option<Expr>],
     active: &[usize],
-    residual: &[Expr],
+    inc: &graph::Compressed,
     m: &Checked,
 ) -> Result<(), Vec<Diagnostic>> {
     let base = |mut k: usize| {
@@ -845,16 +876,13 @@ fn check_structure(
         col_index[k] = i;
     }
     let mut rows = graph::Compressed::with_capacity(active.len(), 4 * active.len());
-    let mut mentioned = Vec::new();
     for &e in active {
-        mentioned.clear();
-        sym::visit_vars(&residual[e], &mut |k| {
-            let c = col_index[base(k)];
-            if c != usize::MAX {
-                mentioned.push(c);
-            }
-        });
-        rows.push(mentioned.iter().copied());
+        rows.push(
+            inc.of(e)
+                .iter()
+                .map(|&k| col_index[base(k)])
+                .filter(|&c| c != usize::MAX),
+        );
         rows.sort_last();
     }
     let (row_of_col, col_of_row) = graph::max_matching(&rows, cols.len());
@@ -1037,7 +1065,7 @@ fn singular_diagnostic(
 /// Returns whether it succeeded, and the colored variables and equations when it did not.
 fn pantelides_augment(
     i: usize,
-    inc: &[Vec<usize>],
+    inc: &graph::Compressed,
     dae: &Dae,
     alias: &[Option<Expr>],
     assign: &mut [Option<usize>],
@@ -1051,7 +1079,11 @@ fn pantelides_augment(
     let mut via: Vec<usize> = Vec::new();
     while let Some(&mut (e, ref mut pos)) = stack.last_mut() {
         if *pos == 0 {
-            if let Some(&v) = inc[e].iter().find(|&&v| highest(v) && assign[v].is_none()) {
+            if let Some(&v) = inc
+                .of(e)
+                .iter()
+                .find(|&&v| highest(v) && assign[v].is_none())
+            {
                 assign[v] = Some(e);
                 for (l, &v) in via.iter().enumerate().rev() {
                     assign[v] = Some(stack[l].0);
@@ -1060,8 +1092,8 @@ fn pantelides_augment(
             }
         }
         let mut next = None;
-        while *pos < inc[e].len() {
-            let v = inc[e][*pos];
+        while *pos < inc.of(e).len() {
+            let v = inc.of(e)[*pos];
             *pos += 1;
             if highest(v) && vseen.insert(v) {
                 next = Some(v);
