@@ -266,9 +266,12 @@ pub fn reduce_timed(
         })
     };
     let mut active: Vec<usize> = (0..dae.equations.len()).filter(|&e| !removed[e]).collect();
-    // The kept equations' residuals move here, substituted where they mention an eliminated
-    // variable; the removed ones are never read again. At 10^5 masses a substituted copy of
-    // every residual beside its original was tens of MB of fresh memory.
+    // Every kept residual is rebuilt, substituted, in equation order, and the originals are
+    // freed only afterwards, so that the copies are laid out in order rather than over the holes
+    // of freed trees: the later passes and the tape compiler walk them many times, and at 10^5
+    // masses ordered trees made the tapes stage 0.39 -> 0.28 s. The removed equations'
+    // residuals are never read again.
+    let mut originals = Vec::with_capacity(active.len());
     let mut residual: Vec<Expr> = dae
         .equations
         .iter_mut()
@@ -277,16 +280,13 @@ pub fn reduce_timed(
             if gone {
                 return sym::num(0.0);
             }
-            let mut aliased = false;
-            sym::visit_vars(&e.residual, &mut |k| aliased |= alias[k].is_some());
             let original = std::mem::replace(&mut e.residual, sym::num(0.0));
-            if aliased {
-                subst(&original)
-            } else {
-                original
-            }
+            let substituted = subst(&original);
+            originals.push(original);
+            substituted
         })
         .collect();
+    drop(originals);
     // The variables of each equation, read once: the structural check, Pantelides and the
     // Jacobian's size all need them, and walking a large network's trees is cache misses.
     let mut inc = graph::Compressed::with_capacity(residual.len(), 4 * residual.len());
