@@ -450,36 +450,42 @@ fn compile_order(
     slot: &dyn Fn(usize) -> Slot,
     assigning_modes: bool,
 ) -> Vec<usize> {
-    fn non_smooth(e: &Expr) -> bool {
+    /// One walk: the smallest `y`/`y'` index read, and whether a non-smooth function appears.
+    fn scan(e: &Expr, slot: &dyn Fn(usize) -> Slot, first: &mut usize, non_smooth: &mut bool) {
         match e {
+            Expr::Var(k) => {
+                if let Slot::Y(i) | Slot::Yp(i) = slot(*k) {
+                    *first = (*first).min(i);
+                }
+            }
             Expr::Call(f, args) => {
-                matches!(
+                *non_smooth |= matches!(
                     f,
                     Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
-                ) || args.iter().any(non_smooth)
+                );
+                args.iter().for_each(|a| scan(a, slot, first, non_smooth));
             }
-            Expr::Neg(a) => non_smooth(a),
-            Expr::Bin(_, a, b) => non_smooth(a) || non_smooth(b),
-            _ => false,
+            Expr::Neg(a) => scan(a, slot, first, non_smooth),
+            Expr::Bin(_, a, b) => {
+                scan(a, slot, first, non_smooth);
+                scan(b, slot, first, non_smooth);
+            }
+            _ => {}
         }
     }
-    let mut order: Vec<usize> = (0..exprs.len()).collect();
-    if assigning_modes && exprs.iter().any(|e| non_smooth(e)) {
-        return order;
-    }
+    let mut any_non_smooth = false;
     let first_unknown: Vec<usize> = exprs
         .iter()
         .map(|e| {
             let mut first = usize::MAX;
-            super::symbolic::visit_vars(e, &mut |k| {
-                if let Slot::Y(i) | Slot::Yp(i) = slot(k) {
-                    first = first.min(i);
-                }
-            });
+            scan(e, slot, &mut first, &mut any_non_smooth);
             first
         })
         .collect();
-    order.sort_by_key(|&i| first_unknown[i]);
+    let mut order: Vec<usize> = (0..exprs.len()).collect();
+    if !(assigning_modes && any_non_smooth) {
+        order.sort_by_key(|&i| first_unknown[i]);
+    }
     order
 }
 
