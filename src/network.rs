@@ -29,7 +29,8 @@ pub struct Network {
 
 impl Network {
     pub fn build(m: &Checked) -> Network {
-        let mut graph = UnGraph::<NodeRef, Branch>::new_undirected();
+        let ports: usize = m.components.iter().map(|c| c.ports.len()).sum();
+        let mut graph = UnGraph::<NodeRef, Branch>::with_capacity(m.nodes.len() + 1, ports);
         for i in 0..m.nodes.len() {
             graph.add_node(NodeRef::Node(i));
         }
@@ -37,14 +38,17 @@ impl Network {
         for (ci, c) in m.components.iter().enumerate() {
             for pc in &c.ports {
                 let name = pc.port;
+                // Port names compared by their suffix, not formatted: a large network has
+                // hundreds of thousands of ports.
+                let is = |d: &str, end: char, suffix: &str| d.strip_prefix(end) == Some(suffix);
                 if let Some(suffix) = name.strip_prefix('n') {
-                    if c.kind.port(&format!("p{suffix}")).is_some() {
+                    if c.kind.ports.iter().any(|d| is(d.name, 'p', suffix)) {
                         continue; // the p end adds this branch
                     }
                 }
                 let partner = name
                     .strip_prefix('p')
-                    .and_then(|s| c.kind.ports.iter().find(|d| d.name == format!("n{s}")));
+                    .and_then(|s| c.kind.ports.iter().find(|d| is(d.name, 'n', s)));
                 let (other, other_port) = match partner {
                     Some(d) => (c.node_of(d.name).unwrap_or(NodeRef::Ground), Some(d.name)),
                     None => (NodeRef::Ground, None),
@@ -95,17 +99,24 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
         let (a, b) = g.edge_endpoints(e).unwrap();
         uf.union(a.index(), b.index());
     }
+    // In the order of their first node; found by their root, so that many floating parts
+    // cost no more than one.
     let mut islands: Vec<Vec<usize>> = Vec::new();
+    let mut island_of_root: std::collections::BTreeMap<usize, usize> = Default::default();
+    let ground_root = uf.find(ground);
     for v in 0..n {
         // A node no component touches is reported once, as unused (W303).
         if g.edges(NodeIndex::new(v)).next().is_none() {
             continue;
         }
-        if uf.find(v) != uf.find(ground) {
-            match islands.iter_mut().find(|isl| uf.find(isl[0]) == uf.find(v)) {
-                Some(isl) => isl.push(v),
-                None => islands.push(vec![v]),
+        let root = uf.find(v);
+        if root != ground_root {
+            let next = islands.len();
+            let i = *island_of_root.entry(root).or_insert(next);
+            if i == next {
+                islands.push(Vec::new());
             }
+            islands[i].push(v);
         }
     }
     for isl in islands {
@@ -250,19 +261,26 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
         }
     }
 
-    // Nodes touched by one port, and declared nodes no port uses.
-    let mut touches: Vec<Vec<String>> = vec![Vec::new(); m.nodes.len()];
+    // Nodes touched by one port, and declared nodes no port uses: per node, how many ports
+    // touch it and the first of them (named only when reported).
+    let mut touches: Vec<(usize, Option<(&str, &str)>)> = vec![(0, None); m.nodes.len()];
     for c in &m.components {
         for pc in &c.ports {
             if let NodeRef::Node(i) = pc.node {
-                touches[i].push(format!("{}.{}", c.name, pc.port));
+                let t = &mut touches[i];
+                t.0 += 1;
+                t.1.get_or_insert((c.name.as_str(), pc.port));
             }
         }
     }
-    for (i, t) in touches.iter().enumerate() {
+    // Looked up only for nodes no port uses (built on the first one).
+    let mut declared: Option<std::collections::BTreeSet<&str>> = None;
+    for (i, &(count, first)) in touches.iter().enumerate() {
         let node = &m.nodes[i];
-        if t.is_empty() {
-            if declared_nodes.contains(&node.name) {
+        if count == 0 {
+            let declared =
+                declared.get_or_insert_with(|| declared_nodes.iter().map(String::as_str).collect());
+            if declared.contains(node.name.as_str()) {
                 report.push(
                     Diagnostic::warning(
                         Code::UnusedNode,
@@ -272,9 +290,9 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
                     .help("remove it from `nodes`, or connect a port to it"),
                 );
             }
-        } else if t.len() == 1 {
+        } else if let (1, Some((comp, port))) = (count, first) {
             report.push(
-                Diagnostic::warning(Code::DanglingNode, format!("node `{}` is connected only to `{}`: an open end", node.name, t[0]))
+                Diagnostic::warning(Code::DanglingNode, format!("node `{}` is connected only to `{comp}.{port}`: an open end", node.name))
                     .at_loc(&node.loc)
                     .help("nothing flows through an open end; connect another port here, or check the node's spelling"),
             );
