@@ -684,16 +684,22 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         if c0 != 0.0 {
             continue;
         }
-        // The coefficients per representative, in representative order (a few terms: a
-        // sorted list, summed in the order the terms come).
+        // The coefficients per representative, in representative order, each summed in the
+        // order its terms come (a stable sort, then runs added up: a node with thousands of
+        // branches costs k log k, not k^2).
         merged.clear();
-        for (k, c) in terms {
+        merged.extend(terms.into_iter().map(|(k, c)| {
             let (s, r) = find(&mut parent, k);
-            match merged.binary_search_by_key(&r, |&(v, _)| v) {
-                Ok(i) => merged[i].1 += c * s,
-                Err(i) => merged.insert(i, (r, c * s)),
+            (r, c * s)
+        }));
+        merged.sort_by_key(|&(r, _)| r);
+        merged.dedup_by(|later, kept| {
+            let same = later.0 == kept.0;
+            if same {
+                kept.1 += later.1;
             }
-        }
+            same
+        });
         merged.retain(|&(_, c)| c != 0.0);
         let [(a, ca), (b, cb)] = merged[..] else {
             continue;
