@@ -19,7 +19,22 @@ fn main() -> std::process::ExitCode {
         }
         default_hook(info);
     }));
-    bondsim_cli::run()
+    // Expression trees are built and walked recursively, and a node with 10^5 branches sums
+    // them in a tree 10^5 deep: more than the main thread's 8 MB of stack. The work runs on a
+    // thread whose stack such trees fit (reserved address space; only what is used is touched),
+    // and so do the worker threads of sweeps.
+    const STACK: usize = 256 << 20;
+    let _ = rayon::ThreadPoolBuilder::new()
+        .stack_size(STACK)
+        .build_global();
+    match std::thread::Builder::new()
+        .stack_size(STACK)
+        .spawn(bondsim_cli::run)
+    {
+        // A panic was reported by the hook; 101 is Rust's exit code for one.
+        Ok(work) => work.join().unwrap_or(std::process::ExitCode::from(101)),
+        Err(_) => bondsim_cli::run(),
+    }
 }
 
 #[path = "cli/mod.rs"]

@@ -321,3 +321,34 @@ fn draw_writes_each_view_and_refuses_a_model_too_big_to_read() {
     assert!(stderr.contains("readable pictures"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A node with 10^5 branches sums their currents in an expression 10^5 deep, more than the
+/// main thread's stack holds for a recursive walk (it aborted with a stack overflow). Physics:
+/// 1 V through 1 ohm into a node with 10^5 resistors of 1 kohm (0.01 ohm together) and 1 mF to
+/// ground settles, after 100 time constants of 9.9 us, to 1/1.01 A.
+#[test]
+fn a_node_with_a_hundred_thousand_branches_runs() {
+    let branches = 100_000;
+    let mut components = vec![
+        r#"{"name":"source","type":"voltage_source","ports":{"p":"hub"},"V":"1 V"}"#.to_string(),
+        r#"{"name":"Rs","type":"resistor","ports":{"p":"hub","n":"star"},"R":"1 ohm"}"#.into(),
+        r#"{"name":"C0","type":"capacitor","ports":{"p":"star"},"C":"1 mF"}"#.into(),
+    ];
+    components.extend((0..branches).map(|i| {
+        format!(r#"{{"name":"R{i}","type":"resistor","ports":{{"p":"star"}},"R":"1000 ohm"}}"#)
+    }));
+    let model = format!(
+        r#"{{"format":"bondsim/1","name":"star","components":[{}],"analyses":[{{"name":"run","type":"transient","stop":"1 ms","step":"1 ms","outputs":["Rs.i"]}}]}}"#,
+        components.join(",")
+    );
+    let dir = std::env::temp_dir().join(format!("bondsim-star-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("star.json");
+    std::fs::write(&path, model).unwrap();
+    let (code, stdout, stderr) = bondsim(&["run", path.to_str().unwrap(), "--json"]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let current = v["outputs"]["Rs.i"]["final"].as_f64().unwrap();
+    assert!((current - 1.0 / 1.01).abs() < 1e-9, "{current}");
+}
