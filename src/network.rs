@@ -14,12 +14,11 @@ use crate::validate::{Checked, NodeRef};
 use petgraph::graph::{NodeIndex, UnGraph};
 use petgraph::unionfind::UnionFind;
 
-/// A branch: a component's connection between two vertices.
+/// A branch: a component's connection between two vertices. Only the component: a large
+/// network has hundreds of thousands, and the checks name ports from the component itself.
 #[derive(Clone, Debug)]
 pub struct Branch {
     pub component: usize,
-    /// Port names at each end; the second is None when the end is the implied frame.
-    pub ports: (&'static str, Option<&'static str>),
 }
 
 pub struct Network {
@@ -49,20 +48,12 @@ impl Network {
                 let partner = name
                     .strip_prefix('p')
                     .and_then(|s| c.kind.ports.iter().find(|d| is(d.name, 'n', s)));
-                let (other, other_port) = match partner {
-                    Some(d) => (c.node_of(d.name).unwrap_or(NodeRef::Ground), Some(d.name)),
-                    None => (NodeRef::Ground, None),
+                let other = match partner {
+                    Some(d) => c.node_of(d.name).unwrap_or(NodeRef::Ground),
+                    None => NodeRef::Ground,
                 };
-                let a = vertex(m, pc.node);
-                let b = vertex(m, other);
-                graph.add_edge(
-                    a,
-                    b,
-                    Branch {
-                        component: ci,
-                        ports: (name, other_port),
-                    },
-                );
+                let (a, b) = (vertex(m, pc.node), vertex(m, other));
+                graph.add_edge(a, b, Branch { component: ci });
             }
         }
         Network { graph }
