@@ -1,5 +1,7 @@
 // Compiling a large network allocates and frees millions of small expression nodes; mimalloc
-// does that about twice as fast as glibc's allocator (benches/README.md).
+// does that about twice as fast as glibc's allocator (benches/README.md). It is built without
+// transparent huge pages (the `no_thp` feature in Cargo.toml): on the VMs measured, faulting in
+// 2 MB pages cost 2 to 4 s of system time in a 10^5-mass compile, against 0.5 s with 4 kB pages.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
