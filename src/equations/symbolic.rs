@@ -178,6 +178,19 @@ pub enum Wrt {
 }
 
 /// The partial derivative of `e` with respect to one variable or to explicit time.
+/// `mul(d, e.clone())` (`mul(e.clone(), d)` when `d_first` is false), copying `e` only when the
+/// product does not fold to a number: differentiating a network's long sums for one unknown
+/// multiplies most operands by a zero derivative, and copying them made that quadratic in depth.
+fn mul_copying(d: Expr, e: &Expr, d_first: bool) -> Expr {
+    // The first two arms of `mul`, which are symmetric in its operands.
+    match (as_num(&d), as_num(e)) {
+        (Some(x), Some(y)) => num(x * y),
+        (Some(x), _) | (_, Some(x)) if x == 0.0 => num(0.0),
+        _ if d_first => mul(d, e.clone()),
+        _ => mul(e.clone(), d),
+    }
+}
+
 pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
     match e {
         Expr::Num { .. } | Expr::Name(_) | Expr::Ref(_) | Expr::Der(_) => num(0.0),
@@ -186,25 +199,40 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
         Expr::Neg(a) => neg(diff(a, wrt)),
         Expr::Bin(op, a, b) => {
             let (da, db) = (diff(a, wrt), diff(b, wrt));
-            let (a, b) = (a.as_ref().clone(), b.as_ref().clone());
             match op {
                 BinOp::Add => add(da, db),
                 BinOp::Sub => sub(da, db),
-                BinOp::Mul => add(mul(da, b.clone()), mul(a, db)),
+                BinOp::Mul => add(mul_copying(da, b, true), mul_copying(db, a, false)),
                 // (a/b)' = a'/b - a*b'/b^2
-                BinOp::Div => sub(div(da, b.clone()), div(mul(a, db), pow(b, num(2.0)))),
-                BinOp::Pow => match as_num(&b) {
-                    Some(c) => mul(mul(num(c), pow(a, num(c - 1.0))), da),
-                    None => {
-                        // (a^b)' = a^b * (b'*log(a) + b*a'/a)
-                        let whole = pow(a.clone(), b.clone());
-                        let inner = add(
-                            mul(db, call(Func::Log, vec![a.clone()])),
-                            div(mul(b, da), a),
-                        );
-                        mul(whole, inner)
+                BinOp::Div => {
+                    let first = match (as_num(&da), as_num(b)) {
+                        (Some(x), Some(y)) if y != 0.0 => num(x / y),
+                        (Some(x), _) if x == 0.0 => num(0.0),
+                        _ => div(da, b.as_ref().clone()),
+                    };
+                    let numerator = mul_copying(db, a, false);
+                    let second = match as_num(&numerator) {
+                        // What `div` folds 0/b^2 to when b is not a number.
+                        Some(x) if x == 0.0 && as_num(b).is_none() => num(0.0),
+                        _ => div(numerator, pow(b.as_ref().clone(), num(2.0))),
+                    };
+                    sub(first, second)
+                }
+                BinOp::Pow => {
+                    let (a, b) = (a.as_ref().clone(), b.as_ref().clone());
+                    match as_num(&b) {
+                        Some(c) => mul(mul(num(c), pow(a, num(c - 1.0))), da),
+                        None => {
+                            // (a^b)' = a^b * (b'*log(a) + b*a'/a)
+                            let whole = pow(a.clone(), b.clone());
+                            let inner = add(
+                                mul(db, call(Func::Log, vec![a.clone()])),
+                                div(mul(b, da), a),
+                            );
+                            mul(whole, inner)
+                        }
                     }
-                },
+                }
             }
         }
         Expr::Call(f, args) => {
@@ -260,6 +288,14 @@ pub fn time_derivative(e: &Expr, der_var: &mut impl FnMut(usize) -> usize) -> Ex
 
 /// `e` as `sum(c_k * x_k) + c0` when it is linear with constant coefficients.
 pub fn linear_form(e: &Expr) -> Option<(Vec<(usize, f64)>, f64)> {
+    let mut terms = Vec::new();
+    let c0 = linear_form_into(e, &mut terms)?;
+    Some((terms, c0))
+}
+
+/// [`linear_form`] into a buffer the caller reuses (`terms` is cleared first): a pass over
+/// every equation of a large network then allocates nothing per equation.
+pub fn linear_form_into(e: &Expr, terms: &mut Vec<(usize, f64)>) -> Option<f64> {
     fn go(e: &Expr, scale: f64, terms: &mut Vec<(usize, f64)>, c0: &mut f64) -> bool {
         match e {
             Expr::Num { value, .. } => {
@@ -285,21 +321,22 @@ pub fn linear_form(e: &Expr) -> Option<(Vec<(usize, f64)>, f64)> {
             _ => false,
         }
     }
-    let mut terms = Vec::new();
+    terms.clear();
     let mut c0 = 0.0;
-    if !go(e, 1.0, &mut terms, &mut c0) {
+    if !go(e, 1.0, terms, &mut c0) {
         return None;
     }
+    // Stable, then each run added up in the order its terms came.
     terms.sort_by_key(|t| t.0);
-    let mut merged: Vec<(usize, f64)> = Vec::new();
-    for (k, c) in terms {
-        match merged.last_mut() {
-            Some(last) if last.0 == k => last.1 += c,
-            _ => merged.push((k, c)),
+    terms.dedup_by(|later, kept| {
+        let same = later.0 == kept.0;
+        if same {
+            kept.1 += later.1;
         }
-    }
-    merged.retain(|t| t.1 != 0.0);
-    Some((merged, c0))
+        same
+    });
+    terms.retain(|t| t.1 != 0.0);
+    Some(c0)
 }
 
 #[cfg(test)]

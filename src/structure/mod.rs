@@ -544,6 +544,7 @@ pub fn reduce_timed(
         .sum();
     let mut jacobian: Vec<JacEntry> = Vec::with_capacity(bound);
     let mut row_entries: Vec<(u32, bool, Partial)> = Vec::new();
+    let mut terms: Vec<(usize, f64)> = Vec::new();
     for (row, r) in residuals.iter().enumerate() {
         let row = row as u32;
         row_entries.clear();
@@ -552,9 +553,9 @@ pub fn reduce_timed(
             Slot::Yp(i) => row_entries.push((i as u32, true, d)),
             Slot::Const(_) => {}
         };
-        match sym::linear_form(r) {
-            Some((terms, _)) => {
-                for (k, c) in terms {
+        match sym::linear_form_into(r, &mut terms) {
+            Some(_) => {
+                for &(k, c) in &terms {
                     push(k, Partial::Const(c));
                 }
             }
@@ -676,9 +677,12 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         (s, r)
     }
     let mut removed = Vec::new();
+    let mut used = vec![false; n];
     let mut merged: Vec<(usize, f64)> = Vec::new();
     for (e, eq) in dae.equations.iter().enumerate() {
-        let Some((terms, c0)) = sym::linear_form(&eq.residual) else {
+        // Marked here, while the tree is in cache (a pass of its own re-read every tree).
+        sym::visit_vars(&eq.residual, &mut |k| used[k] = true);
+        let Some(c0) = sym::linear_form_into(&eq.residual, &mut merged) else {
             continue;
         };
         if c0 != 0.0 {
@@ -687,11 +691,10 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         // The coefficients per representative, in representative order, each summed in the
         // order its terms come (a stable sort, then runs added up: a node with thousands of
         // branches costs k log k, not k^2).
-        merged.clear();
-        merged.extend(terms.into_iter().map(|(k, c)| {
-            let (s, r) = find(&mut parent, k);
-            (r, c * s)
-        }));
+        for term in merged.iter_mut() {
+            let (s, r) = find(&mut parent, term.0);
+            *term = (r, term.1 * s);
+        }
         merged.sort_by_key(|&(r, _)| r);
         merged.dedup_by(|later, kept| {
             let same = later.0 == kept.0;
@@ -722,10 +725,6 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
             parent[dd] = (s, dk);
         }
         removed.push(e);
-    }
-    let mut used = vec![false; n];
-    for eq in &dae.equations {
-        sym::visit_vars(&eq.residual, &mut |k| used[k] = true);
     }
     let alias = (0..n)
         .map(|k| {
