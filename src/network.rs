@@ -6,27 +6,39 @@
 //! reports, in the model's terms: parts with no reference, loops of across sources, cut-sets of
 //! through sources (errors); capacitors between two moving mechanical nodes, nodes touched by one
 //! port, declared nodes no port uses (warnings). It does not look at equations or values.
+//! `build` is the only pass over the components and their ports; `check` reads the graph and
+//! the counts `build` made, and a component again only to name it in a message.
 
-use crate::components::Domain;
+use crate::components::{ComponentKind, Domain};
 use crate::diagnostics::{Code, Diagnostic, Report};
 use crate::model::list;
 use crate::validate::{Checked, NodeRef};
 use petgraph::graph::{NodeIndex, UnGraph};
 use petgraph::unionfind::UnionFind;
 
-/// A branch: a component's connection between two vertices. Only the component: a large
-/// network has hundreds of thousands, and the checks name ports from the component itself.
+/// A branch: a component's connection between two vertices, with the component's kind, so that
+/// the checks read neither the component nor its ports again: at 10^5 masses each pass over the
+/// components was a cache miss per component.
 #[derive(Clone, Debug)]
 pub struct Branch {
     pub component: usize,
+    pub kind: &'static ComponentKind,
 }
 
 pub struct Network {
     /// Vertex `i` is node `i`; the last vertex is ground.
     pub graph: UnGraph<NodeRef, Branch>,
+    /// Per node: how many ports touch it, and the component of the first of them (8 bytes a
+    /// node; the port is found again when a warning names it).
+    ports_on: Vec<(u32, u32)>,
+    /// Per vertex: whether a branch ends on it.
+    has_branch: Vec<bool>,
+    /// Capacitors between two moving mechanical nodes, in component order.
+    moving_capacitors: Vec<(usize, Domain, usize, usize)>,
 }
 
 impl Network {
+    /// One pass over the components and their ports gathers everything [`check`] reads.
     pub fn build(m: &Checked) -> Network {
         let ports: usize = m.components.iter().map(|c| c.ports.len()).sum();
         let mut graph = UnGraph::<NodeRef, Branch>::with_capacity(m.nodes.len() + 1, ports);
@@ -34,8 +46,18 @@ impl Network {
             graph.add_node(NodeRef::Node(i));
         }
         graph.add_node(NodeRef::Ground);
+        let mut ports_on = vec![(0u32, u32::MAX); m.nodes.len()];
+        let mut has_branch = vec![false; m.nodes.len() + 1];
+        let mut moving_capacitors = Vec::new();
         for (ci, c) in m.components.iter().enumerate() {
             for pc in &c.ports {
+                if let NodeRef::Node(i) = pc.node {
+                    let t = &mut ports_on[i];
+                    if t.0 == 0 {
+                        t.1 = ci as u32;
+                    }
+                    t.0 = t.0.saturating_add(1);
+                }
                 let name = pc.port;
                 // Port names compared by their suffix, not formatted: a large network has
                 // hundreds of thousands of ports.
@@ -53,10 +75,36 @@ impl Network {
                     None => NodeRef::Ground,
                 };
                 let (a, b) = (vertex(m, pc.node), vertex(m, other));
-                graph.add_edge(a, b, Branch { component: ci });
+                has_branch[a.index()] = true;
+                has_branch[b.index()] = true;
+                graph.add_edge(
+                    a,
+                    b,
+                    Branch {
+                        component: ci,
+                        kind: c.kind,
+                    },
+                );
+            }
+            if c.kind.type_name == "capacitor" {
+                // The nodes first: a mass's `n` is on ground, and the domain is not looked up.
+                if let (Some(NodeRef::Node(a)), Some(NodeRef::Node(b))) =
+                    (c.node_of("p"), c.node_of("n"))
+                {
+                    if let Some(d @ (Domain::Translational | Domain::Rotational)) =
+                        c.port_domain("p")
+                    {
+                        moving_capacitors.push((ci, d, a, b));
+                    }
+                }
             }
         }
-        Network { graph }
+        Network {
+            graph,
+            ports_on,
+            has_branch,
+            moving_capacitors,
+        }
     }
 
     pub fn ground(&self) -> NodeIndex {
@@ -97,7 +145,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
     let ground_root = uf.find(ground);
     for v in 0..n {
         // A node no component touches is reported once, as unused (W303).
-        if g.edges(NodeIndex::new(v)).next().is_none() {
+        if !net.has_branch[v] {
             continue;
         }
         let root = uf.find(v);
@@ -149,10 +197,10 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
     let mut across_edges: Vec<(usize, usize, usize)> = Vec::new();
     for e in g.edge_indices() {
         let b = &g[e];
-        let c = &m.components[b.component];
-        if !c.kind.is_across_source() {
+        if !b.kind.is_across_source() {
             continue;
         }
+        let c = &m.components[b.component];
         let (x, y) = g.edge_endpoints(e).unwrap();
         let (x, y) = (x.index(), y.index());
         if !across_uf.union(x, y) {
@@ -192,17 +240,17 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
     // Cut-sets of through sources: without them, the source's ends must still be connected.
     let mut rest = UnionFind::<usize>::new(n);
     for e in g.edge_indices() {
-        if !m.components[g[e].component].kind.is_through_source() {
+        if !g[e].kind.is_through_source() {
             let (a, b) = g.edge_endpoints(e).unwrap();
             rest.union(a.index(), b.index());
         }
     }
     for e in g.edge_indices() {
         let b = &g[e];
-        let c = &m.components[b.component];
-        if !c.kind.is_through_source() {
+        if !b.kind.is_through_source() {
             continue;
         }
+        let c = &m.components[b.component];
         let (x, y) = g.edge_endpoints(e).unwrap();
         if !rest.equiv(x.index(), y.index()) {
             let d = c.port_domain("p").unwrap_or(Domain::Electrical);
@@ -229,44 +277,23 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
     }
 
     // Capacitors between two moving mechanical nodes.
-    for c in &m.components {
-        if c.kind.type_name != "capacitor" {
-            continue;
-        }
-        let dom = c.port_domain("p");
-        if let (
-            Some(d @ (Domain::Translational | Domain::Rotational)),
-            Some(NodeRef::Node(a)),
-            Some(NodeRef::Node(b)),
-        ) = (dom, c.node_of("p"), c.node_of("n"))
-        {
-            report.push(
-                Diagnostic::warning(
-                    Code::CapacitorBetweenMovingNodes,
-                    format!("capacitor `{}` sits between two moving {} nodes, `{}` and `{}`", c.name, d.name(), m.nodes[a].name, m.nodes[b].name),
-                )
-                .at_loc(&c.name_loc)
-                .with_note(format!("in the mobility analogy a capacitor is a mass or inertia, and a mass is always referenced to {}", d.reference()))
-                .help("connect its `n` to `ground`, unless you mean this as a pure analog circuit"),
-            );
-        }
+    for &(ci, d, a, b) in &net.moving_capacitors {
+        let c = &m.components[ci];
+        report.push(
+            Diagnostic::warning(
+                Code::CapacitorBetweenMovingNodes,
+                format!("capacitor `{}` sits between two moving {} nodes, `{}` and `{}`", c.name, d.name(), m.nodes[a].name, m.nodes[b].name),
+            )
+            .at_loc(&c.name_loc)
+            .with_note(format!("in the mobility analogy a capacitor is a mass or inertia, and a mass is always referenced to {}", d.reference()))
+            .help("connect its `n` to `ground`, unless you mean this as a pure analog circuit"),
+        );
     }
 
-    // Nodes touched by one port, and declared nodes no port uses: per node, how many ports
-    // touch it and the first of them (named only when reported).
-    let mut touches: Vec<(usize, Option<(&str, &str)>)> = vec![(0, None); m.nodes.len()];
-    for c in &m.components {
-        for pc in &c.ports {
-            if let NodeRef::Node(i) = pc.node {
-                let t = &mut touches[i];
-                t.0 += 1;
-                t.1.get_or_insert((c.name.as_str(), pc.port));
-            }
-        }
-    }
-    // Looked up only for nodes no port uses (built on the first one).
+    // Nodes touched by one port, and declared nodes no port uses, from the counts `build` made
+    // (names looked up only when reported). `declared` is built on the first node no port uses.
     let mut declared: Option<std::collections::BTreeSet<&str>> = None;
-    for (i, &(count, first)) in touches.iter().enumerate() {
+    for (i, &(count, first)) in net.ports_on.iter().enumerate() {
         let node = &m.nodes[i];
         if count == 0 {
             let declared =
@@ -281,7 +308,11 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
                     .help("remove it from `nodes`, or connect a port to it"),
                 );
             }
-        } else if let (1, Some((comp, port))) = (count, first) {
+        } else if count == 1 {
+            let c = &m.components[first as usize];
+            let on_node = |pc: &&crate::validate::PortConn| pc.node == NodeRef::Node(i);
+            let port = c.ports.iter().find(on_node).map_or("?", |pc| pc.port);
+            let comp = &c.name;
             report.push(
                 Diagnostic::warning(Code::DanglingNode, format!("node `{}` is connected only to `{comp}.{port}`: an open end", node.name))
                     .at_loc(&node.loc)
