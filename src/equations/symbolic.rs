@@ -122,6 +122,57 @@ fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
     }
 }
 
+/// Whether rebuilding `e` with the simplifying constructors ([`map_vars`] with every variable
+/// kept) gives `e` back unchanged. Each arm states when its constructor returns
+/// its operands as they are. It walks the tree without allocating, so that a replacement that is
+/// already resolved is not rebuilt to find that out.
+pub fn is_simplified(e: &Expr) -> bool {
+    let zero = |x: Option<f64>| x.is_some_and(|v| v == 0.0);
+    let is = |x: Option<f64>, c: f64| x.is_some_and(|v| v == c);
+    let is_neg = |e: &Expr| matches!(e, Expr::Neg(_));
+    match e {
+        Expr::Neg(a) => !matches!(**a, Expr::Num { .. } | Expr::Neg(_)) && is_simplified(a),
+        Expr::Bin(op, a, b) => {
+            let (x, y) = (as_num(a), as_num(b));
+            let both = x.is_some() && y.is_some();
+            // When the constructor returns something else than `Bin(op, a, b)`.
+            let changes = match op {
+                BinOp::Add | BinOp::Sub => both || zero(x) || zero(y) || is_neg(b),
+                BinOp::Mul => {
+                    both || zero(x)
+                        || zero(y)
+                        || is(x, 1.0)
+                        || is(x, -1.0)
+                        || is_neg(a)
+                        || is_neg(b)
+                        // numbers go first, and fold into a product that starts with one
+                        || y.is_some()
+                        || (x.is_some()
+                            && matches!(&**b, Expr::Bin(BinOp::Mul, p, _) if as_num(p).is_some()))
+                }
+                BinOp::Div => {
+                    (x.is_some() && y.is_some_and(|v| v != 0.0))
+                        || zero(x)
+                        || is(y, 1.0)
+                        || is(y, -1.0)
+                        || is_neg(a)
+                }
+                BinOp::Pow => both || is(y, 1.0) || is(y, 0.0),
+            };
+            !changes && is_simplified(a) && is_simplified(b)
+        }
+        Expr::Call(f, args) => {
+            let folds = args.iter().all(|a| as_num(a).is_some()) && {
+                let a = args.first().and_then(as_num).unwrap_or(0.0);
+                let b = args.get(1).and_then(as_num).unwrap_or(0.0);
+                f.apply(a, b).is_finite()
+            };
+            !folds && args.iter().all(is_simplified)
+        }
+        _ => true,
+    }
+}
+
 /// Rebuilds a tree bottom-up with the simplifying constructors.
 pub fn simplify(e: &Expr) -> Expr {
     match e {
@@ -421,5 +472,50 @@ mod tests {
         assert_eq!(terms, vec![(0, 1.0), (1, -1.0)]);
         assert_eq!(c0, 1.5);
         assert!(linear_form(&vars("x*y")).is_none());
+    }
+
+    fn any_expr() -> impl proptest::strategy::Strategy<Value = Expr> {
+        use proptest::prelude::*;
+        // Numbers the constructors treat specially, and a few they do not.
+        let leaf = prop_oneof![
+            prop::sample::select(vec![0.0, -0.0, 1.0, -1.0, 2.0, 0.5, -3.0, f64::INFINITY])
+                .prop_map(num),
+            (0usize..3).prop_map(Expr::Var),
+            Just(Expr::Time),
+        ];
+        leaf.prop_recursive(5, 64, 2, |inner| {
+            let op = prop::sample::select(vec![
+                BinOp::Add,
+                BinOp::Sub,
+                BinOp::Mul,
+                BinOp::Div,
+                BinOp::Pow,
+            ]);
+            let func = prop::sample::select(vec![Func::Sin, Func::Log, Func::Sqrt, Func::Max]);
+            prop_oneof![
+                inner.clone().prop_map(|a| Expr::Neg(Box::new(a))),
+                (op, inner.clone(), inner.clone()).prop_map(|(op, a, b)| Expr::Bin(
+                    op,
+                    Box::new(a),
+                    Box::new(b)
+                )),
+                (func, proptest::collection::vec(inner, 1..3))
+                    .prop_map(|(f, args)| Expr::Call(f, args)),
+            ]
+        })
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 4000, ..Default::default() })]
+        // Raw trees (most not simplified) and their simplified forms: `is_simplified` says
+        // exactly whether a rebuild changes the tree.
+        #[test]
+        fn is_simplified_says_whether_a_rebuild_changes_the_tree(e in any_expr()) {
+            for e in [simplify(&e), e] {
+                let rebuilt = map_vars(&e, &mut Expr::Var);
+                let same = format!("{rebuilt:?}") == format!("{e:?}");
+                proptest::prop_assert_eq!(is_simplified(&e), same, "{:?}", e);
+            }
+        }
     }
 }

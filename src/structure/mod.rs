@@ -269,8 +269,10 @@ pub fn reduce_timed(
     // Every kept residual is rebuilt, substituted, in equation order, and the originals are
     // freed only afterwards, so that the copies are laid out in order rather than over the holes
     // of freed trees: the later passes and the tape compiler walk them many times, and at 10^5
-    // masses ordered trees made the tapes stage 0.39 -> 0.28 s. The removed equations'
-    // residuals are never read again.
+    // masses ordered trees made the tapes stage 0.39 -> 0.28 s (keeping the residuals that need
+    // no substitution where they were, and rebuilding only the others, made the Jacobian pass
+    // 40 -> 74 ms and the tapes 225 -> 295 ms on the ladder). The removed equations' residuals
+    // are never read again.
     let mut originals = Vec::with_capacity(active.len());
     let mut residual: Vec<Expr> = dae
         .equations
@@ -304,11 +306,17 @@ pub fn reduce_timed(
     let mut differentiated = Vec::new();
     let originals = active.clone();
     let limit = 4 * dae.variables.len() + 8;
+    // Whether each variable is the highest derivative in use (no derivative, not an alias),
+    // kept next to `assign` and updated where a derivative is made: read per incidence, the
+    // variables themselves were a cache miss each at 10^5 masses.
+    let mut highest: Vec<bool> = (0..dae.variables.len())
+        .map(|v| dae.variables[v].der.is_none() && alias.get(v).is_none_or(|a| a.is_none()))
+        .collect();
     for &k in &originals {
         let mut i = k;
         let mut rounds = 0;
         loop {
-            let (ok, vcol, ecol) = pantelides_augment(i, &inc, &dae, &alias, &mut assign);
+            let (ok, vcol, ecol) = pantelides_augment(i, &inc, &highest, &mut assign);
             if ok {
                 break;
             }
@@ -324,6 +332,8 @@ pub fn reduce_timed(
                 if assign.len() <= d {
                     assign.resize(d + 1, None);
                 }
+                highest[j] = false;
+                highest.resize(dae.variables.len(), true);
             }
             for &l in &ecol {
                 let mut new_var = |v: usize| {
@@ -331,6 +341,8 @@ pub fn reduce_timed(
                     if assign.len() <= d {
                         assign.resize(d + 1, None);
                     }
+                    highest[v] = false;
+                    highest.resize(dae.variables.len(), true);
                     d
                 };
                 let d = sym::time_derivative(&residual[l], &mut new_var);
@@ -773,18 +785,39 @@ fn eliminate_explicit(
         is_removed[e] = true;
     }
     // Replacements may mention variables eliminated later; `resolve` follows them (memoized by
-    // writing the resolved form back).
+    // writing the resolved form back). A replacement already resolved (no replaced variable in
+    // it, and in the constructors' form) would be rebuilt unchanged: it is copied as it is.
     fn resolve(e: &Expr, alias: &mut [Option<Expr>], depth: usize) -> Expr {
-        sym::map_vars(e, &mut |k| match alias[k].clone() {
-            Some(a) if depth < 64 => {
-                let r = resolve(&a, alias, depth + 1);
-                alias[k] = Some(r.clone());
-                r
+        sym::map_vars(e, &mut |k| {
+            let Some(a) = &alias[k] else {
+                return Expr::Var(k);
+            };
+            if depth >= 64 || is_resolved(a, alias) {
+                return a.clone();
             }
-            Some(a) => a,
-            None => Expr::Var(k),
+            let a = a.clone();
+            let r = resolve(&a, alias, depth + 1);
+            alias[k] = Some(r.clone());
+            r
         })
     }
+    fn is_resolved(e: &Expr, alias: &[Option<Expr>]) -> bool {
+        let mut clean = true;
+        sym::visit_vars(e, &mut |k| clean &= alias[k].is_none());
+        clean && sym::is_simplified(e)
+    }
+    // Per variable, read once in order rather than per mention: whether it may be defined by an
+    // equation (a component's algebraic unknown), and whether it has a replacement yet (kept
+    // with `alias`). At 10^5 masses, looking these up in the variables and the replacements
+    // themselves was a cache miss per mention.
+    let definable: Vec<bool> = dae
+        .variables
+        .iter()
+        .map(|v| {
+            v.der.is_none() && v.der_of.is_none() && matches!(v.origin, VarOrigin::Component { .. })
+        })
+        .collect();
+    let mut has_alias: Vec<bool> = alias.iter().map(Option::is_some).collect();
     let mut mentioned = Vec::new();
     for (e, eq) in dae.equations.iter().enumerate() {
         if is_removed[e] {
@@ -801,7 +834,7 @@ fn eliminate_explicit(
         let mut aliased = false;
         mentioned.clear();
         sym::visit_vars(&eq.residual, &mut |k| {
-            aliased |= alias[k].is_some();
+            aliased |= has_alias[k];
             mentioned.push(k);
         });
         let resolved;
@@ -819,12 +852,7 @@ fn eliminate_explicit(
             .chunk_by(|a, b| a == b)
             .map(|run| (run[0], run.len()));
         let candidate = counts.into_iter().find_map(|(k, c)| {
-            let v = &dae.variables[k];
-            let eligible = c == 1
-                && alias[k].is_none()
-                && v.der.is_none()
-                && v.der_of.is_none()
-                && matches!(v.origin, VarOrigin::Component { .. });
+            let eligible = c == 1 && !has_alias[k] && definable[k];
             if !eligible {
                 return None;
             }
@@ -845,15 +873,20 @@ fn eliminate_explicit(
             continue;
         }
         alias[x] = Some(replacement);
+        has_alias[x] = true;
         is_removed[e] = true;
         removed.push(e);
     }
     // Every replacement in terms of the remaining variables only.
     for k in 0..alias.len() {
-        if let Some(a) = alias[k].clone() {
-            let r = resolve(&a, alias, 0);
-            alias[k] = Some(sym::simplify(&r));
-        }
+        let Some(a) = &alias[k] else { continue };
+        let simplified = if is_resolved(a, alias) {
+            sym::simplify(a)
+        } else {
+            let a = a.clone();
+            sym::simplify(&resolve(&a, alias, 0))
+        };
+        alias[k] = Some(simplified);
     }
     removed.sort_unstable();
 }
@@ -880,12 +913,23 @@ fn check_structure(
     for (i, &k) in cols.iter().enumerate() {
         col_index[k] = i;
     }
+    // Each variable's column is that of the variable it is a derivative of, at any depth: found
+    // once per variable, in order (per incidence, the walk was a cache miss each at 10^5
+    // masses). A derivative usually comes after its variable, whose column is then known.
+    let mut base_col = vec![usize::MAX; dae.variables.len()];
+    for k in 0..dae.variables.len() {
+        base_col[k] = match dae.variables[k].der_of {
+            None => col_index[k],
+            Some(p) if p < k => base_col[p],
+            Some(_) => col_index[base(k)],
+        };
+    }
     let mut rows = graph::Compressed::with_capacity(active.len(), 4 * active.len());
     for &e in active {
         rows.push(
             inc.of(e)
                 .iter()
-                .map(|&k| col_index[base(k)])
+                .map(|&k| base_col[k])
                 .filter(|&c| c != usize::MAX),
         );
         rows.sort_last();
@@ -1071,12 +1115,20 @@ fn singular_diagnostic(
 fn pantelides_augment(
     i: usize,
     inc: &graph::Compressed,
-    dae: &Dae,
-    alias: &[Option<Expr>],
+    highest: &[bool],
     assign: &mut [Option<usize>],
 ) -> (bool, Vec<usize>, Vec<usize>) {
-    let highest =
-        |v: usize| dae.variables[v].der.is_none() && alias.get(v).is_none_or(|a| a.is_none());
+    let highest = |v: usize| highest[v];
+    // Most equations of a network find a free variable of their own at once: that first step
+    // of the search below, before anything is allocated for it.
+    if let Some(&v) = inc
+        .of(i)
+        .iter()
+        .find(|&&v| highest(v) && assign[v].is_none())
+    {
+        assign[v] = Some(i);
+        return (true, Vec::new(), Vec::new());
+    }
     let mut vcol: Vec<usize> = Vec::new();
     let mut ecol: Vec<usize> = vec![i];
     let mut vseen = std::collections::BTreeSet::new();
