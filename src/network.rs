@@ -6,8 +6,8 @@
 //! reports, in the model's terms: parts with no reference, loops of across sources, cut-sets of
 //! through sources (errors); capacitors between two moving mechanical nodes, nodes touched by one
 //! port, declared nodes no port uses (warnings). It does not look at equations or values.
-//! `build` is the only pass over the components and their ports; `check` reads the graph and
-//! the counts `build` made, and a component again only to name it in a message.
+//! `build` reads the netlist that validation gathered, not the components; `check` reads the
+//! graph and the counts `build` made, and a component only to name it in a message.
 
 use crate::components::{ComponentKind, Domain};
 use crate::diagnostics::{Code, Diagnostic, Report};
@@ -38,10 +38,12 @@ pub struct Network {
 }
 
 impl Network {
-    /// One pass over the components and their ports gathers everything [`check`] reads.
+    /// One pass over the netlist ([`Checked::netlist`]) gathers everything [`check`] reads; the
+    /// components themselves are not read (except a capacitor's domain, when both its ends are
+    /// on nodes).
     pub fn build(m: &Checked) -> Network {
-        let ports: usize = m.components.iter().map(|c| c.ports.len()).sum();
-        let mut graph = UnGraph::<NodeRef, Branch>::with_capacity(m.nodes.len() + 1, ports);
+        let mut graph =
+            UnGraph::<NodeRef, Branch>::with_capacity(m.nodes.len() + 1, m.netlist.len());
         for i in 0..m.nodes.len() {
             graph.add_node(NodeRef::Node(i));
         }
@@ -49,32 +51,34 @@ impl Network {
         let mut ports_on = vec![(0u32, u32::MAX); m.nodes.len()];
         let mut has_branch = vec![false; m.nodes.len() + 1];
         let mut moving_capacitors = Vec::new();
-        for (ci, c) in m.components.iter().enumerate() {
-            for pc in &c.ports {
-                if let NodeRef::Node(i) = pc.node {
+        for ends in m.netlist.chunk_by(|a, b| a.component == b.component) {
+            let (ci, kind) = (ends[0].component as usize, ends[0].kind);
+            let node_of = |port: &str| ends.iter().find(|e| e.port == port).map(|e| e.node);
+            for end in ends {
+                if let NodeRef::Node(i) = end.node {
                     let t = &mut ports_on[i];
                     if t.0 == 0 {
-                        t.1 = ci as u32;
+                        t.1 = end.component;
                     }
                     t.0 = t.0.saturating_add(1);
                 }
-                let name = pc.port;
+                let name = end.port;
                 // Port names compared by their suffix, not formatted: a large network has
                 // hundreds of thousands of ports.
                 let is = |d: &str, end: char, suffix: &str| d.strip_prefix(end) == Some(suffix);
                 if let Some(suffix) = name.strip_prefix('n') {
-                    if c.kind.ports.iter().any(|d| is(d.name, 'p', suffix)) {
+                    if kind.ports.iter().any(|d| is(d.name, 'p', suffix)) {
                         continue; // the p end adds this branch
                     }
                 }
                 let partner = name
                     .strip_prefix('p')
-                    .and_then(|s| c.kind.ports.iter().find(|d| is(d.name, 'n', s)));
+                    .and_then(|s| kind.ports.iter().find(|d| is(d.name, 'n', s)));
                 let other = match partner {
-                    Some(d) => c.node_of(d.name).unwrap_or(NodeRef::Ground),
+                    Some(d) => node_of(d.name).unwrap_or(NodeRef::Ground),
                     None => NodeRef::Ground,
                 };
-                let (a, b) = (vertex(m, pc.node), vertex(m, other));
+                let (a, b) = (vertex(m, end.node), vertex(m, other));
                 has_branch[a.index()] = true;
                 has_branch[b.index()] = true;
                 graph.add_edge(
@@ -82,17 +86,17 @@ impl Network {
                     b,
                     Branch {
                         component: ci,
-                        kind: c.kind,
+                        kind,
                     },
                 );
             }
-            if c.kind.type_name == "capacitor" {
+            if kind.type_name == "capacitor" {
                 // The nodes first: a mass's `n` is on ground, and the domain is not looked up.
                 if let (Some(NodeRef::Node(a)), Some(NodeRef::Node(b))) =
-                    (c.node_of("p"), c.node_of("n"))
+                    (node_of("p"), node_of("n"))
                 {
                     if let Some(d @ (Domain::Translational | Domain::Rotational)) =
-                        c.port_domain("p")
+                        m.components[ci].port_domain("p")
                     {
                         moving_capacitors.push((ci, d, a, b));
                     }

@@ -65,6 +65,19 @@ pub struct PortConn {
     pub loc: Option<Location>,
 }
 
+/// One port's connection, as the network stage reads it. `Checked::netlist` holds every
+/// component's ports, in component order and, within a component, in the order of its `ports`:
+/// a large network's components are hundreds of bytes each with their locations and
+/// parameters, and the network checks need only this (48 bytes a port). Gathered while each
+/// component is being checked, so that no pass over the components is needed for it.
+#[derive(Clone, Copy, Debug)]
+pub struct PortEnd {
+    pub component: u32,
+    pub kind: &'static ComponentKind,
+    pub port: &'static str,
+    pub node: NodeRef,
+}
+
 /// A checked parameter value.
 #[derive(Clone, Debug)]
 pub enum PValue {
@@ -292,6 +305,8 @@ pub struct Checked {
     pub parameters: Vec<ParamValue>,
     pub nodes: Vec<Node>,
     pub components: Vec<Component>,
+    /// Every component's ports, flattened ([`PortEnd`]).
+    pub netlist: Vec<PortEnd>,
     pub analyses: Vec<Analysis>,
     pub variants: Vec<String>,
     /// The variant this model was built for (None: the base model).
@@ -398,7 +413,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     let (nodes, node_index) = v.declared_nodes(m);
     let mut comps = v.components(m, &node_index);
     let nodes = v.infer_domains(m, nodes, &mut comps);
-    let components = v.component_params(comps, &nodes);
+    let (components, netlist) = v.component_params(comps, &nodes);
     let analyses = v.analyses(m, &components);
     let layout_order = v.layout_order(m, &nodes);
     let checked = Checked {
@@ -411,6 +426,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
         parameters,
         nodes,
         components,
+        netlist,
         analyses,
         variants: m.variants.iter().map(|v| v.name.value.clone()).collect(),
         variant: variant.map(str::to_string),
@@ -1102,9 +1118,10 @@ impl Validator<'_> {
         &mut self,
         comps: (Vec<Pending>, Vec<RawNode>),
         nodes: &[Node],
-    ) -> Vec<Component> {
+    ) -> (Vec<Component>, Vec<PortEnd>) {
         let _ = nodes;
         let mut out = Vec::with_capacity(comps.0.len());
+        let mut netlist = Vec::with_capacity(comps.0.iter().map(|c| c.ports.len()).sum());
         for c in comps.0 {
             let cname = c.decl.name.value.clone();
             let kind = c.kind;
@@ -1255,6 +1272,13 @@ impl Validator<'_> {
                     },
                 }
             }
+            let component = out.len() as u32;
+            netlist.extend(c.ports.iter().map(|pc| PortEnd {
+                component,
+                kind,
+                port: pc.port,
+                node: pc.node,
+            }));
             out.push(Component {
                 name: cname,
                 kind,
@@ -1294,7 +1318,7 @@ impl Validator<'_> {
                 }
             }
         }
-        out
+        (out, netlist)
     }
 
     fn component_param(
