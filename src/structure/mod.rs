@@ -273,28 +273,28 @@ pub fn reduce_timed(
     // no substitution where they were, and rebuilding only the others, made the Jacobian pass
     // 40 -> 74 ms and the tapes 225 -> 295 ms on the ladder). The removed equations' residuals
     // are never read again.
+    //
+    // The variables of each equation are read once, from the copy just made while it is in
+    // cache: the structural check, Pantelides and the Jacobian's size all need them.
     let mut originals = Vec::with_capacity(active.len());
+    let mut inc = graph::Compressed::with_capacity(dae.equations.len(), 4 * dae.equations.len());
     let mut residual: Vec<Expr> = dae
         .equations
         .iter_mut()
         .zip(&removed)
         .map(|(e, &gone)| {
             if gone {
+                inc.push([]);
                 return sym::num(0.0);
             }
             let original = std::mem::replace(&mut e.residual, sym::num(0.0));
             let substituted = subst(&original);
             originals.push(original);
+            push_vars(&mut inc, &substituted);
             substituted
         })
         .collect();
     drop(originals);
-    // The variables of each equation, read once: the structural check, Pantelides and the
-    // Jacobian's size all need them, and walking a large network's trees is cache misses.
-    let mut inc = graph::Compressed::with_capacity(residual.len(), 4 * residual.len());
-    for r in &residual {
-        push_vars(&mut inc, r);
-    }
     check_structure(&dae, &alias, &active, &inc, m)?;
     lap("· aliases and structural check");
 
