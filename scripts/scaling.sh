@@ -7,6 +7,7 @@
 #   runs make enough repeats affordable at 10^5;
 # - integration, steps and peak RSS over RUNS full runs (default 3; one at 10^5 and above
 #   unless RUNS is set).
+# Then, per model, each stage's growth over two decades of N against N log N.
 # (ngspice at equal accuracy: scripts/vs_ngspice.py.)
 # Usage: [RUNS=n] [COMPILE_RUNS=n] scripts/scaling.sh [sizes...]   (default: 100 1000 10000 100000)
 set -e
@@ -46,7 +47,31 @@ for kind in chain ladder; do
       file == 2 && /ms  integrate/ {keep("i", $1)}
       file == 2 && /unknowns after reduction/ {u=$1; gsub(/\(/, "", u)}
       file == 2 && /Maximum resident/ {if ($6 > rss) rss = $6}
-      END { printf "| %s | %s | %s | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s | %.0f MB | %s |\n", kind, n, u, m["r"], m["v"], m["w"], m["e"], m["s"], m["t"], m["i"], steps, rss/1024, runs }' "$DIR/short.txt" "$DIR/full.txt"
+      END { printf "| %s | %s | %s | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s ms | %s | %.0f MB | %s |\n", kind, n, u, m["r"], m["v"], m["w"], m["e"], m["s"], m["t"], m["i"], steps, rss/1024, runs }' "$DIR/short.txt" "$DIR/full.txt" | tee -a "$DIR/rows.md"
   done
 done
+# The issue's scaling target: no stage may grow faster than N log N over two decades (10^3 to
+# 10^5), i.e. by more than (100 N log 100N) / (N log N); printed for every N whose 100 N ran.
+awk -F'|' '
+  { gsub(/ /, "", $2); gsub(/ /, "", $3); kind = $2; n = $3 + 0
+    if (!(kind in seen)) { seen[kind] = 1; kinds[++nk] = kind }
+    sizes[kind, ++ns[kind]] = n
+    for (c = 5; c <= 11; c++) { v = $c; gsub(/[ a-z]/, "", v); t[kind, n, c] = v + 0 } }
+  END {
+    split("read validate network equations structure tapes+setup integrate", name, " ")
+    for (k = 1; k <= nk; k++) {
+      kind = kinds[k]
+      for (s = 1; s <= ns[kind]; s++) {
+        a = sizes[kind, s]; b = 100 * a
+        if (a < 2 || !((kind, b, 5) in t)) continue
+        bound = (b * log(b)) / (a * log(a))
+        line = sprintf("%s, %d -> %d (N log N allows %.0fx):", kind, a, b, bound)
+        for (c = 5; c <= 11; c++) {
+          r = t[kind, a, c] > 0 ? t[kind, b, c] / t[kind, a, c] : 0
+          line = line sprintf(" %s %.0fx%s", name[c - 4], r, r > bound ? " (over)" : "")
+        }
+        print ""; print line
+      }
+    }
+  }' "$DIR/rows.md"
 rm -rf "$DIR"
