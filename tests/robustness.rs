@@ -2,9 +2,15 @@
 
 use proptest::prelude::*;
 
+/// The shipped models and the golden bad ones. The random mutations below index this list, so
+/// their saved regression seeds depend on it staying the same.
 fn model_texts() -> Vec<String> {
+    texts_in(&["models", "tests/bad"])
+}
+
+fn texts_in(dirs: &[&str]) -> Vec<String> {
     let mut out = Vec::new();
-    for dir in ["models", "tests/bad"] {
+    for dir in dirs {
         let mut paths: Vec<_> = std::fs::read_dir(dir)
             .unwrap()
             .map(|e| e.unwrap().path())
@@ -107,6 +113,49 @@ proptest! {
     fn random_expressions_never_panic(s in "[-+*/^() 0-9.eamsVNkgHzpi,tqu_]{0,40}") {
         let _ = bondsim::expr::parse(&s).map(|e| e.eval(&mut |_| Some(1.0)));
     }
+}
+
+/// The edits a user makes while rewiring, tried exhaustively on every shipped model rather than
+/// left to chance: each port moved to a node of its own (an open end), and each component
+/// removed. Whatever still compiles is drawn in every view. The random mutations above found a
+/// panic of this kind (a port moved off `rotor`) only once in many CI runs.
+#[test]
+fn every_single_rewiring_and_removal_is_drawn_or_refused() {
+    let mut drawn = 0;
+    for text in texts_in(&["models", "models/clipper", "tests/bad"]) {
+        let Ok(serde_json::Value::Object(model)) = serde_json::from_str(&text) else {
+            continue;
+        };
+        let Some(serde_json::Value::Array(components)) = model.get("components") else {
+            continue;
+        };
+        let mut variants = Vec::new();
+        for (i, c) in components.iter().enumerate() {
+            let mut without = model.clone();
+            without["components"].as_array_mut().unwrap().remove(i);
+            variants.push(without);
+            let ports = c.get("ports").and_then(|p| p.as_object());
+            // Drawings order nodes by name, so the open end is named to sort first and last.
+            for port in ports.into_iter().flat_map(|p| p.keys()) {
+                for node in ["aaa_open_end", "zzz_open_end"] {
+                    let mut moved = model.clone();
+                    moved["components"][i]["ports"][port] = node.into();
+                    variants.push(moved);
+                }
+            }
+        }
+        for v in variants {
+            let edited = serde_json::to_string_pretty(&v).unwrap();
+            let _ = bondsim::check_source(&edited);
+            if let Some(p) = bondsim::compile_source(&edited, None, &[]).prepared {
+                draw_every_view(&p);
+                drawn += 1;
+            }
+        }
+    }
+    // Most single edits leave a model that still compiles (an open end is a warning); if none
+    // did, the edits would test nothing.
+    assert!(drawn > 100, "only {drawn} edited models compiled");
 }
 
 fn draw_every_view(p: &bondsim::analysis::Prepared) {

@@ -1038,7 +1038,9 @@ fn mechanical_two_port(
 /// A dashed box around the elements of one component, where they sit side by side (a motor's
 /// winding, gyrator and rotor).
 fn group_boxes(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
-    let mut by_component: Vec<(usize, Vec<usize>)> = Vec::new();
+    // (component, its slots, the element its first slot draws): the label names the component
+    // through an element, since slot and element indices differ once a chain has rungs.
+    let mut by_component: Vec<(usize, Vec<usize>, usize)> = Vec::new();
     for (i, s) in slots.iter().enumerate() {
         let e = match s.kind {
             Kind::Shunt { e, .. }
@@ -1048,12 +1050,12 @@ fn group_boxes(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
             _ => continue,
         };
         let c = scene.elems[e].component;
-        match by_component.iter_mut().find(|(k, _)| *k == c) {
-            Some((_, v)) => v.push(i),
-            None => by_component.push((c, vec![i])),
+        match by_component.iter_mut().find(|(k, _, _)| *k == c) {
+            Some((_, v, _)) => v.push(i),
+            None => by_component.push((c, vec![i], e)),
         }
     }
-    for (c, idx) in by_component {
+    for (c, idx, first_elem) in by_component {
         let count = scene.elems.iter().filter(|e| e.component == c).count();
         if idx.len() < 2 || idx.len() != count {
             continue;
@@ -1074,7 +1076,7 @@ fn group_boxes(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
             -44.0
         };
         svg.rect((x0, top), x1 - x0, BOTTOM + 54.0 - top, "none", "4 3");
-        let name = scene.elems[idx[0]].name.split(' ').next().unwrap_or("");
+        let name = scene.elems[first_elem].name.split(' ').next().unwrap_or("");
         svg.text_styled(
             (x0 + 4.0, BOTTOM + 48.0),
             name,
