@@ -3,7 +3,7 @@
 
 CARGO ?= cargo
 
-.PHONY: deps demo test build docs figures
+.PHONY: deps demo test explore build docs figures
 
 deps:
 	@scripts/deps.sh
@@ -16,9 +16,16 @@ build: deps
 demo: build
 	./target/release/bondsim run models/clipper/ch5.json --analysis at_f
 
-# Release build: the solver reference runs are slow unoptimised.
+# Release build: the solver reference runs are slow unoptimised. The property tests' seed is
+# fixed so that every run, and CI, tries the same cases: a red suite always means a change.
 test: deps
-	$(CARGO) test --release --locked
+	PROPTEST_RNG_SEED=$${PROPTEST_RNG_SEED:-20261213} $(CARGO) test --release --locked
+
+# The property tests with fresh random seeds and 100 times the cases, to find new failures; a
+# failure's seed is saved in a *.proptest-regressions file, to commit with the fix.
+explore: deps
+	env -u PROPTEST_RNG_SEED PROPTEST_CASES=$${PROPTEST_CASES:-40000} \
+		$(CARGO) test --release --locked --lib --test robustness -- never_panic is_simplified
 
 # Regenerates the clipper study's figures and tables in docs/figures/ (see docs/clipper.md).
 figures: build

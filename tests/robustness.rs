@@ -83,8 +83,18 @@ fn odd_values_give_errors_not_panics() {
     }
 }
 
+/// `make test` fixes the random seed (PROPTEST_RNG_SEED in the Makefile), so these tests try the
+/// same cases on every run and in CI; `make explore` unsets it and raises PROPTEST_CASES to hunt
+/// for new failures. A failure's seed lands in `tests/robustness.proptest-regressions`: commit it.
+fn cases_or(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig::with_cases(cases_or(400)))]
 
     #[test]
     fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {

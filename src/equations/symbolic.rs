@@ -506,7 +506,10 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig { cases: 4000, ..Default::default() })]
+        // 4000 cases unless PROPTEST_CASES says otherwise (`make explore`).
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(
+            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(4000)
+        ))]
         // Raw trees (most not simplified) and their simplified forms: `is_simplified` says
         // exactly whether a rebuild changes the tree.
         #[test]
