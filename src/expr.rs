@@ -11,6 +11,7 @@
 use crate::units::{lookup_unit, Dim};
 use std::fmt;
 use std::ops::Range;
+use thin_vec::ThinVec;
 
 /// A function an expression may call.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -156,6 +157,11 @@ impl BinOp {
 }
 
 /// An expression. Leaves are numbers (already in SI), names, and the unknowns of a DAE.
+///
+/// Sixteen bytes a node, and a binary node's two operands share one allocation: the structure
+/// stage and the tape compiler walk millions of nodes at 10^5 masses, where a walk is bound by
+/// memory bandwidth (2.6 ns a node against 1.0 ns when the trees fit in cache, at 32 bytes a
+/// node). Names and calls' arguments are behind thin pointers for the same reason.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
     /// A number; `dim` is set when the text gave it a unit (`"3 g"`), None for a bare number.
@@ -164,20 +170,36 @@ pub enum Expr {
         dim: Option<Dim>,
     },
     /// A plain name: a parameter, `t`, or a constant such as `pi` until resolved.
-    Name(String),
+    Name(Box<String>),
     /// A dotted reference to a variable of the running model (`yoke.fx`).
-    Ref(String),
+    Ref(Box<String>),
     /// Unknown number `i` of a DAE, and its time derivative (used by the equations stage).
     Var(usize),
     Der(usize),
     /// Simulation time.
     Time,
     Neg(Box<Expr>),
-    Bin(BinOp, Box<Expr>, Box<Expr>),
-    Call(Func, Vec<Expr>),
+    /// `[a, b]` for `a op b`.
+    Bin(BinOp, Box<[Expr; 2]>),
+    Call(Func, ThinVec<Expr>),
 }
 
+// The size the walks were measured with; a variant that grows the enum should be a decision.
+const _: () = assert!(std::mem::size_of::<Expr>() == 16);
+
 impl Expr {
+    pub fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
+        Expr::Bin(op, Box::new([a, b]))
+    }
+
+    pub fn name(n: impl Into<String>) -> Expr {
+        Expr::Name(Box::new(n.into()))
+    }
+
+    pub fn reference(n: impl Into<String>) -> Expr {
+        Expr::Ref(Box::new(n.into()))
+    }
+
     pub fn num(v: f64) -> Expr {
         Expr::Num {
             value: v,
@@ -190,7 +212,8 @@ impl Expr {
         match self {
             Expr::Name(_) | Expr::Ref(_) => f(self),
             Expr::Neg(a) => a.visit_names(f),
-            Expr::Bin(_, a, b) => {
+            Expr::Bin(_, ab) => {
+                let [a, b] = &**ab;
                 a.visit_names(f);
                 b.visit_names(f);
             }
@@ -203,10 +226,13 @@ impl Expr {
     pub fn is_time_varying(&self) -> bool {
         match self {
             Expr::Ref(_) | Expr::Var(_) | Expr::Der(_) | Expr::Time => true,
-            Expr::Name(n) => n == "t",
+            Expr::Name(n) => n.as_str() == "t",
             Expr::Num { .. } => false,
             Expr::Neg(a) => a.is_time_varying(),
-            Expr::Bin(_, a, b) => a.is_time_varying() || b.is_time_varying(),
+            Expr::Bin(_, ab) => {
+                let [a, b] = &**ab;
+                a.is_time_varying() || b.is_time_varying()
+            }
             Expr::Call(_, args) => args.iter().any(Expr::is_time_varying),
         }
     }
@@ -216,8 +242,9 @@ impl Expr {
         match self {
             Expr::Name(_) | Expr::Ref(_) => f(self).unwrap_or_else(|| self.clone()),
             Expr::Neg(a) => Expr::Neg(Box::new(a.substitute(f))),
-            Expr::Bin(op, a, b) => {
-                Expr::Bin(*op, Box::new(a.substitute(f)), Box::new(b.substitute(f)))
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                Expr::bin(*op, a.substitute(f), b.substitute(f))
             }
             Expr::Call(func, args) => {
                 Expr::Call(*func, args.iter().map(|a| a.substitute(f)).collect())
@@ -234,7 +261,8 @@ impl Expr {
                 lookup(self)?
             }
             Expr::Neg(a) => -a.eval(lookup)?,
-            Expr::Bin(op, a, b) => {
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
                 let (x, y) = (a.eval(lookup)?, b.eval(lookup)?);
                 match op {
                     BinOp::Add => x + y,
@@ -280,7 +308,8 @@ impl fmt::Display for Expr {
                     write!(f, "-{a}")
                 }
             }
-            Expr::Bin(op, a, b) => {
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
                 let p = op.precedence();
                 // `^` is right-associative; the others are left-associative.
                 let (left_paren, right_paren) = match op {
@@ -538,7 +567,7 @@ impl Parser {
             } else {
                 self.expr(prec + 1)?
             };
-            lhs = Expr::Bin(op, Box::new(lhs), Box::new(rhs));
+            lhs = Expr::bin(op, lhs, rhs);
         }
         Ok(lhs)
     }
@@ -553,7 +582,7 @@ impl Parser {
         if let Some(Tok::Op('^')) = self.peek() {
             self.pos += 1;
             let exp = self.expr_pow_rhs()?;
-            return Ok(Expr::Bin(BinOp::Pow, Box::new(base), Box::new(exp)));
+            return Ok(Expr::bin(BinOp::Pow, base, exp));
         }
         Ok(base)
     }
@@ -628,12 +657,12 @@ impl Parser {
                             help: None,
                         });
                     }
-                    return Ok(Expr::Call(func, args));
+                    return Ok(Expr::Call(func, args.into()));
                 }
                 if name.contains('.') {
-                    Ok(Expr::Ref(name))
+                    Ok(Expr::reference(name))
                 } else {
-                    Ok(Expr::Name(name))
+                    Ok(Expr::name(name))
                 }
             }
             Tok::LParen => {
@@ -767,7 +796,8 @@ pub fn infer_dim(
             dim_of_name(e).unwrap_or(Free)
         }
         Expr::Neg(a) => infer_dim(a, dim_of_name)?,
-        Expr::Bin(op, a, b) => {
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
             let da = infer_dim(a, dim_of_name)?;
             match op {
                 BinOp::Add | BinOp::Sub => {
@@ -897,7 +927,7 @@ mod tests {
         parse(s)
             .unwrap()
             .eval(&mut |e| match e {
-                Expr::Name(n) if n == "pi" => Some(std::f64::consts::PI),
+                Expr::Name(n) if n.as_str() == "pi" => Some(std::f64::consts::PI),
                 _ => None,
             })
             .unwrap()
@@ -905,8 +935,8 @@ mod tests {
 
     fn dim(s: &str) -> DimOf {
         infer_dim(&parse(s).unwrap(), &mut |e| match e {
-            Expr::Name(n) if n == "m" => Some(DimOf::Known(Dim::MASS)),
-            Expr::Name(n) if n == "f" => Some(DimOf::Known(Dim::FREQUENCY)),
+            Expr::Name(n) if n.as_str() == "m" => Some(DimOf::Known(Dim::MASS)),
+            Expr::Name(n) if n.as_str() == "f" => Some(DimOf::Known(Dim::FREQUENCY)),
             _ => None,
         })
         .unwrap()

@@ -691,11 +691,12 @@ impl Validator<'_> {
 
     fn name_dim(&self, n: &Expr) -> Option<DimOf> {
         match n {
-            Expr::Name(s) => self
-                .params
-                .get(s)
-                .map(|p| p.1)
-                .or_else(|| CONSTANTS.iter().any(|c| c.0 == s).then_some(DimOf::Free)),
+            Expr::Name(s) => self.params.get(s.as_str()).map(|p| p.1).or_else(|| {
+                CONSTANTS
+                    .iter()
+                    .any(|c| c.0 == s.as_str())
+                    .then_some(DimOf::Free)
+            }),
             _ => None,
         }
     }
@@ -703,9 +704,9 @@ impl Validator<'_> {
         match n {
             Expr::Name(s) => self
                 .params
-                .get(s)
+                .get(s.as_str())
                 .map(|p| p.0)
-                .or_else(|| CONSTANTS.iter().find(|c| c.0 == s).map(|c| c.1)),
+                .or_else(|| CONSTANTS.iter().find(|c| c.0 == s.as_str()).map(|c| c.1)),
             _ => None,
         }
     }
@@ -726,7 +727,7 @@ impl Validator<'_> {
         e.visit_names(&mut |n| names.push(n.clone()));
         for n in names {
             match &n {
-                Expr::Name(s) if s == "t" => {
+                Expr::Name(s) if s.as_str() == "t" => {
                     if !allow_time {
                         ok = false;
                         self.push(
@@ -738,7 +739,7 @@ impl Validator<'_> {
                         );
                     }
                 }
-                Expr::Name(s) if self.failed.contains(s) => ok = false,
+                Expr::Name(s) if self.failed.contains(s.as_str()) => ok = false,
                 Expr::Name(s) => {
                     if self.name_dim(&n).is_none() {
                         ok = false;
@@ -1436,14 +1437,14 @@ impl Validator<'_> {
         }
         // Fold parameters and constants into numbers; keep t and references.
         let folded = e.substitute(&mut |n| match n {
-            Expr::Name(s) if s == "t" => Some(Expr::Time),
+            Expr::Name(s) if s.as_str() == "t" => Some(Expr::Time),
             Expr::Name(_) => self.name_value(n).map(Expr::num),
             _ => None,
         });
         if !uses_refs {
             // Only time: the dimension can be checked now.
             let got = expr::infer_dim(&e, &mut |n| match n {
-                Expr::Name(s) if s == "t" => Some(DimOf::Known(Dim::TIME)),
+                Expr::Name(s) if s.as_str() == "t" => Some(DimOf::Known(Dim::TIME)),
                 _ => self.name_dim(n),
             });
             match got {
@@ -1635,9 +1636,9 @@ impl Validator<'_> {
         }
         let dims = self.check_refs(&e, src, comps, what)?;
         let got = expr::infer_dim(&e, &mut |n| match n {
-            Expr::Ref(r) => dims.get(r).map(|d| DimOf::Known(*d)),
+            Expr::Ref(r) => dims.get(r.as_str()).map(|d| DimOf::Known(*d)),
             Expr::Time => Some(DimOf::Known(Dim::TIME)),
-            Expr::Name(s) if s == "t" => Some(DimOf::Known(Dim::TIME)),
+            Expr::Name(s) if s.as_str() == "t" => Some(DimOf::Known(Dim::TIME)),
             _ => self.name_dim(n),
         });
         let dim = match got {
@@ -1655,7 +1656,7 @@ impl Validator<'_> {
             Ok(DimOf::Free) => None,
         };
         let folded = e.substitute(&mut |n| match n {
-            Expr::Name(s) if s == "t" => Some(Expr::Time),
+            Expr::Name(s) if s.as_str() == "t" => Some(Expr::Time),
             Expr::Name(_) => self.name_value(n).map(Expr::num),
             _ => None,
         });
@@ -2315,7 +2316,7 @@ impl Validator<'_> {
         let mut refs: Vec<String> = Vec::new();
         e.visit_names(&mut |n| {
             if let Expr::Ref(r) = n {
-                refs.push(r.clone());
+                refs.push(r.to_string());
             }
         });
         let mut dims = BTreeMap::new();
@@ -2352,7 +2353,7 @@ impl Validator<'_> {
         what: &str,
     ) {
         let got = expr::infer_dim(e, &mut |n| match n {
-            Expr::Ref(r) => dims.get(r).map(|d| DimOf::Known(*d)),
+            Expr::Ref(r) => dims.get(r.as_str()).map(|d| DimOf::Known(*d)),
             Expr::Time => Some(DimOf::Known(Dim::TIME)),
             _ => None,
         });

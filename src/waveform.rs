@@ -6,6 +6,7 @@
 //! instead of smearing the jump. Values come in SI units, already checked by `validate`.
 
 use crate::expr::{BinOp, Expr, Func};
+use thin_vec::thin_vec;
 
 /// What a waveform field measures: the source's own quantity, a time, a frequency, an angle, or
 /// a count.
@@ -120,7 +121,7 @@ fn num(v: f64) -> Expr {
     Expr::num(v)
 }
 fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
-    Expr::Bin(op, Box::new(a), Box::new(b))
+    Expr::bin(op, a, b)
 }
 
 /// Builds the waveform; `field` gives each field's SI value (defaults already applied). Returns
@@ -143,7 +144,7 @@ pub fn build(
                     bin(
                         BinOp::Mul,
                         num(b - a),
-                        Expr::Call(Func::Step, vec![since(at)]),
+                        Expr::Call(Func::Step, thin_vec![since(at)]),
                     ),
                 ),
                 vec![at],
@@ -159,7 +160,7 @@ pub fn build(
             let frac = bin(BinOp::Div, since(t0), num(t1 - t0));
             let clamped = Expr::Call(
                 Func::Min,
-                vec![Expr::Call(Func::Max, vec![frac, num(0.0)]), num(1.0)],
+                thin_vec![Expr::Call(Func::Max, thin_vec![frac, num(0.0)]), num(1.0)],
             );
             (
                 bin(BinOp::Add, num(a), bin(BinOp::Mul, num(b - a), clamped)),
@@ -182,11 +183,14 @@ pub fn build(
                     "the staircase's `steps` must be a whole number from 1 to 1e6, not {steps}"
                 ));
             }
-            let level = Expr::Call(Func::Floor, vec![bin(BinOp::Div, since(t0), num(every))]);
+            let level = Expr::Call(
+                Func::Floor,
+                thin_vec![bin(BinOp::Div, since(t0), num(every))],
+            );
             let clamped = Expr::Call(
                 Func::Min,
-                vec![
-                    Expr::Call(Func::Max, vec![level, num(0.0)]),
+                thin_vec![
+                    Expr::Call(Func::Max, thin_vec![level, num(0.0)]),
                     num(steps - 1.0),
                 ],
             );
@@ -212,7 +216,7 @@ pub fn build(
                 bin(
                     BinOp::Add,
                     num(off),
-                    bin(BinOp::Mul, num(amp), Expr::Call(Func::Sin, vec![arg])),
+                    bin(BinOp::Mul, num(amp), Expr::Call(Func::Sin, thin_vec![arg])),
                 ),
                 vec![],
             )
@@ -240,7 +244,7 @@ pub fn build(
                         bin(
                             BinOp::Mul,
                             num(change),
-                            Expr::Call(Func::Max, vec![since(tk), num(0.0)]),
+                            Expr::Call(Func::Max, thin_vec![since(tk), num(0.0)]),
                         ),
                     );
                 }

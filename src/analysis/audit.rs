@@ -71,7 +71,7 @@ pub fn measures(p: &Prepared) -> Vec<Measure> {
         };
     let mut out = Vec::new();
     for c in &p.model.components {
-        let power = Expr::Ref(format!("{}.power", c.name));
+        let power = Expr::reference(format!("{}.power", c.name));
         out.push(measure(
             c,
             format!("{PREFIX}{}", c.name),
@@ -84,7 +84,7 @@ pub fn measures(p: &Prepared) -> Vec<Measure> {
                 out.push(measure(
                     c,
                     format!("{PREFIX}{}.{var}", c.name),
-                    Expr::Ref(r.clone()),
+                    Expr::reference(r.as_str()),
                     r,
                 ));
             }
@@ -94,22 +94,10 @@ pub fn measures(p: &Prepared) -> Vec<Measure> {
             // mode with switching events of its own (an integrand must not change the run it
             // measures), and sqrt(P^2) has no derivative at P = 0. The bias is below eps = 1 pW.
             let eps = 1e-12;
-            let square = Expr::Bin(
-                crate::expr::BinOp::Mul,
-                Box::new(power.clone()),
-                Box::new(power),
-            );
-            let padded = Expr::Bin(
-                crate::expr::BinOp::Add,
-                Box::new(square),
-                Box::new(Expr::num(eps * eps)),
-            );
-            let root = Expr::Call(crate::expr::Func::Sqrt, vec![padded]);
-            let abs = Expr::Bin(
-                crate::expr::BinOp::Sub,
-                Box::new(root),
-                Box::new(Expr::num(eps)),
-            );
+            let square = Expr::bin(crate::expr::BinOp::Mul, power.clone(), power);
+            let padded = Expr::bin(crate::expr::BinOp::Add, square, Expr::num(eps * eps));
+            let root = Expr::Call(crate::expr::Func::Sqrt, thin_vec::thin_vec![padded]);
+            let abs = Expr::bin(crate::expr::BinOp::Sub, root, Expr::num(eps));
             out.push(measure(
                 c,
                 format!("{EXCHANGE}{}", c.name),

@@ -357,7 +357,7 @@ pub fn run_request(
     for a in &angles {
         events.push(Expr::Call(
             Func::Sin,
-            vec![sym::mul(sym::num(0.5), a.clone())],
+            thin_vec::thin_vec![sym::mul(sym::num(0.5), a.clone())],
         ));
     }
     let mut system = CompiledDae::new(r, &events)?;

@@ -475,7 +475,7 @@ impl<'a> Builder<'a> {
     /// The potential of a port's node (0 when the port is tied to ground or absent).
     pub fn across(&self, port: &'static str) -> Expr {
         if (self.port_connected)(port) {
-            Expr::Ref(port.to_string())
+            Expr::reference(port)
         } else {
             Expr::num(0.0)
         }
@@ -489,7 +489,7 @@ impl<'a> Builder<'a> {
     pub fn der(&self, e: &Expr) -> Expr {
         match e {
             Expr::Var(k) => Expr::Der(*k),
-            Expr::Ref(port) => Expr::Ref(format!("der:{port}")),
+            Expr::Ref(port) => Expr::reference(format!("der:{port}")),
             Expr::Num { .. } => Expr::num(0.0),
             other => {
                 panic!("components take der() of unknowns and port potentials only, not {other}")
@@ -524,22 +524,22 @@ impl<'a> Builder<'a> {
 use crate::expr::BinOp;
 
 pub(crate) fn mul(a: Expr, b: Expr) -> Expr {
-    Expr::Bin(BinOp::Mul, Box::new(a), Box::new(b))
+    Expr::bin(BinOp::Mul, a, b)
 }
 pub(crate) fn add(a: Expr, b: Expr) -> Expr {
-    Expr::Bin(BinOp::Add, Box::new(a), Box::new(b))
+    Expr::bin(BinOp::Add, a, b)
 }
 pub(crate) fn sub(a: Expr, b: Expr) -> Expr {
-    Expr::Bin(BinOp::Sub, Box::new(a), Box::new(b))
+    Expr::bin(BinOp::Sub, a, b)
 }
 pub(crate) fn div(a: Expr, b: Expr) -> Expr {
-    Expr::Bin(BinOp::Div, Box::new(a), Box::new(b))
+    Expr::bin(BinOp::Div, a, b)
 }
 pub(crate) fn neg(a: Expr) -> Expr {
     Expr::Neg(Box::new(a))
 }
 pub(crate) fn call(f: crate::expr::Func, args: Vec<Expr>) -> Expr {
-    Expr::Call(f, args)
+    Expr::Call(f, args.into())
 }
 
 /// The across value of a two-terminal element, `p - n`.

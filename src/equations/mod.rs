@@ -127,7 +127,7 @@ impl Dae {
     pub fn show(&self, e: &Expr) -> String {
         let rounded = round_numbers(e);
         sym::map_vars(&rounded, &mut |k| {
-            Expr::Name(
+            Expr::name(
                 self.variables
                     .get(k)
                     .map(|v| v.name.clone())
@@ -182,8 +182,9 @@ fn round_numbers(e: &Expr) -> Expr {
             }
         }
         Expr::Neg(a) => Expr::Neg(Box::new(round_numbers(a))),
-        Expr::Bin(op, a, b) => {
-            Expr::Bin(*op, Box::new(round_numbers(a)), Box::new(round_numbers(b)))
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
+            Expr::bin(*op, round_numbers(a), round_numbers(b))
         }
         Expr::Call(f, args) => Expr::Call(*f, args.iter().map(round_numbers).collect()),
         other => other.clone(),
@@ -414,13 +415,16 @@ fn localize_expr(
                 _ => Expr::num(0.0),
             }
         }
-        Expr::Name(n) if n == "t" => Expr::Time,
+        Expr::Name(n) if n.as_str() == "t" => Expr::Time,
         Expr::Neg(a) => Expr::Neg(Box::new(localize_expr(a, c, base, locals, dae)?)),
-        Expr::Bin(op, a, b) => Expr::Bin(
-            *op,
-            Box::new(localize_expr(a, c, base, locals, dae)?),
-            Box::new(localize_expr(b, c, base, locals, dae)?),
-        ),
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
+            Expr::bin(
+                *op,
+                localize_expr(a, c, base, locals, dae)?,
+                localize_expr(b, c, base, locals, dae)?,
+            )
+        }
         Expr::Call(f, args) => Expr::Call(
             *f,
             args.iter()
@@ -452,11 +456,14 @@ fn resolve_refs(e: &Expr, m: &Checked, obs: &[Observable], depth: usize) -> Resu
             resolve_refs(&target.expr, m, obs, depth + 1)?
         }
         Expr::Neg(a) => Expr::Neg(Box::new(resolve_refs(a, m, obs, depth)?)),
-        Expr::Bin(op, a, b) => Expr::Bin(
-            *op,
-            Box::new(resolve_refs(a, m, obs, depth)?),
-            Box::new(resolve_refs(b, m, obs, depth)?),
-        ),
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
+            Expr::bin(
+                *op,
+                resolve_refs(a, m, obs, depth)?,
+                resolve_refs(b, m, obs, depth)?,
+            )
+        }
         Expr::Call(f, args) => Expr::Call(
             *f,
             args.iter()

@@ -38,8 +38,8 @@ pub fn add(a: Expr, b: Expr) -> Expr {
         (Some(x), _) if x == 0.0 => b,
         (_, Some(y)) if y == 0.0 => a,
         _ => match b {
-            Expr::Neg(inner) => Expr::Bin(BinOp::Sub, Box::new(a), inner),
-            b => Expr::Bin(BinOp::Add, Box::new(a), Box::new(b)),
+            Expr::Neg(inner) => Expr::bin(BinOp::Sub, a, *inner),
+            b => Expr::bin(BinOp::Add, a, b),
         },
     }
 }
@@ -50,8 +50,8 @@ pub fn sub(a: Expr, b: Expr) -> Expr {
         (Some(x), _) if x == 0.0 => neg(b),
         (_, Some(y)) if y == 0.0 => a,
         _ => match b {
-            Expr::Neg(inner) => Expr::Bin(BinOp::Add, Box::new(a), inner),
-            b => Expr::Bin(BinOp::Sub, Box::new(a), Box::new(b)),
+            Expr::Neg(inner) => Expr::bin(BinOp::Add, a, *inner),
+            b => Expr::bin(BinOp::Sub, a, b),
         },
     }
 }
@@ -70,10 +70,11 @@ pub fn mul(a: Expr, b: Expr) -> Expr {
             (x, Expr::Neg(y)) => neg(mul(x, *y)),
             // Numbers first, and folded together: 2*(3*x) = 6*x.
             (x, y) if as_num(&y).is_some() => mul(y, x),
-            (Expr::Num { value, .. }, Expr::Bin(BinOp::Mul, p, q)) if as_num(&p).is_some() => {
-                mul(num(value * as_num(&p).unwrap_or(1.0)), *q)
+            (Expr::Num { value, .. }, Expr::Bin(BinOp::Mul, pq)) if as_num(&pq[0]).is_some() => {
+                let [p, q] = *pq;
+                mul(num(value * as_num(&p).unwrap_or(1.0)), q)
             }
-            (x, y) => Expr::Bin(BinOp::Mul, Box::new(x), Box::new(y)),
+            (x, y) => Expr::bin(BinOp::Mul, x, y),
         },
     }
 }
@@ -86,7 +87,7 @@ pub fn div(a: Expr, b: Expr) -> Expr {
         (_, Some(y)) if y == -1.0 => neg(a),
         _ => match (a, b) {
             (Expr::Neg(x), y) => neg(div(*x, y)),
-            (x, y) => Expr::Bin(BinOp::Div, Box::new(x), Box::new(y)),
+            (x, y) => Expr::bin(BinOp::Div, x, y),
         },
     }
 }
@@ -96,7 +97,7 @@ pub fn pow(a: Expr, b: Expr) -> Expr {
         (Some(x), Some(y)) => num(x.powf(y)),
         (_, Some(y)) if y == 1.0 => a,
         (_, Some(y)) if y == 0.0 => num(1.0),
-        _ => Expr::Bin(BinOp::Pow, Box::new(a), Box::new(b)),
+        _ => Expr::bin(BinOp::Pow, a, b),
     }
 }
 
@@ -109,7 +110,7 @@ pub fn call(f: Func, args: Vec<Expr>) -> Expr {
             return num(v);
         }
     }
-    Expr::Call(f, args)
+    Expr::Call(f, args.into())
 }
 
 fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
@@ -132,7 +133,8 @@ pub fn is_simplified(e: &Expr) -> bool {
     let is_neg = |e: &Expr| matches!(e, Expr::Neg(_));
     match e {
         Expr::Neg(a) => !matches!(**a, Expr::Num { .. } | Expr::Neg(_)) && is_simplified(a),
-        Expr::Bin(op, a, b) => {
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
             let (x, y) = (as_num(a), as_num(b));
             let both = x.is_some() && y.is_some();
             // When the constructor returns something else than `Bin(op, a, b)`.
@@ -148,7 +150,7 @@ pub fn is_simplified(e: &Expr) -> bool {
                         // numbers go first, and fold into a product that starts with one
                         || y.is_some()
                         || (x.is_some()
-                            && matches!(&**b, Expr::Bin(BinOp::Mul, p, _) if as_num(p).is_some()))
+                            && matches!(b, Expr::Bin(BinOp::Mul, pq) if as_num(&pq[0]).is_some()))
                 }
                 BinOp::Div => {
                     (x.is_some() && y.is_some_and(|v| v != 0.0))
@@ -178,7 +180,10 @@ pub fn simplify(e: &Expr) -> Expr {
     match e {
         Expr::Num { value, .. } => num(*value),
         Expr::Neg(a) => neg(simplify(a)),
-        Expr::Bin(op, a, b) => bin(*op, simplify(a), simplify(b)),
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
+            bin(*op, simplify(a), simplify(b))
+        }
         Expr::Call(f, args) => call(*f, args.iter().map(simplify).collect()),
         other => other.clone(),
     }
@@ -189,7 +194,8 @@ pub fn map_vars(e: &Expr, f: &mut impl FnMut(usize) -> Expr) -> Expr {
     match e {
         Expr::Var(k) => f(*k),
         Expr::Neg(a) => neg(map_vars(a, f)),
-        Expr::Bin(op, a, b) => {
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
             let a = map_vars(a, f);
             bin(*op, a, map_vars(b, f))
         }
@@ -203,7 +209,8 @@ pub fn visit_vars(e: &Expr, f: &mut impl FnMut(usize)) {
     match e {
         Expr::Var(k) => f(*k),
         Expr::Neg(a) => visit_vars(a, f),
-        Expr::Bin(_, a, b) => {
+        Expr::Bin(_, ab) => {
+            let [a, b] = &**ab;
             visit_vars(a, f);
             visit_vars(b, f);
         }
@@ -248,7 +255,8 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
         Expr::Var(k) => num(if wrt == Wrt::Var(*k) { 1.0 } else { 0.0 }),
         Expr::Time => num(if wrt == Wrt::Time { 1.0 } else { 0.0 }),
         Expr::Neg(a) => neg(diff(a, wrt)),
-        Expr::Bin(op, a, b) => {
+        Expr::Bin(op, ab) => {
+            let [a, b] = &**ab;
             let (da, db) = (diff(a, wrt), diff(b, wrt));
             match op {
                 BinOp::Add => add(da, db),
@@ -259,18 +267,18 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
                     let first = match (as_num(&da), as_num(b)) {
                         (Some(x), Some(y)) if y != 0.0 => num(x / y),
                         (Some(x), _) if x == 0.0 => num(0.0),
-                        _ => div(da, b.as_ref().clone()),
+                        _ => div(da, b.clone()),
                     };
                     let numerator = mul_copying(db, a, false);
                     let second = match as_num(&numerator) {
                         // What `div` folds 0/b^2 to when b is not a number.
                         Some(x) if x == 0.0 && as_num(b).is_none() => num(0.0),
-                        _ => div(numerator, pow(b.as_ref().clone(), num(2.0))),
+                        _ => div(numerator, pow(b.clone(), num(2.0))),
                     };
                     sub(first, second)
                 }
                 BinOp::Pow => {
-                    let (a, b) = (a.as_ref().clone(), b.as_ref().clone());
+                    let (a, b) = (a.clone(), b.clone());
                     match as_num(&b) {
                         Some(c) => mul(mul(num(c), pow(a, num(c - 1.0))), da),
                         None => {
@@ -358,17 +366,29 @@ pub fn linear_form_into(e: &Expr, terms: &mut Vec<(usize, f64)>) -> Option<f64> 
                 true
             }
             Expr::Neg(a) => go(a, -scale, terms, c0),
-            Expr::Bin(BinOp::Add, a, b) => go(a, scale, terms, c0) && go(b, scale, terms, c0),
-            Expr::Bin(BinOp::Sub, a, b) => go(a, scale, terms, c0) && go(b, -scale, terms, c0),
-            Expr::Bin(BinOp::Mul, a, b) => match (as_num(a), as_num(b)) {
-                (Some(x), _) => go(b, scale * x, terms, c0),
-                (_, Some(y)) => go(a, scale * y, terms, c0),
-                _ => false,
-            },
-            Expr::Bin(BinOp::Div, a, b) => match as_num(b) {
-                Some(y) if y != 0.0 => go(a, scale / y, terms, c0),
-                _ => false,
-            },
+            Expr::Bin(BinOp::Add, ab) => {
+                let [a, b] = &**ab;
+                go(a, scale, terms, c0) && go(b, scale, terms, c0)
+            }
+            Expr::Bin(BinOp::Sub, ab) => {
+                let [a, b] = &**ab;
+                go(a, scale, terms, c0) && go(b, -scale, terms, c0)
+            }
+            Expr::Bin(BinOp::Mul, ab) => {
+                let [a, b] = &**ab;
+                match (as_num(a), as_num(b)) {
+                    (Some(x), _) => go(b, scale * x, terms, c0),
+                    (_, Some(y)) => go(a, scale * y, terms, c0),
+                    _ => false,
+                }
+            }
+            Expr::Bin(BinOp::Div, ab) => {
+                let [a, b] = &**ab;
+                match as_num(b) {
+                    Some(y) if y != 0.0 => go(a, scale / y, terms, c0),
+                    _ => false,
+                }
+            }
             _ => false,
         }
     }
@@ -408,9 +428,9 @@ mod tests {
     fn vars(text: &str) -> Expr {
         let e = parse(text).unwrap();
         e.substitute(&mut |n| match n {
-            Expr::Name(s) if s == "x" => Some(Expr::Var(0)),
-            Expr::Name(s) if s == "y" => Some(Expr::Var(1)),
-            Expr::Name(s) if s == "t" => Some(Expr::Time),
+            Expr::Name(s) if s.as_str() == "x" => Some(Expr::Var(0)),
+            Expr::Name(s) if s.as_str() == "y" => Some(Expr::Var(1)),
+            Expr::Name(s) if s.as_str() == "t" => Some(Expr::Time),
             _ => None,
         })
     }
@@ -494,13 +514,9 @@ mod tests {
             let func = prop::sample::select(vec![Func::Sin, Func::Log, Func::Sqrt, Func::Max]);
             prop_oneof![
                 inner.clone().prop_map(|a| Expr::Neg(Box::new(a))),
-                (op, inner.clone(), inner.clone()).prop_map(|(op, a, b)| Expr::Bin(
-                    op,
-                    Box::new(a),
-                    Box::new(b)
-                )),
+                (op, inner.clone(), inner.clone()).prop_map(|(op, a, b)| Expr::bin(op, a, b)),
                 (func, proptest::collection::vec(inner, 1..3))
-                    .prop_map(|(f, args)| Expr::Call(f, args)),
+                    .prop_map(|(f, args)| Expr::Call(f, args.into())),
             ]
         })
     }

@@ -379,8 +379,9 @@ impl Compiler<'_> {
                 let a = self.expr(a)?;
                 self.push(Inst::Neg(a))
             }
-            Expr::Bin(op, a, b) => {
-                if let (BinOp::Pow, Expr::Num { value, .. }) = (op, b.as_ref()) {
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                if let (BinOp::Pow, Expr::Num { value, .. }) = (op, b) {
                     if value.fract() == 0.0 && value.abs() <= 64.0 {
                         let a = self.expr(a)?;
                         return Ok(self.push(Inst::PowI(a, *value as i32)));
@@ -466,7 +467,8 @@ fn compile_order(
                 args.iter().for_each(|a| scan(a, slot, first, non_smooth));
             }
             Expr::Neg(a) => scan(a, slot, first, non_smooth),
-            Expr::Bin(_, a, b) => {
+            Expr::Bin(_, ab) => {
+                let [a, b] = &**ab;
                 scan(a, slot, first, non_smooth);
                 scan(b, slot, first, non_smooth);
             }
@@ -653,8 +655,8 @@ mod tests {
     fn tape_agrees_with_the_tree_walk_and_shares_subexpressions() {
         let text = "sin(x)*cos(x) + sin(x)^2 - x/(1 + y) + max(x, y) + 2^y";
         let e = parse(text).unwrap().substitute(&mut |n| match n {
-            Expr::Name(s) if s == "x" => Some(Expr::Var(0)),
-            Expr::Name(s) if s == "y" => Some(Expr::Var(1)),
+            Expr::Name(s) if s.as_str() == "x" => Some(Expr::Var(0)),
+            Expr::Name(s) if s.as_str() == "y" => Some(Expr::Var(1)),
             _ => None,
         });
         let slot = |k: usize| if k == 0 { Slot::Y(0) } else { Slot::Yp(0) };
@@ -684,7 +686,7 @@ mod tests {
         let e = parse("abs(x) + max(x, 1)")
             .unwrap()
             .substitute(&mut |n| match n {
-                Expr::Name(s) if s == "x" => Some(Expr::Var(0)),
+                Expr::Name(s) if s.as_str() == "x" => Some(Expr::Var(0)),
                 _ => None,
             });
         let mut modes = ModeTable::default();

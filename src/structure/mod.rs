@@ -762,7 +762,10 @@ const SUBSTITUTION_LIMIT: usize = 120;
 fn expr_size(e: &Expr) -> usize {
     match e {
         Expr::Neg(a) => 1 + expr_size(a),
-        Expr::Bin(_, a, b) => 1 + expr_size(a) + expr_size(b),
+        Expr::Bin(_, ab) => {
+            let [a, b] = &**ab;
+            1 + expr_size(a) + expr_size(b)
+        }
         Expr::Call(_, args) => 1 + args.iter().map(expr_size).sum::<usize>(),
         _ => 1,
     }
