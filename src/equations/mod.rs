@@ -310,7 +310,7 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
         let lhs = sym::simplify(&resolve(&eq.lhs)?);
         let rhs = sym::simplify(&resolve(&eq.rhs)?);
         dae.equations.push(Equation {
-            residual: sym::sub(lhs.clone(), rhs.clone()),
+            residual: sym::num(0.0),
             lhs,
             rhs,
             origin: EqOrigin::Component {
@@ -329,7 +329,7 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
             sum = sym::add(sum, resolve(&t)?);
         }
         dae.equations.push(Equation {
-            residual: sum.clone(),
+            residual: sym::num(0.0),
             lhs: sum,
             rhs: sym::num(0.0),
             origin: EqOrigin::Node(n),
@@ -346,6 +346,13 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
     dae.breakpoints.retain(|t| t.is_finite());
     dae.breakpoints.sort_by(f64::total_cmp);
     dae.breakpoints.dedup();
+    // The residuals last, in equation order, with nothing else allocated between them: the
+    // structure stage walks them several times, and at 10^5 masses a walk is bound by memory
+    // bandwidth, so trees packed together (not interleaved with each side's tree and the
+    // temporaries of resolving them) are read faster.
+    for eq in &mut dae.equations {
+        eq.residual = sym::sub(eq.lhs.clone(), eq.rhs.clone());
+    }
     Ok(dae)
 }
 

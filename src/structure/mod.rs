@@ -294,7 +294,9 @@ pub fn reduce_timed(
             substituted
         })
         .collect();
-    drop(originals);
+    // Freed on another core: at 10^5 masses, walking 2.8 million nodes to free them took
+    // 16-20 ms of this stage, and nothing waits on the memory.
+    rayon::spawn(move || drop(originals));
     check_structure(&dae, &alias, &active, &inc, m)?;
     lap("· aliases and structural check");
 
@@ -883,13 +885,13 @@ fn eliminate_explicit(
     // Every replacement in terms of the remaining variables only.
     for k in 0..alias.len() {
         let Some(a) = &alias[k] else { continue };
-        let simplified = if is_resolved(a, alias) {
-            sym::simplify(a)
-        } else {
-            let a = a.clone();
-            sym::simplify(&resolve(&a, alias, 0))
-        };
-        alias[k] = Some(simplified);
+        // A resolved replacement is already in the constructors' form: simplifying would
+        // rebuild it unchanged.
+        if is_resolved(a, alias) {
+            continue;
+        }
+        let a = a.clone();
+        alias[k] = Some(sym::simplify(&resolve(&a, alias, 0)));
     }
     removed.sort_unstable();
 }
