@@ -233,6 +233,50 @@ impl Reduced {
 }
 
 /// Runs the passes. Errors are model mistakes, in the network's terms, located at a component.
+/// Each variable's derivative links, read once from the variables into two compact arrays. The
+/// passes below read them for every variable; at 10^5 masses a read of the variables themselves
+/// (about 96 bytes each, 67 MB on the ladder) took about 10 ms, ten times the arrays' 8 bytes.
+struct Links {
+    der: Vec<u32>,
+    der_of: Vec<u32>,
+}
+
+const NO_LINK: u32 = u32::MAX;
+
+impl Links {
+    fn new(dae: &Dae) -> Links {
+        let mut links = Links {
+            der: Vec::with_capacity(dae.variables.len()),
+            der_of: Vec::with_capacity(dae.variables.len()),
+        };
+        links.sync(dae);
+        links
+    }
+
+    /// Takes in the variables made since (derivatives and stand-ins are only ever appended,
+    /// and a new derivative's link is the only link that changes on an older variable).
+    fn sync(&mut self, dae: &Dae) {
+        let link = |k: Option<usize>| k.map_or(NO_LINK, |k| k as u32);
+        for v in &dae.variables[self.der.len()..] {
+            self.der.push(link(v.der));
+            self.der_of.push(link(v.der_of));
+            if let Some(p) = v.der_of {
+                self.der[p] = link(dae.variables[p].der);
+            }
+        }
+    }
+
+    fn der(&self, k: usize) -> Option<usize> {
+        let d = self.der[k];
+        (d != NO_LINK).then_some(d as usize)
+    }
+
+    fn der_of(&self, k: usize) -> Option<usize> {
+        let d = self.der_of[k];
+        (d != NO_LINK).then_some(d as usize)
+    }
+}
+
 pub fn reduce(dae: Dae, m: &Checked) -> Result<Reduced, Vec<Diagnostic>> {
     reduce_timed(dae, m, &mut Vec::new())
 }
@@ -249,9 +293,20 @@ pub fn reduce_timed(
         timings.push((name, clock.elapsed()));
         clock = std::time::Instant::now();
     };
+    // Variables are addressed in 32 bits below (links, and the solver's Jacobian).
+    if dae.variables.len() >= (u32::MAX / 4) as usize {
+        return Err(vec![internal(format!(
+            "{} unknowns are more than this compiler addresses",
+            dae.variables.len()
+        ))]);
+    }
     let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
     let sources: Vec<bool> = m.components.iter().map(|c| c.kind.is_source()).collect();
     eliminate_explicit(&dae, &sources, &mut alias, &mut alias_equations);
+    let mut links = Links::new(&dae);
+    // Whether each variable has a replacement, kept next to `alias` (16 bytes a variable) for the
+    // passes that only ask that.
+    let mut has_alias: Vec<bool> = alias.iter().map(Option::is_some).collect();
     let removed: Vec<bool> = {
         let mut r = vec![false; dae.equations.len()];
         for &e in &alias_equations {
@@ -297,7 +352,7 @@ pub fn reduce_timed(
     // Freed on another core: at 10^5 masses, walking 2.8 million nodes to free them took
     // 16-20 ms of this stage, and nothing waits on the memory.
     rayon::spawn(move || drop(originals));
-    check_structure(&dae, &alias, &active, &inc, m)?;
+    check_structure(&dae, &links, &has_alias, &active, &inc, m)?;
     lap("· aliases and structural check");
 
     // ----- Pantelides -----
@@ -312,7 +367,7 @@ pub fn reduce_timed(
     // kept next to `assign` and updated where a derivative is made: read per incidence, the
     // variables themselves were a cache miss each at 10^5 masses.
     let mut highest: Vec<bool> = (0..dae.variables.len())
-        .map(|v| dae.variables[v].der.is_none() && alias.get(v).is_none_or(|a| a.is_none()))
+        .map(|v| links.der(v).is_none() && !has_alias[v])
         .collect();
     for &k in &originals {
         let mut i = k;
@@ -386,6 +441,8 @@ pub fn reduce_timed(
         }
     }
     alias.resize(dae.variables.len(), None);
+    has_alias.resize(dae.variables.len(), false);
+    links.sync(&dae);
     lap("· matching and Pantelides");
 
     // ----- dummy derivatives -----
@@ -472,15 +529,15 @@ pub fn reduce_timed(
     let mut y_vars = Vec::new();
     let mut differential = Vec::new();
     let true_derivative: Vec<bool> = (0..nvars)
-        .map(|k| dae.variables[k].der_of.is_some() && !dummy_flag[k] && alias[k].is_none())
+        .map(|k| links.der_of(k).is_some() && !dummy_flag[k] && !has_alias[k])
         .collect();
     let is_true_derivative = |k: usize| true_derivative[k];
     let mut y_index = vec![usize::MAX; nvars];
     for k in 0..nvars {
-        if alias[k].is_some() {
+        if has_alias[k] {
             continue;
         }
-        let has_state_der = dae.variables[k].der.is_some_and(is_true_derivative);
+        let has_state_der = links.der(k).is_some_and(is_true_derivative);
         if is_true_derivative(k) && !has_state_der {
             continue;
         }
@@ -494,7 +551,7 @@ pub fn reduce_timed(
         if !is_true_derivative(k) {
             continue;
         }
-        let Some(u) = dae.variables[k].der_of else {
+        let Some(u) = links.der_of(k) else {
             continue;
         };
         let yu = y_index[u];
@@ -512,6 +569,7 @@ pub fn reduce_timed(
             });
             slots.push(Slot::Yp(yu));
             alias.push(None);
+            has_alias.push(false);
             dummy_flag.push(false);
             let r = sym::sub(Expr::Var(stand_in), Expr::Var(k));
             dae.equations.push(Equation {
@@ -900,19 +958,20 @@ fn eliminate_explicit(
 /// its derivative counting as one. Pantelides' algorithm terminates exactly when this holds.
 fn check_structure(
     dae: &Dae,
-    alias: &[Option<Expr>],
+    links: &Links,
+    has_alias: &[bool],
     active: &[usize],
     inc: &graph::Compressed,
     m: &Checked,
 ) -> Result<(), Vec<Diagnostic>> {
     let base = |mut k: usize| {
-        while let Some(p) = dae.variables[k].der_of {
+        while let Some(p) = links.der_of(k) {
             k = p;
         }
         k
     };
     let cols: Vec<usize> = (0..dae.variables.len())
-        .filter(|&k| alias[k].is_none() && dae.variables[k].der_of.is_none())
+        .filter(|&k| !has_alias[k] && links.der_of(k).is_none())
         .collect();
     let mut col_index = vec![usize::MAX; dae.variables.len()];
     for (i, &k) in cols.iter().enumerate() {
@@ -923,7 +982,7 @@ fn check_structure(
     // masses). A derivative usually comes after its variable, whose column is then known.
     let mut base_col = vec![usize::MAX; dae.variables.len()];
     for k in 0..dae.variables.len() {
-        base_col[k] = match dae.variables[k].der_of {
+        base_col[k] = match links.der_of(k) {
             None => col_index[k],
             Some(p) if p < k => base_col[p],
             Some(_) => col_index[base(k)],
