@@ -137,7 +137,7 @@ pub fn reduced(p: &Prepared) -> String {
         }
     };
     for (i, (rows, cols)) in r.blocks.iter().enumerate() {
-        let names: Vec<String> = cols.iter().map(|&c| solved(c)).collect();
+        let names: Vec<String> = cols.iter().map(|&c| solved(c as usize)).collect();
         let _ = writeln!(
             out,
             "  block {} solves {}{}:",
@@ -150,6 +150,7 @@ pub fn reduced(p: &Prepared) -> String {
             }
         );
         for &row in rows {
+            let row = row as usize;
             let e = r.equations[row];
             let _ = writeln!(out, "    0 = {}", d.show(&r.residuals[row]));
             let _ = writeln!(out, "        {}", d.describe_origin(&d.equations[e].origin));

@@ -1,36 +1,46 @@
 //! Bipartite matching and strongly connected components, iterative so that deep networks cannot
 //! overflow the stack, and linear in the edges for the sparse graphs networks make.
 
-/// A graph's adjacency lists, one per node.
+/// A graph's adjacency lists, one per node. Nodes are numbered in 32 bits: at 10^5 masses the
+/// matchings' and orderings' arrays of 8- and 16-byte entries outgrew the cache (a greedy
+/// matching over 2*10^5 rows took 18 ms against 35 us for 2*10^3); at 4 bytes they fit.
 pub trait Adjacency {
     fn nodes(&self) -> usize;
-    fn of(&self, node: usize) -> &[usize];
+    fn of(&self, node: usize) -> &[u32];
 }
 
-impl Adjacency for [Vec<usize>] {
+impl Adjacency for [Vec<u32>] {
     fn nodes(&self) -> usize {
         self.len()
     }
-    fn of(&self, node: usize) -> &[usize] {
+    fn of(&self, node: usize) -> &[u32] {
         &self[node]
     }
 }
 
-impl Adjacency for Vec<Vec<usize>> {
+impl Adjacency for Vec<Vec<u32>> {
     fn nodes(&self) -> usize {
         self.len()
     }
-    fn of(&self, node: usize) -> &[usize] {
+    fn of(&self, node: usize) -> &[u32] {
         &self[node]
     }
+}
+
+/// No node: an unmatched row or column, in the arrays the matchings return.
+pub const NONE: u32 = u32::MAX;
+
+/// Whether `x` names a node (is not [`NONE`]), as an index.
+pub fn some(x: u32) -> Option<usize> {
+    (x != NONE).then_some(x as usize)
 }
 
 /// Adjacency lists in one array (compressed rows): a large network's hundreds of thousands of
 /// short lists without as many allocations.
 #[derive(Clone, Debug)]
 pub struct Compressed {
-    start: Vec<usize>,
-    targets: Vec<usize>,
+    start: Vec<u32>,
+    targets: Vec<u32>,
 }
 
 impl Default for Compressed {
@@ -49,22 +59,23 @@ impl Compressed {
         }
     }
 
-    /// Appends the next node's list.
+    /// Appends the next node's list. The structure stage refuses models whose variables or
+    /// equations do not fit in 32 bits before it builds any list.
     pub fn push(&mut self, targets: impl IntoIterator<Item = usize>) {
-        self.targets.extend(targets);
-        self.start.push(self.targets.len());
+        self.targets.extend(targets.into_iter().map(|t| t as u32));
+        self.start.push(self.targets.len() as u32);
     }
 
     /// Appends the next node's list, written by `fill`, sorted and without repeats.
-    pub fn push_sorted_with(&mut self, fill: impl FnOnce(&mut Vec<usize>)) {
+    pub fn push_sorted_with(&mut self, fill: impl FnOnce(&mut Vec<u32>)) {
         fill(&mut self.targets);
-        self.start.push(self.targets.len());
+        self.start.push(self.targets.len() as u32);
         self.sort_last();
     }
 
     /// Sorts the last node's list and removes repeats.
     pub fn sort_last(&mut self) {
-        let from = self.start[self.start.len() - 2];
+        let from = self.start[self.start.len() - 2] as usize;
         self.targets[from..].sort_unstable();
         let mut kept = from;
         for i in from..self.targets.len() {
@@ -74,7 +85,12 @@ impl Compressed {
             }
         }
         self.targets.truncate(kept);
-        *self.start.last_mut().expect("pushed") = kept;
+        *self.start.last_mut().expect("pushed") = kept as u32;
+    }
+
+    /// The total length of the lists.
+    pub fn edges(&self) -> usize {
+        self.targets.len()
     }
 }
 
@@ -82,30 +98,34 @@ impl Adjacency for Compressed {
     fn nodes(&self) -> usize {
         self.start.len() - 1
     }
-    fn of(&self, node: usize) -> &[usize] {
-        &self.targets[self.start[node]..self.start[node + 1]]
+    fn of(&self, node: usize) -> &[u32] {
+        &self.targets[self.start[node] as usize..self.start[node + 1] as usize]
     }
 }
 
 /// A maximum matching of rows to columns: `rows.of(r)` lists the columns row r may take.
-/// Returns `row_of_col` (None: unmatched column) and `col_of_row`.
-pub fn max_matching<A: Adjacency + ?Sized>(
-    rows: &A,
-    ncols: usize,
-) -> (Vec<Option<usize>>, Vec<Option<usize>>) {
-    let mut row_of_col: Vec<Option<usize>> = vec![None; ncols];
-    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.nodes()];
+/// Returns `row_of_col` and `col_of_row`, [`NONE`] where unmatched.
+pub fn max_matching<A: Adjacency + ?Sized>(rows: &A, ncols: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut row_of_col = vec![NONE; ncols];
+    let mut col_of_row = vec![NONE; rows.nodes()];
     // Cheap assignment first: most rows of a network match greedily.
     for (r, col) in col_of_row.iter_mut().enumerate() {
-        if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c].is_none()) {
-            row_of_col[c] = Some(r);
-            *col = Some(c);
+        if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c as usize] == NONE) {
+            row_of_col[c as usize] = r as u32;
+            *col = c;
         }
     }
-    let mut visited = vec![usize::MAX; ncols];
+    let mut visited = vec![NONE; ncols];
     for r in 0..rows.nodes() {
-        if col_of_row[r].is_none() {
-            augment(r, rows, &mut row_of_col, &mut col_of_row, &mut visited, r);
+        if col_of_row[r] == NONE {
+            augment(
+                r,
+                rows,
+                &mut row_of_col,
+                &mut col_of_row,
+                &mut visited,
+                r as u32,
+            );
         }
     }
     (row_of_col, col_of_row)
@@ -116,24 +136,24 @@ pub fn max_matching<A: Adjacency + ?Sized>(
 pub fn augment<A: Adjacency + ?Sized>(
     root: usize,
     rows: &A,
-    row_of_col: &mut [Option<usize>],
-    col_of_row: &mut [Option<usize>],
-    visited: &mut [usize],
-    stamp: usize,
+    row_of_col: &mut [u32],
+    col_of_row: &mut [u32],
+    visited: &mut [u32],
+    stamp: u32,
 ) -> bool {
     // Each frame: (row, next position in its column list); `via[l]` is the column that led from
     // frame l to frame l+1.
     let mut stack: Vec<(usize, usize)> = vec![(root, 0)];
-    let mut via: Vec<usize> = Vec::new();
+    let mut via: Vec<u32> = Vec::new();
     while let Some(&mut (r, ref mut pos)) = stack.last_mut() {
         if *pos == 0 {
-            if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c].is_none()) {
-                row_of_col[c] = Some(r);
-                col_of_row[r] = Some(c);
+            if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c as usize] == NONE) {
+                row_of_col[c as usize] = r as u32;
+                col_of_row[r] = c;
                 for (l, &c) in via.iter().enumerate().rev() {
                     let row = stack[l].0;
-                    row_of_col[c] = Some(row);
-                    col_of_row[row] = Some(c);
+                    row_of_col[c as usize] = row as u32;
+                    col_of_row[row] = c;
                 }
                 return true;
             }
@@ -143,15 +163,15 @@ pub fn augment<A: Adjacency + ?Sized>(
         while *pos < cols.len() {
             let c = cols[*pos];
             *pos += 1;
-            if visited[c] != stamp {
-                visited[c] = stamp;
+            if visited[c as usize] != stamp {
+                visited[c as usize] = stamp;
                 next = Some(c);
                 break;
             }
         }
         match next {
             Some(c) => {
-                if let Some(r2) = row_of_col[c] {
+                if let Some(r2) = some(row_of_col[c as usize]) {
                     via.push(c);
                     stack.push((r2, 0));
                 }
@@ -170,32 +190,32 @@ pub fn augment<A: Adjacency + ?Sized>(
 /// component's nodes are sorted.
 pub fn tarjan<A: Adjacency + ?Sized>(succ: &A) -> Compressed {
     let n = succ.nodes();
-    let mut index = vec![usize::MAX; n];
-    let mut low = vec![0usize; n];
+    let mut index = vec![NONE; n];
+    let mut low = vec![0u32; n];
     let mut on_stack = vec![false; n];
-    let mut stack: Vec<usize> = Vec::new();
+    let mut stack: Vec<u32> = Vec::new();
     let mut out = Compressed::with_capacity(n, n);
     let mut comp = Vec::new();
-    let mut next_index = 0;
+    let mut next_index = 0u32;
     for start in 0..n {
-        if index[start] != usize::MAX {
+        if index[start] != NONE {
             continue;
         }
         let mut call: Vec<(usize, usize)> = vec![(start, 0)];
         index[start] = next_index;
         low[start] = next_index;
         next_index += 1;
-        stack.push(start);
+        stack.push(start as u32);
         on_stack[start] = true;
         while let Some(&mut (v, ref mut pos)) = call.last_mut() {
             if *pos < succ.of(v).len() {
-                let w = succ.of(v)[*pos];
+                let w = succ.of(v)[*pos] as usize;
                 *pos += 1;
-                if index[w] == usize::MAX {
+                if index[w] == NONE {
                     index[w] = next_index;
                     low[w] = next_index;
                     next_index += 1;
-                    stack.push(w);
+                    stack.push(w as u32);
                     on_stack[w] = true;
                     call.push((w, 0));
                 } else if on_stack[w] {
@@ -209,9 +229,9 @@ pub fn tarjan<A: Adjacency + ?Sized>(succ: &A) -> Compressed {
                 if low[v] == index[v] {
                     comp.clear();
                     while let Some(w) = stack.pop() {
-                        on_stack[w] = false;
-                        comp.push(w);
-                        if w == v {
+                        on_stack[w as usize] = false;
+                        comp.push(w as usize);
+                        if w as usize == v {
                             break;
                         }
                     }
@@ -231,24 +251,30 @@ mod tests {
     #[test]
     fn matching_finds_augmenting_paths() {
         // Greedy takes col 0 for row 0; row 1 can only use col 0.
-        let rows = vec![vec![0, 1], vec![0]];
+        let rows: Vec<Vec<u32>> = vec![vec![0, 1], vec![0]];
         let (_, col_of_row) = max_matching(&rows, 2);
-        assert_eq!(col_of_row, vec![Some(1), Some(0)]);
+        assert_eq!(col_of_row, vec![1, 0]);
         // Deficient: two rows, one column.
-        let (_, c) = max_matching(&vec![vec![0], vec![0]], 1);
-        assert_eq!(c.iter().filter(|x| x.is_some()).count(), 1);
+        let (_, c) = max_matching(&vec![vec![0u32], vec![0]], 1);
+        assert_eq!(c.iter().filter(|&&x| x != NONE).count(), 1);
     }
 
     #[test]
     fn long_chains_do_not_overflow() {
         let n = 200_000;
         // Row i may take col i or i+1; greedy takes i+1... force long augmenting paths.
-        let rows: Vec<Vec<usize>> = (0..n)
-            .map(|i| if i + 1 < n { vec![i + 1, i] } else { vec![0] })
+        let rows: Vec<Vec<u32>> = (0..n as u32)
+            .map(|i| {
+                if i + 1 < n as u32 {
+                    vec![i + 1, i]
+                } else {
+                    vec![0]
+                }
+            })
             .collect();
         let (_, c) = max_matching(&rows, n);
-        assert!(c.iter().all(|x| x.is_some()));
-        let succ: Vec<Vec<usize>> = (0..n).map(|i| vec![(i + 1) % n]).collect();
+        assert!(c.iter().all(|&x| x != NONE));
+        let succ: Vec<Vec<u32>> = (0..n as u32).map(|i| vec![(i + 1) % n as u32]).collect();
         assert_eq!(tarjan(&succ).nodes(), 1);
     }
 
@@ -265,14 +291,14 @@ mod tests {
         );
         assert_eq!(
             max_matching(&c, 3).1,
-            max_matching(&vec![vec![0, 2], vec![], vec![1]], 3).1
+            max_matching(&vec![vec![0u32, 2], vec![], vec![1]], 3).1
         );
     }
 
     #[test]
     fn components_come_in_solving_order() {
         // 0 needs 1, 1 and 2 need each other.
-        let succ = vec![vec![1], vec![2], vec![1]];
+        let succ: Vec<Vec<u32>> = vec![vec![1], vec![2], vec![1]];
         let order = tarjan(&succ);
         assert_eq!(
             (order.nodes(), order.of(0), order.of(1)),

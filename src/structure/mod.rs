@@ -93,14 +93,14 @@ impl Blocks {
         self.len() == 0
     }
     /// Each block's rows and unknowns, in solving order.
-    pub fn iter(&self) -> impl Iterator<Item = (&[usize], &[usize])> {
+    pub fn iter(&self) -> impl Iterator<Item = (&[u32], &[u32])> {
         (0..self.len()).map(|b| (self.rows.of(b), self.cols.of(b)))
     }
 }
 
 impl<'a> IntoIterator for &'a Blocks {
-    type Item = (&'a [usize], &'a [usize]);
-    type IntoIter = Box<dyn Iterator<Item = (&'a [usize], &'a [usize])> + 'a>;
+    type Item = (&'a [u32], &'a [u32]);
+    type IntoIter = Box<dyn Iterator<Item = (&'a [u32], &'a [u32])> + 'a>;
     fn into_iter(self) -> Self::IntoIter {
         Box::new(self.iter())
     }
@@ -293,11 +293,13 @@ pub fn reduce_timed(
         timings.push((name, clock.elapsed()));
         clock = std::time::Instant::now();
     };
-    // Variables are addressed in 32 bits below (links, and the solver's Jacobian).
-    if dae.variables.len() >= (u32::MAX / 4) as usize {
+    // Variables and equations are addressed in 32 bits below (links, the incidence lists and
+    // matchings, and the solver's Jacobian).
+    if dae.variables.len().max(dae.equations.len()) >= (u32::MAX / 4) as usize {
         return Err(vec![internal(format!(
-            "{} unknowns are more than this compiler addresses",
-            dae.variables.len()
+            "{} unknowns in {} equations are more than this compiler addresses",
+            dae.variables.len(),
+            dae.equations.len()
         ))]);
     }
     let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
@@ -359,7 +361,7 @@ pub fn reduce_timed(
     let n0 = dae.equations.len();
     let mut eq_der: Vec<Option<usize>> = vec![None; n0];
     let mut eq_parent: Vec<Option<usize>> = vec![None; n0];
-    let mut assign: Vec<Option<usize>> = vec![None; dae.variables.len()];
+    let mut assign: Vec<u32> = vec![graph::NONE; dae.variables.len()];
     let mut differentiated = Vec::new();
     let originals = active.clone();
     let limit = 4 * dae.variables.len() + 8;
@@ -387,7 +389,7 @@ pub fn reduce_timed(
             for &j in &vcol {
                 let d = dae.der_var(j);
                 if assign.len() <= d {
-                    assign.resize(d + 1, None);
+                    assign.resize(d + 1, graph::NONE);
                 }
                 highest[j] = false;
                 highest.resize(dae.variables.len(), true);
@@ -396,7 +398,7 @@ pub fn reduce_timed(
                 let mut new_var = |v: usize| {
                     let d = dae.der_var(v);
                     if assign.len() <= d {
-                        assign.resize(d + 1, None);
+                        assign.resize(d + 1, graph::NONE);
                     }
                     highest[v] = false;
                     highest.resize(dae.variables.len(), true);
@@ -421,14 +423,14 @@ pub fn reduce_timed(
             }
             let mut moved: Vec<(usize, usize)> = Vec::new();
             for &j in &vcol {
-                if let (Some(d), Some(e)) = (dae.variables[j].der, assign[j]) {
+                if let (Some(d), Some(e)) = (dae.variables[j].der, graph::some(assign[j])) {
                     if let Some(ed) = eq_der[e] {
                         moved.push((d, ed));
                     }
                 }
             }
             for (d, ed) in moved {
-                assign[d] = Some(ed);
+                assign[d] = ed as u32;
             }
             i = match eq_der[i] {
                 Some(d) => d,
@@ -482,7 +484,7 @@ pub fn reduce_timed(
             None => {
                 let mut c: Vec<usize> = rows
                     .iter()
-                    .flat_map(|&r| inc.of(r).iter().copied())
+                    .flat_map(|&r| inc.of(r).iter().map(|&v| v as usize))
                     .filter(|&v| {
                         dae.variables[v].der.is_none() && dae.variables[v].der_of.is_some()
                     })
@@ -688,7 +690,7 @@ pub fn reduce_timed(
         }));
     }
     let (row_of_col, col_of_row) = graph::max_matching(&blt_rows, n);
-    if let Some(r) = col_of_row.iter().position(|c| c.is_none()) {
+    if let Some(r) = col_of_row.iter().position(|&c| c == graph::NONE) {
         return Err(vec![internal(format!(
             "after index reduction `{}` determines no unknown",
             dae.describe_origin(&dae.equations[equations[r]].origin)
@@ -696,13 +698,20 @@ pub fn reduce_timed(
     }
     let mut succ = graph::Compressed::with_capacity(n, jacobian.len());
     for r in 0..n {
-        let needs = blt_rows.of(r).iter().filter_map(|&c| row_of_col[c]);
+        let needs = blt_rows
+            .of(r)
+            .iter()
+            .filter_map(|&c| graph::some(row_of_col[c as usize]));
         succ.push(needs.filter(|&s| s != r));
     }
     let rows = graph::tarjan(&succ);
     let mut cols = graph::Compressed::with_capacity(rows.nodes(), n);
     for b in 0..rows.nodes() {
-        cols.push(rows.of(b).iter().filter_map(|&r| col_of_row[r]));
+        cols.push(
+            rows.of(b)
+                .iter()
+                .filter_map(|&r| graph::some(col_of_row[r as usize])),
+        );
     }
     let blocks = Blocks { rows, cols };
     lap("· BLT");
@@ -725,7 +734,7 @@ pub fn reduce_timed(
 
 /// Appends the variables of `e`, sorted and each once, as the next list of `inc`.
 fn push_vars(inc: &mut graph::Compressed, e: &Expr) {
-    inc.push_sorted_with(|out| sym::visit_vars(e, &mut |k| out.push(k)));
+    inc.push_sorted_with(|out| sym::visit_vars(e, &mut |k| out.push(k as u32)));
 }
 
 fn internal(msg: String) -> Diagnostic {
@@ -993,26 +1002,26 @@ fn check_structure(
         rows.push(
             inc.of(e)
                 .iter()
-                .map(|&k| base_col[k])
+                .map(|&k| base_col[k as usize])
                 .filter(|&c| c != usize::MAX),
         );
         rows.sort_last();
     }
     let (row_of_col, col_of_row) = graph::max_matching(&rows, cols.len());
     let unmatched_rows: Vec<usize> = (0..rows.nodes())
-        .filter(|&r| col_of_row[r].is_none())
+        .filter(|&r| col_of_row[r] == graph::NONE)
         .collect();
     let unmatched_cols: Vec<usize> = (0..cols.len())
-        .filter(|&c| row_of_col[c].is_none())
+        .filter(|&c| row_of_col[c] == graph::NONE)
         .collect();
     if unmatched_rows.is_empty() && unmatched_cols.is_empty() {
         return Ok(());
     }
     let mut diags = Vec::new();
-    let mut col_rows: Vec<Vec<usize>> = vec![Vec::new(); cols.len()];
+    let mut col_rows: Vec<Vec<u32>> = vec![Vec::new(); cols.len()];
     for r in 0..rows.nodes() {
         for &c in rows.of(r) {
-            col_rows[c].push(r);
+            col_rows[c as usize].push(r as u32);
         }
     }
     // Over-determined part: alternating paths from unmatched equations (equation -> its
@@ -1056,7 +1065,7 @@ fn check_structure(
 fn alternating_reach<A: Adjacency + ?Sized>(
     starts: &[usize],
     adjacent: &A,
-    matched_of: &[Option<usize>],
+    matched_of: &[u32],
     other_len: usize,
 ) -> (Vec<bool>, Vec<bool>) {
     let mut seen = vec![false; adjacent.nodes()];
@@ -1067,9 +1076,10 @@ fn alternating_reach<A: Adjacency + ?Sized>(
     }
     while let Some(a) = queue.pop() {
         for &b in adjacent.of(a) {
+            let b = b as usize;
             if !seen_other[b] {
                 seen_other[b] = true;
-                if let Some(a2) = matched_of[b] {
+                if let Some(a2) = graph::some(matched_of[b]) {
                     if !seen[a2] {
                         seen[a2] = true;
                         queue.push(a2);
@@ -1180,17 +1190,13 @@ fn pantelides_augment(
     i: usize,
     inc: &graph::Compressed,
     highest: &[bool],
-    assign: &mut [Option<usize>],
+    assign: &mut [u32],
 ) -> (bool, Vec<usize>, Vec<usize>) {
-    let highest = |v: usize| highest[v];
+    let free = |v: u32, assign: &[u32]| highest[v as usize] && assign[v as usize] == graph::NONE;
     // Most equations of a network find a free variable of their own at once: that first step
     // of the search below, before anything is allocated for it.
-    if let Some(&v) = inc
-        .of(i)
-        .iter()
-        .find(|&&v| highest(v) && assign[v].is_none())
-    {
-        assign[v] = Some(i);
+    if let Some(&v) = inc.of(i).iter().find(|&&v| free(v, assign)) {
+        assign[v as usize] = i as u32;
         return (true, Vec::new(), Vec::new());
     }
     let mut vcol: Vec<usize> = Vec::new();
@@ -1200,23 +1206,19 @@ fn pantelides_augment(
     let mut via: Vec<usize> = Vec::new();
     while let Some(&mut (e, ref mut pos)) = stack.last_mut() {
         if *pos == 0 {
-            if let Some(&v) = inc
-                .of(e)
-                .iter()
-                .find(|&&v| highest(v) && assign[v].is_none())
-            {
-                assign[v] = Some(e);
+            if let Some(&v) = inc.of(e).iter().find(|&&v| free(v, assign)) {
+                assign[v as usize] = e as u32;
                 for (l, &v) in via.iter().enumerate().rev() {
-                    assign[v] = Some(stack[l].0);
+                    assign[v] = stack[l].0 as u32;
                 }
                 return (true, Vec::new(), Vec::new());
             }
         }
         let mut next = None;
         while *pos < inc.of(e).len() {
-            let v = inc.of(e)[*pos];
+            let v = inc.of(e)[*pos] as usize;
             *pos += 1;
-            if highest(v) && vseen.insert(v) {
+            if highest[v] && vseen.insert(v) {
                 next = Some(v);
                 break;
             }
@@ -1224,7 +1226,7 @@ fn pantelides_augment(
         match next {
             Some(v) => {
                 vcol.push(v);
-                if let Some(e2) = assign[v] {
+                if let Some(e2) = graph::some(assign[v]) {
                     ecol.push(e2);
                     via.push(v);
                     stack.push((e2, 0));
@@ -1292,19 +1294,19 @@ fn select_dummies(
     // Greedy over the matroid of matchable column sets: keep a column when an augmenting path
     // from it reaches a free row.
     let row_pos: BTreeMap<usize, usize> = rows.iter().enumerate().map(|(i, &r)| (r, i)).collect();
-    let col_rows: Vec<Vec<usize>> = scored
+    let col_rows: Vec<Vec<u32>> = scored
         .iter()
         .map(|s| {
             s.coefs
                 .iter()
-                .filter_map(|(r, _)| row_pos.get(r).copied())
+                .filter_map(|(r, _)| row_pos.get(r).map(|&i| i as u32))
                 .collect()
         })
         .collect();
-    let mut col_of_row: Vec<Option<usize>> = vec![None; rows.len()];
-    let mut row_of_col: Vec<Option<usize>> = vec![None; scored.len()];
+    let mut col_of_row = vec![graph::NONE; rows.len()];
+    let mut row_of_col = vec![graph::NONE; scored.len()];
     let mut chosen = Vec::new();
-    let mut visited = vec![usize::MAX; rows.len()];
+    let mut visited = vec![graph::NONE; rows.len()];
     for c in 0..scored.len() {
         if chosen.len() == rows.len() {
             break;
@@ -1315,7 +1317,7 @@ fn select_dummies(
             &mut col_of_row,
             &mut row_of_col,
             &mut visited,
-            c,
+            c as u32,
         ) {
             chosen.push(c);
         }
@@ -1327,7 +1329,9 @@ fn select_dummies(
     let mut out = Vec::new();
     for &c in &chosen {
         let s = &scored[c];
-        let r = row_of_col[c].map(|i| rows[i]).unwrap_or(rows[0]);
+        let r = graph::some(row_of_col[c])
+            .map(|i| rows[i])
+            .unwrap_or(rows[0]);
         let coef = s
             .coefs
             .iter()
