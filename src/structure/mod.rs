@@ -244,13 +244,25 @@ struct Links {
 const NO_LINK: u32 = u32::MAX;
 
 impl Links {
-    fn new(dae: &Dae) -> Links {
+    /// The links, and whether each variable may be defined by an equation and eliminated (a
+    /// component's algebraic unknown), from one read of the variables.
+    fn new(dae: &Dae) -> (Links, Vec<bool>) {
         let mut links = Links {
             der: Vec::with_capacity(dae.variables.len()),
             der_of: Vec::with_capacity(dae.variables.len()),
         };
         links.sync(dae);
-        links
+        let definable = dae
+            .variables
+            .iter()
+            .zip(links.der.iter().zip(&links.der_of))
+            .map(|(v, (&der, &der_of))| {
+                der == NO_LINK
+                    && der_of == NO_LINK
+                    && matches!(v.origin, VarOrigin::Component { .. })
+            })
+            .collect();
+        (links, definable)
     }
 
     /// Takes in the variables made since (derivatives and stand-ins are only ever appended,
@@ -302,13 +314,13 @@ pub fn reduce_timed(
             dae.equations.len()
         ))]);
     }
-    let (mut alias, mut alias_equations) = eliminate_aliases(&dae);
+    let (mut links, definable) = Links::new(&dae);
+    let (mut alias, mut alias_equations) = eliminate_aliases(&dae, &links);
     let sources: Vec<bool> = m.components.iter().map(|c| c.kind.is_source()).collect();
-    eliminate_explicit(&dae, &sources, &mut alias, &mut alias_equations);
-    let mut links = Links::new(&dae);
-    // Whether each variable has a replacement, kept next to `alias` (16 bytes a variable) for the
-    // passes that only ask that.
-    let mut has_alias: Vec<bool> = alias.iter().map(Option::is_some).collect();
+    // `has_alias`: whether each variable has a replacement, kept next to `alias` (16 bytes a
+    // variable) for the passes that only ask that.
+    let mut has_alias =
+        eliminate_explicit(&dae, &sources, &definable, &mut alias, &mut alias_equations);
     let removed: Vec<bool> = {
         let mut r = vec![false; dae.equations.len()];
         for &e in &alias_equations {
@@ -744,7 +756,7 @@ fn internal(msg: String) -> Diagnostic {
 
 /// Alias elimination over the equations in order. Returns each variable's replacement and the
 /// removed equations.
-fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
+fn eliminate_aliases(dae: &Dae, links: &Links) -> (Vec<Option<Expr>>, Vec<usize>) {
     let n = dae.variables.len();
     // Union-find with a sign: parent[k] = (sign, p) means x_k = sign * x_p.
     let mut parent: Vec<(f64, usize)> = (0..n).map(|k| (1.0, k)).collect();
@@ -791,18 +803,17 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
         if ca.abs() != cb.abs() {
             continue;
         }
-        let (va, vb) = (&dae.variables[a], &dae.variables[b]);
-        if va.der_of.is_some() || vb.der_of.is_some() {
+        if links.der_of(a).is_some() || links.der_of(b).is_some() {
             continue;
         }
         // b = s*a
         let s = -ca / cb;
-        let (keep, drop) = match (va.der.is_some(), vb.der.is_some()) {
+        let (keep, drop) = match (links.der(a).is_some(), links.der(b).is_some()) {
             (false, true) => (b, a),
             _ => (a, b),
         };
         parent[drop] = (s, keep);
-        if let (Some(dd), Some(dk)) = (dae.variables[drop].der, dae.variables[keep].der) {
+        if let (Some(dd), Some(dk)) = (links.der(drop), links.der(keep)) {
             parent[dd] = (s, dk);
         }
         removed.push(e);
@@ -810,7 +821,7 @@ fn eliminate_aliases(dae: &Dae) -> (Vec<Option<Expr>>, Vec<usize>) {
     let alias = (0..n)
         .map(|k| {
             let (s, r) = find(&mut parent, k);
-            if !used[k] && dae.variables[k].der_of.is_none() && dae.variables[k].der.is_none() {
+            if !used[k] && links.der_of(k).is_none() && links.der(k).is_none() {
                 // In no equation at all (a node no port uses): nothing to solve for.
                 Some(sym::num(0.0))
             } else if r == k {
@@ -849,9 +860,10 @@ fn expr_size(e: &Expr) -> usize {
 fn eliminate_explicit(
     dae: &Dae,
     sources: &[bool],
+    definable: &[bool],
     alias: &mut [Option<Expr>],
     removed: &mut Vec<usize>,
-) {
+) -> Vec<bool> {
     let mut is_removed = vec![false; dae.equations.len()];
     for &e in removed.iter() {
         is_removed[e] = true;
@@ -879,16 +891,9 @@ fn eliminate_explicit(
         clean && sym::is_simplified(e)
     }
     // Per variable, read once in order rather than per mention: whether it may be defined by an
-    // equation (a component's algebraic unknown), and whether it has a replacement yet (kept
-    // with `alias`). At 10^5 masses, looking these up in the variables and the replacements
-    // themselves was a cache miss per mention.
-    let definable: Vec<bool> = dae
-        .variables
-        .iter()
-        .map(|v| {
-            v.der.is_none() && v.der_of.is_none() && matches!(v.origin, VarOrigin::Component { .. })
-        })
-        .collect();
+    // equation (`definable`, a component's algebraic unknown), and whether it has a replacement
+    // yet (kept with `alias`, and returned). At 10^5 masses, looking these up in the variables
+    // and the replacements themselves was a cache miss per mention.
     let mut has_alias: Vec<bool> = alias.iter().map(Option::is_some).collect();
     let mut mentioned = Vec::new();
     for (e, eq) in dae.equations.iter().enumerate() {
@@ -961,6 +966,7 @@ fn eliminate_explicit(
         alias[k] = Some(sym::simplify(&resolve(&a, alias, 0)));
     }
     removed.sort_unstable();
+    has_alias
 }
 
 /// Structural regularity: every equation can be matched to a distinct variable, a variable and
