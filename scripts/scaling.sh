@@ -4,7 +4,9 @@
 # memory), so each figure is a minimum:
 # - the compile stages (read ... tapes+setup) over COMPILE_RUNS runs (default 5) of the model
 #   stopped after its first output step: they do not depend on the simulated time, and short
-#   runs make enough repeats affordable at 10^5;
+#   runs make enough repeats affordable at 10^5. Below 10^5 four times as many: a burst of load
+#   on the host can last through a few runs of 50 ms, and an inflated small-N minimum would
+#   flatter the growth ratios below;
 # - integration, steps and peak RSS over RUNS full runs (default 3; one at 10^5 and above
 #   unless RUNS is set).
 # Then, per model, each stage's growth over two decades of N against N log N.
@@ -24,6 +26,7 @@ for kind in chain ladder; do
     runs=${RUNS:-3}
     [ -z "$RUNS" ] && [ "$n" -ge 100000 ] && runs=1
     compile_runs=${COMPILE_RUNS:-5}
+    [ "$n" -lt 100000 ] && compile_runs=$((compile_runs * 4))
     : > "$DIR/short.txt"
     : > "$DIR/full.txt"
     i=0
