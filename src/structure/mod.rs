@@ -363,9 +363,15 @@ pub fn reduce_timed(
             substituted
         })
         .collect();
-    // Freed on another core: at 10^5 masses, walking 2.8 million nodes to free them took
-    // 16-20 ms of this stage, and nothing waits on the memory.
-    rayon::spawn(move || drop(originals));
+    // Freed on another core when there are many: at 10^5 masses, walking 2.8 million nodes to
+    // free them took 16-20 ms of this stage, and nothing waits on the memory. A small model's
+    // are freed here: waking a worker cost the clipper's whole compile more (about 20 us of
+    // 145) than freeing its trees does.
+    if originals.len() >= FREE_ELSEWHERE_FROM {
+        rayon::spawn(move || drop(originals));
+    } else {
+        drop(originals);
+    }
     check_structure(&dae, &links, &has_alias, &active, &inc, m)?;
     lap("· aliases and structural check");
 
@@ -835,6 +841,11 @@ fn eliminate_aliases(dae: &Dae, links: &Links) -> (Vec<Option<Expr>>, Vec<usize>
         .collect();
     (alias, removed)
 }
+
+/// From how many residuals the structure stage frees them on another core rather than in place:
+/// about where freeing costs what waking a worker does (2 000 take about 50 us to free, and a
+/// wake-up about 20 us).
+const FREE_ELSEWHERE_FROM: usize = 1_000;
 
 /// Expressions larger than this are not substituted (the residual would grow without bound).
 const SUBSTITUTION_LIMIT: usize = 120;
