@@ -92,6 +92,9 @@ pub struct AnalysisDecl {
     pub lists: Vec<(Spanned<String>, Vec<Spanned<String>>)>,
     /// `bracket` of a target: two values.
     pub bracket: Option<(Vec<Spanned<ValueSrc>>, Location)>,
+    /// `continuation` of a sweep or target: whether each run starts from its neighbour's final
+    /// state (None: not written).
+    pub continuation: Option<Spanned<bool>>,
     pub loc: Location,
 }
 
@@ -166,7 +169,16 @@ pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[
             "periodic",
         ],
     ),
-    ("sweep", &["analysis", "parameters", "variants", "measures"]),
+    (
+        "sweep",
+        &[
+            "analysis",
+            "parameters",
+            "variants",
+            "measures",
+            "continuation",
+        ],
+    ),
     (
         "target",
         &[
@@ -178,6 +190,7 @@ pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[
             "tol",
             "max_iter",
             "variants",
+            "continuation",
         ],
     ),
 ];
@@ -737,6 +750,7 @@ impl Reader<'_> {
         let mut sweep = Vec::new();
         let mut lists = Vec::new();
         let mut bracket = None;
+        let mut continuation = None;
         let props = self.props(o, path);
         for p in &props {
             if p.name.as_str() == "type" {
@@ -754,6 +768,18 @@ impl Reader<'_> {
             match key {
                 "name" => name = self.string(&p.value, &kpath),
                 "type" => {}
+                "continuation" if allowed.contains(&key) => match &p.value {
+                    Value::BooleanLit(b) => {
+                        continuation = Some(Spanned {
+                            value: b.value,
+                            loc: Location {
+                                path: kpath.clone(),
+                                span: range(&p.value),
+                            },
+                        })
+                    }
+                    other => self.wrong_type(other, &kpath, "true or false"),
+                },
                 _ if allowed.contains(&key) && STRUCTURED_KEYS.contains(&key) => {
                     let kname = Spanned {
                         value: key.to_string(),
@@ -966,6 +992,7 @@ impl Reader<'_> {
             sweep,
             lists,
             bracket,
+            continuation,
             loc,
         })
     }

@@ -281,6 +281,17 @@ pub struct SweepSpec {
     pub variants: Vec<Option<String>>,
     /// Measures to report (empty: all of the inner analysis's).
     pub measures: Vec<String>,
+    /// `continuation`: each point starts from its neighbour's final state (None: by the inner
+    /// analysis, see [`warm_starts`]).
+    pub continuation: Option<bool>,
+}
+
+/// Whether the runs of a study start from a neighbour's final state. A periodic analysis
+/// warm-starts by default (its steady state does not depend on where it starts, unless two
+/// cycles coexist, which the sweep checks); a plain transient starts every run from the model's
+/// initial values, because its answer depends on them, unless the study asks for continuation.
+pub fn warm_starts(continuation: Option<bool>, inner: &Analysis) -> bool {
+    continuation.unwrap_or(inner.periodic.is_some())
 }
 
 #[derive(Clone, Debug)]
@@ -295,6 +306,8 @@ pub struct TargetSpec {
     pub tol: f64,
     pub max_iter: usize,
     pub variants: Vec<Option<String>>,
+    /// `continuation`, as for a sweep ([`warm_starts`]).
+    pub continuation: Option<bool>,
 }
 
 /// A model that passed validation.
@@ -2064,6 +2077,7 @@ impl Validator<'_> {
                     parameters,
                     variants,
                     measures,
+                    continuation: a.continuation.as_ref().map(|c| c.value),
                 }),
                 ..base
             });
@@ -2183,6 +2197,7 @@ impl Validator<'_> {
                 tol,
                 max_iter,
                 variants,
+                continuation: a.continuation.as_ref().map(|c| c.value),
             }),
             ..base
         })

@@ -34,6 +34,8 @@ pub struct TargetResult {
     pub measures: Vec<MeasureValue>,
     /// Why it did not converge, in the model's terms.
     pub problem: Option<String>,
+    /// Warnings of the run at the value found (see [`Outcome::warnings`]).
+    pub warnings: Vec<String>,
     /// The state the run at the value found ended in (a warm start for a neighbouring target).
     #[serde(skip)]
     pub final_state: Vec<f64>,
@@ -106,6 +108,18 @@ fn parameter_dims(
         .unwrap_or_default()
 }
 
+/// An analysis of the model as compiled with a variant and parameter values.
+fn analysis_named(
+    source: &str,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    name: &str,
+) -> Option<Analysis> {
+    crate::compile_source(source, variant, sets)
+        .prepared
+        .and_then(|p| p.model.analyses.iter().find(|a| a.name == name).cloned())
+}
+
 fn with_set(
     sets: &[(String, String)],
     dims: &[(String, Option<crate::units::Dim>)],
@@ -151,14 +165,22 @@ pub fn run_target_from(
         iterations: Vec::new(),
         measures: Vec::new(),
         problem: None,
+        warnings: Vec::new(),
         final_state: Vec::new(),
     };
     let dims = parameter_dims(source, variant, sets);
     let hint_x = hint.as_ref().map(|h| h.0);
     let hint_slope = hint.as_ref().and_then(|h| h.2);
-    // Each run starts from where the nearest earlier one ended: the periodic state moves little
-    // with the parameter, so the transient to steady state is short.
-    let mut warm: Vec<(f64, Vec<f64>)> = hint.into_iter().map(|h| (h.0, h.1)).collect();
+    // A periodic analysis: each run starts from where the nearest earlier one ended (the
+    // periodic state moves little with the parameter, so the transient to steady state is
+    // short). A plain transient: every run from the model's initial values, as `bondsim run`.
+    let warm_ok = analysis_named(source, variant, sets, &spec.analysis)
+        .is_some_and(|inner| crate::validate::warm_starts(spec.continuation, &inner));
+    let mut warm: Vec<(f64, Vec<f64>)> = hint
+        .into_iter()
+        .filter(|_| warm_ok)
+        .map(|h| (h.0, h.1))
+        .collect();
     let mut eval = |x: f64,
                     result: &mut TargetResult|
      -> Result<(f64, Vec<MeasureValue>), String> {
@@ -174,8 +196,11 @@ pub fn run_target_from(
             start.as_deref(),
             only,
         )?;
-        warm.push((x, o.final_state.clone()));
+        if warm_ok {
+            warm.push((x, o.final_state.clone()));
+        }
         result.final_state = o.final_state.clone();
+        result.warnings = o.warnings.clone();
         let m = o
             .measure(&spec.measure)
             .ok_or_else(|| format!("`{}` reports no measure `{}`", spec.analysis, spec.measure))?;
@@ -352,6 +377,8 @@ pub struct SweepRow {
     pub target: Option<TargetResult>,
     pub measures: Vec<MeasureValue>,
     pub problem: Option<String>,
+    /// What the reader must know about this row's numbers.
+    pub warnings: Vec<String>,
 }
 
 /// A point of a sweep's grid: a variant and a value for each swept parameter.
@@ -379,8 +406,10 @@ pub fn grid(spec: &SweepSpec) -> Vec<GridPoint> {
 
 /// Runs a sweep over `inner` (a transient or a target of the same model) on all cores.
 ///
-/// Points that differ only in the last (fastest) parameter form a chain, run in order, each
-/// warm-started from its predecessor's solution (continuation); chains run in parallel. The
+/// Points that differ only in the last (fastest) parameter form a chain, run in order; chains
+/// run in parallel. Over a periodic analysis (or with `"continuation": true`) each point is
+/// warm-started from its predecessor's solution; over a plain transient every point starts from
+/// the model's initial values, so that it equals `bondsim run` with the same parameters. The
 /// chains do not depend on the number of threads, so neither do the results.
 pub fn run_sweep(
     source: &str,
@@ -391,6 +420,11 @@ pub fn run_sweep(
 ) -> Vec<SweepRow> {
     let points = grid(spec);
     let dims = parameter_dims(source, None, sets);
+    // Whether a point starts from its predecessor's final state: the transient that each point
+    // finally runs decides (see `validate::warm_starts`).
+    let transient_name = inner.target.as_ref().map_or(&inner.name, |t| &t.analysis);
+    let warm_ok = analysis_named(source, None, sets, transient_name)
+        .is_some_and(|a| crate::validate::warm_starts(spec.continuation, &a));
     // The measures the table shows, and the one a target solves for.
     let needed: Option<Vec<String>> = (!spec.measures.is_empty()).then(|| {
         let mut n = spec.measures.clone();
@@ -439,12 +473,17 @@ pub fn run_sweep(
                                     .and_then(|a| a.target.clone())
                             })
                             .unwrap_or_else(|| t.clone());
+                        // The neighbour's answer is always a good first guess for the
+                        // parameter; its final state is a start only under continuation.
+                        let hint = previous.take().map(|(x, state, slope)| {
+                            (x, if warm_ok { state } else { Vec::new() }, slope)
+                        });
                         let tr = run_target_from(
                             source,
                             &s,
                             &here,
                             variant.as_deref(),
-                            previous.take(),
+                            hint,
                             needed.as_deref(),
                         );
                         if tr.converged {
@@ -460,11 +499,12 @@ pub fn run_sweep(
                             parameters: params.clone(),
                             measures: tr.measures.clone(),
                             problem: tr.problem.clone(),
+                            warnings: tr.warnings.clone(),
                             target: Some(tr),
                         }
                     }
                     None => {
-                        let warm = previous.take().map(|p| p.1);
+                        let warm = previous.take().map(|p| p.1).filter(|_| warm_ok);
                         match evaluate_from(
                             source,
                             variant.as_deref(),
@@ -481,6 +521,7 @@ pub fn run_sweep(
                                     target: None,
                                     measures: o.measures,
                                     problem: None,
+                                    warnings: o.warnings,
                                 }
                             }
                             Err(e) => SweepRow {
@@ -489,6 +530,7 @@ pub fn run_sweep(
                                 target: None,
                                 measures: Vec::new(),
                                 problem: Some(e),
+                                warnings: Vec::new(),
                             },
                         }
                     }

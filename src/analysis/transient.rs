@@ -88,17 +88,39 @@ impl std::fmt::Display for Failure {
 }
 
 /// A measure's value at the end of a run.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug)]
 pub struct MeasureValue {
     pub name: String,
     pub stat: Stat,
-    /// In SI units (Hz for a frequency); NaN when its window was never complete.
+    /// In SI units (Hz for a frequency); NaN when its window was never complete, and NaN or
+    /// infinite when the quantity was (never a NaN sample skipped).
     pub value: f64,
     /// Display unit of the value.
     pub unit: String,
     /// The window it was taken over, in seconds.
     pub from: f64,
     pub to: f64,
+    /// False: the window never completed (JSON `null`, as opposed to "NaN" for a value that
+    /// was computed and is not a number).
+    pub complete: bool,
+}
+
+impl serde::Serialize for MeasureValue {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("MeasureValue", 7)?;
+        st.serialize_field("name", &self.name)?;
+        st.serialize_field("stat", &self.stat)?;
+        st.serialize_field(
+            "value",
+            &crate::output::json_measure(self.value, self.complete),
+        )?;
+        st.serialize_field("unit", &self.unit)?;
+        st.serialize_field("from", &self.from)?;
+        st.serialize_field("to", &self.to)?;
+        st.serialize_field("complete", &self.complete)?;
+        st.end()
+    }
 }
 
 /// How a periodic run ended.
@@ -133,6 +155,9 @@ pub struct Outcome {
     pub final_state: Vec<f64>,
     /// Wall time of the run's stages (tapes and start point, integration).
     pub timings: Vec<(&'static str, std::time::Duration)>,
+    /// What the reader must know about the numbers (a measure that is not a number, ...), in
+    /// the model's terms.
+    pub warnings: Vec<String>,
 }
 
 impl Outcome {
@@ -423,6 +448,7 @@ pub fn run_request(
         settle: None,
         final_state: Vec::new(),
         timings: vec![("tapes, start point, IDA set-up", clock.elapsed())],
+        warnings: Vec::new(),
     };
     let clock = std::time::Instant::now();
     let fail = |ida: &mut Ida<CompiledDae>, error: IdaError, outcome: &mut Outcome, t_last: f64| {
@@ -735,6 +761,9 @@ pub fn run_request(
         });
     }
     outcome.measures = final_measures(req, &plan, &marks, &trace, t0, r, p);
+    outcome
+        .warnings
+        .extend(nonfinite_warnings(&outcome.measures, req, t));
     outcome.final_state = ida.y()[..n_model].to_vec();
     let label = if vector_threads > 1 {
         "integrate (IDA, vector operations on 2 threads) and sample"
@@ -810,12 +839,22 @@ fn value_between(
                 .iter()
                 .filter(|(t, _)| *t >= m0.t - 1e-15 && *t <= m1.t + 1e-15)
                 .map(|(_, v)| v[pt]);
+            // f64::min and max skip a NaN: a NaN sample must make the measure NaN instead.
+            let nan_aware = |pick: fn(f64, f64) -> f64| {
+                move |acc: f64, v: f64| {
+                    if acc.is_nan() || v.is_nan() {
+                        f64::NAN
+                    } else {
+                        pick(acc, v)
+                    }
+                }
+            };
             match m.stat {
-                Stat::Min => vals.fold(f64::INFINITY, f64::min),
-                Stat::Max => vals.fold(f64::NEG_INFINITY, f64::max),
+                Stat::Min => vals.fold(f64::INFINITY, nan_aware(f64::min)),
+                Stat::Max => vals.fold(f64::NEG_INFINITY, nan_aware(f64::max)),
                 Stat::PeakToPeak => {
                     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                        (lo.min(v), hi.max(v))
+                        (nan_aware(f64::min)(lo, v), nan_aware(f64::max)(hi, v))
                     });
                     hi - lo
                 }
@@ -881,8 +920,12 @@ fn final_measures(
                             .iter()
                             .min_by(|a, b| (a.t - x).abs().total_cmp(&(b.t - x).abs()))
                     };
+                    // A window that reaches past the end of the run (or starts before it) never
+                    // completed: its value is unknown, not the value over what was run.
+                    let slack = 1e-9 * (1.0 + last.t.abs());
+                    let inside = *from >= first.t - slack && to.is_none_or(|x| x <= last.t + slack);
                     match (at(*from), to.map(at).unwrap_or(Some(last))) {
-                        (Some(a), Some(b)) if b.t > a.t => Some((a, b)),
+                        (Some(a), Some(b)) if b.t > a.t && inside => Some((a, b)),
                         _ => None,
                     }
                 }
@@ -894,6 +937,7 @@ fn final_measures(
                     _ => Some((first, last)),
                 },
             };
+            let complete = window.is_some();
             let (value, from, to) = match window {
                 Some((a, b)) => (
                     value_between(
@@ -922,7 +966,41 @@ fn final_measures(
                 unit,
                 from,
                 to,
+                complete,
             }
         })
         .collect()
+}
+
+/// A warning for each measure whose window completed but whose value is not a finite number
+/// (the quantity itself was NaN or infinite somewhere in the window), and for each time window
+/// the run did not cover. (A periodic run that did not settle says so on its own.)
+fn nonfinite_warnings(measures: &[MeasureValue], req: &Request, end: f64) -> Vec<String> {
+    let incomplete = measures.iter().zip(req.measures).filter_map(|(m, decl)| {
+        match decl.window {
+            Window::Time { from, to } if !m.complete => Some(format!(
+                "measure `{}` has no value: its window t = {} .. {} s is not inside the run (t = {} .. {} s)",
+                m.name,
+                from,
+                to.map_or("end".to_string(), |x| x.to_string()),
+                m.from,
+                end
+            )),
+            _ => None,
+        }
+    });
+    let nonfinite = measures
+        .iter()
+        .filter(|m| m.complete && !m.value.is_finite())
+        .map(|m| {
+            format!(
+                "measure `{}` is {} over t = {} .. {} s: the quantity it takes the {} of was not a finite number there",
+                m.name,
+                crate::output::nonfinite_name(m.value),
+                m.from,
+                m.to,
+                m.stat.name().replace('_', "-")
+            )
+        });
+    incomplete.chain(nonfinite).collect()
 }

@@ -5,7 +5,7 @@ use bondsim::analysis::study::{self, SweepRow, TargetResult};
 use bondsim::analysis::transient::{self, MeasureValue, Outcome, Settings};
 use bondsim::analysis::Prepared;
 use bondsim::output::plot::{line_plot, Series};
-use bondsim::output::{format_si, format_sig};
+use bondsim::output::{format_si, format_sig, json_f64, json_measure};
 use bondsim::validate::Analysis;
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -149,18 +149,21 @@ fn set_map(sets: &[(String, String)]) -> serde_json::Map<String, serde_json::Val
         .collect()
 }
 
+/// Each measure by name: `null` when its window never completed, "NaN", "inf" or "-inf" when
+/// it was computed and is not a finite number (docs/model-format.md).
 fn measures_json(ms: &[MeasureValue]) -> serde_json::Map<String, serde_json::Value> {
     ms.iter()
-        .map(|m| (m.name.clone(), json_number(m.value)))
+        .map(|m| (m.name.clone(), json_measure(m.value, m.complete)))
         .collect()
 }
 
-/// JSON has no NaN: a missing value is null.
+/// A value that was not found (a target that did not converge) is null; a computed value that
+/// is not finite is a string ([`json_f64`]).
 fn json_number(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        x.into()
-    } else {
+    if x.is_nan() {
         serde_json::Value::Null
+    } else {
+        json_f64(x)
     }
 }
 
@@ -292,6 +295,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
+    }
+    for w in &outcome.warnings {
+        eprintln!("warning: {w}");
     }
     if let Some(f) = &outcome.failure {
         eprintln!(
@@ -552,8 +558,18 @@ fn column_summary(o: &Outcome, c: usize) -> (f64, f64, f64, f64) {
     let vals: Vec<f64> = o.rows.iter().map(|r| r[c]).collect();
     let n = vals.len().max(1) as f64;
     let mean = vals.iter().sum::<f64>() / n;
-    let min = vals.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // f64::min and max skip NaN; a NaN sample makes the summary NaN.
+    let pick = |f: fn(f64, f64) -> f64| {
+        move |a: f64, v: f64| {
+            if a.is_nan() || v.is_nan() {
+                f64::NAN
+            } else {
+                f(a, v)
+            }
+        }
+    };
+    let min = vals.iter().copied().fold(f64::INFINITY, pick(f64::min));
+    let max = vals.iter().copied().fold(f64::NEG_INFINITY, pick(f64::max));
     (mean, min, max, vals.last().copied().unwrap_or(f64::NAN))
 }
 
@@ -578,7 +594,7 @@ fn json_report(
         let (mean, min, max, last) = column_summary(o, c);
         outputs.insert(
             name.clone(),
-            serde_json::json!({ "final": json_number(last), "mean": json_number(mean), "min": json_number(min), "max": json_number(max) }),
+            serde_json::json!({ "final": json_f64(last), "mean": json_f64(mean), "min": json_f64(min), "max": json_f64(max) }),
         );
     }
     serde_json::json!({
@@ -724,7 +740,10 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             };
             measures.insert(format!("{prefix}{}", r.parameter), json_number(r.value));
             for m in &r.measures {
-                measures.insert(format!("{prefix}{}", m.name), json_number(m.value));
+                measures.insert(
+                    format!("{prefix}{}", m.name),
+                    json_measure(m.value, m.complete),
+                );
             }
         }
         let v = serde_json::json!({
@@ -741,6 +760,15 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
     } else {
         print!("{}", target_text(p, a, &results, &unit_of_param, wall));
+    }
+    for r in &results {
+        for w in &r.warnings {
+            eprintln!(
+                "warning: target `{}` for variant {}: {w}",
+                a.name,
+                r.variant.as_deref().unwrap_or("(base)")
+            );
+        }
     }
     if results.iter().any(|r| !r.converged) {
         for r in results.iter().filter(|r| !r.converged) {
@@ -932,6 +960,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
                     "measures": m,
                     "runs": r.target.as_ref().map(|t| t.iterations.len()).unwrap_or(1),
                     "problem": r.problem,
+                    "warnings": r.warnings,
                 })
             }).collect::<Vec<_>>(),
         });
@@ -941,6 +970,21 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             "{}",
             sweep_text(p, a, &rows, &wanted, target_param.as_deref(), wall)
         );
+    }
+    for r in rows.iter().filter(|r| !r.warnings.is_empty()) {
+        let at: Vec<String> = r
+            .parameters
+            .iter()
+            .map(|(n, v)| format!("{n} = {v}"))
+            .collect();
+        for w in &r.warnings {
+            eprintln!(
+                "warning: sweep `{}`, variant {}, {}: {w}",
+                a.name,
+                r.variant.as_deref().unwrap_or("(base)"),
+                at.join(", ")
+            );
+        }
     }
     let failed: Vec<&SweepRow> = rows.iter().filter(|r| r.problem.is_some()).collect();
     for r in &failed {

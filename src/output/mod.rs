@@ -7,6 +7,39 @@ pub mod equations;
 pub mod explain;
 pub mod plot;
 
+/// A number for a JSON report. JSON has no NaN or infinity: those are written as the strings
+/// "NaN", "inf" and "-inf", so that a reader can tell them from `null` (a value that does not
+/// exist, such as a measure whose window never completed).
+pub fn json_f64(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        x.into()
+    } else {
+        nonfinite_name(x).into()
+    }
+}
+
+/// A measure's value for JSON: `null` when its window never completed, else [`json_f64`].
+pub fn json_measure(x: f64, complete: bool) -> serde_json::Value {
+    if complete {
+        json_f64(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// "NaN", "inf" or "-inf" (and the number itself when it is finite).
+pub fn nonfinite_name(x: f64) -> String {
+    if x.is_nan() {
+        "NaN".into()
+    } else if x == f64::INFINITY {
+        "inf".into()
+    } else if x == f64::NEG_INFINITY {
+        "-inf".into()
+    } else {
+        crate::expr::format_number(x)
+    }
+}
+
 /// `0.003, "F"` -> `3 mF`; `1184, "N/m"` -> `1.184 kN/m`. Units that take no prefix (`1`, `rad/s`
 /// and compound units whose first symbol would read wrongly) print the number in plain form.
 pub fn format_si(value: f64, unit: &str) -> String {
