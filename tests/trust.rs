@@ -166,3 +166,157 @@ fn json_keeps_null_for_a_window_that_never_completed() {
         "{err}"
     );
 }
+
+/// The clipper's periodic steady state against an independent solution of the thesis's
+/// equations (scripts/independent/clipper.py: scipy, the angle as the independent variable,
+/// shooting to a return-map residual of 1e-12, the same tanh smoothing as bondsim's defaults),
+/// for 26 parameter sets with and without springs, one with a slow transient (multiplier 0.92).
+#[test]
+fn clipper_steady_states_match_an_independent_solution_to_1e_5() {
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("tests/data/clipper_reference.json").unwrap(),
+    )
+    .unwrap();
+    let src = std::fs::read_to_string("models/clipper/ch5.json").unwrap();
+    let cases = reference["cases"].as_array().unwrap();
+    assert!(cases.len() >= 20);
+    let mut worst: f64 = 0.0;
+    let mut shot = 0;
+    for c in cases {
+        let id = c["id"].as_str().unwrap();
+        let variant = c["variant"].as_str().unwrap();
+        let sets: Vec<(String, String)> = c["parameters"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, _)| k.as_str() != "k")
+            .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
+            .collect();
+        let o = study::evaluate(&src, Some(variant), &sets, "steady").unwrap();
+        let settle = o.settle.as_ref().unwrap();
+        if settle.method == "shooting" {
+            shot += 1;
+        } else {
+            eprintln!("{id} {variant}: by settling: {:?}", settle.note);
+        }
+        for (m, key) in [("P", "P"), ("f", "f"), ("I", "I")] {
+            let want = c["smoothed"][key].as_f64().unwrap();
+            let got = o.measure(m).unwrap();
+            let rel = (got / want - 1.0).abs();
+            worst = worst.max(rel);
+            // The slow set (multiplier 0.92) amplifies the return map's noise twelvefold;
+            // Newton accepts a step below `periodic.rtol` there (docs/engine.md).
+            let allowed = if id == "slowJ" { 3e-5 } else { 1e-5 };
+            assert!(
+                rel <= allowed,
+                "{id} {variant}: {m} = {got}, reference {want} ({rel:.1e})"
+            );
+        }
+        // The mechanical multiplier (the reference's largest) is the largest of bondsim's that
+        // is not a conserved state's (the springs' preload: a multiplier at 1).
+        if settle.method != "shooting" {
+            continue;
+        }
+        let want = c["floquet_multipliers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap().abs())
+            .fold(0.0, f64::max);
+        let got = settle
+            .floquet_multipliers
+            .iter()
+            .map(|m| m[0].hypot(m[1]))
+            .find(|m| (m - 1.0).abs() > 0.02)
+            .unwrap();
+        // Finite differences of a return map whose noise is the integration's (with the mode
+        // restarts at every sign change of the yoke's force) give the multipliers to a few
+        // hundredths.
+        assert!(
+            (got - want).abs() < 0.05,
+            "{id} {variant}: multiplier {got} against {want}"
+        );
+    }
+    eprintln!(
+        "worst relative difference in P, f, I: {worst:.1e}; {shot} of {} by shooting",
+        cases.len()
+    );
+    // Shooting is the method; settling the fallback (as accurate here, and slower).
+    assert!(
+        shot * 10 >= cases.len() * 9,
+        "{shot} of {} by shooting",
+        cases.len()
+    );
+}
+
+#[test]
+fn the_clippers_voltage_for_100_hz_matches_the_independent_solution() {
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("tests/data/clipper_reference.json").unwrap(),
+    )
+    .unwrap();
+    let src = std::fs::read_to_string("models/clipper/ch5.json").unwrap();
+    let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
+    let a = p.model.analyses.iter().find(|a| a.name == "at_f").unwrap();
+    for t in reference["targets"].as_array().unwrap() {
+        if t["law"] != "smoothed" {
+            continue;
+        }
+        let variant = t["variant"].as_str().unwrap();
+        let r = study::run_target(&src, &[], a.target.as_ref().unwrap(), Some(variant));
+        assert!(r.converged, "{variant}: {:?}", r.problem);
+        let v_rel = (r.value / t["V"].as_f64().unwrap() - 1.0).abs();
+        let p = r.measures.iter().find(|m| m.name == "P").unwrap().value;
+        let p_rel = (p / t["P"].as_f64().unwrap() - 1.0).abs();
+        assert!(
+            v_rel < 1e-5 && p_rel < 1e-5,
+            "{variant}: V {v_rel:.1e}, P {p_rel:.1e}"
+        );
+    }
+}
+
+/// x'' + 0.1 x' + x + x^3 = 0.5 cos(w t): two stable cycles coexist for w in [1.5, 2.0]. The
+/// reference (an independent numpy shooting with variational equations, RK4 at 4000 steps a
+/// period, in ../shared/NOTES_HYBRID_SHOOTING_DEFINITIONS.md): at w = 1.8 the amplitudes are
+/// 1.8394 and 0.2265, a start from rest reaches the small one, both multipliers have magnitude
+/// exp(-0.1*T/2) = 0.83985; at w = 1.4 only the large one exists (1.3447).
+#[test]
+fn a_periodic_sweep_flags_where_two_cycles_coexist() {
+    let src = std::fs::read_to_string("tests/data/duffing.json").unwrap();
+    let amplitude = |ms: &[bondsim::analysis::transient::MeasureValue]| {
+        let get = |n: &str| ms.iter().find(|m| m.name == n).unwrap().value;
+        (get("xmax") - get("xmin")) / 2.0
+    };
+    let from_rest =
+        study::evaluate(&src, None, &[("w".into(), "1.8 rad/s".into())], "steady").unwrap();
+    let small = amplitude(&from_rest.measures);
+    assert!((small - 0.2265).abs() < 2e-4, "{small}");
+    let settle = from_rest.settle.as_ref().unwrap();
+    assert_eq!(settle.method, "shooting", "{:?}", settle.note);
+    // A conserved quantity (the spring's force minus its law of the deflection) first, then
+    // the complex pair of the damped oscillation.
+    let mu = settle.floquet_multipliers[1];
+    let t = 2.0 * std::f64::consts::PI / 1.8;
+    assert!(
+        (mu[0].hypot(mu[1]) - (-0.1 * t / 2.0f64).exp()).abs() < 2e-3,
+        "{mu:?}"
+    );
+
+    let rows = sweep_rows(&src, "sweep_w");
+    let w: Vec<f64> = rows.iter().map(|r| r.parameters[0].1).collect();
+    assert_eq!(w, [1.4, 1.5, 1.6, 1.7, 1.8]);
+    // Continued from w = 1.4, where only the large cycle exists, the sweep stays on it.
+    let a0 = amplitude(&rows[0].measures);
+    assert!((a0 - 1.3447).abs() < 1e-3, "{a0}");
+    let a4 = amplitude(&rows[4].measures);
+    assert!((a4 - 1.8394).abs() < 1e-3, "{a4}");
+    // The last point is always checked from rest: the small cycle, and a warning.
+    let cold = rows[4].from_rest.as_ref().expect("w = 1.8 flagged");
+    assert!((amplitude(cold) - 0.2265).abs() < 2e-4);
+    assert!(rows[4]
+        .warnings
+        .iter()
+        .any(|w| w.contains("two periodic solutions")));
+    // w = 1.4 is a chain's first point, run from rest: one cycle, no warning.
+    assert!(rows[0].warnings.is_empty() && rows[0].from_rest.is_none());
+}

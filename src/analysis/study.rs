@@ -379,6 +379,9 @@ pub struct SweepRow {
     pub problem: Option<String>,
     /// What the reader must know about this row's numbers.
     pub warnings: Vec<String>,
+    /// The measures a start from rest gives, when they differ from the continued ones (two
+    /// periodic solutions coexist at this point).
+    pub from_rest: Option<Vec<MeasureValue>>,
 }
 
 /// A point of a sweep's grid: a variant and a value for each swept parameter.
@@ -500,6 +503,7 @@ pub fn run_sweep(
                             measures: tr.measures.clone(),
                             problem: tr.problem.clone(),
                             warnings: tr.warnings.clone(),
+                            from_rest: None,
                             target: Some(tr),
                         }
                     }
@@ -522,6 +526,7 @@ pub fn run_sweep(
                                     measures: o.measures,
                                     problem: None,
                                     warnings: o.warnings,
+                                    from_rest: None,
                                 }
                             }
                             Err(e) => SweepRow {
@@ -531,6 +536,7 @@ pub fn run_sweep(
                                 measures: Vec::new(),
                                 problem: Some(e),
                                 warnings: Vec::new(),
+                                from_rest: None,
                             },
                         }
                     }
@@ -542,5 +548,140 @@ pub fn run_sweep(
         })
         .collect();
     rows.sort_by_key(|r| r.0);
-    rows.into_iter().map(|r| r.1).collect()
+    let mut rows: Vec<SweepRow> = rows.into_iter().map(|r| r.1).collect();
+    if warm_ok {
+        let spread = analysis_named(source, None, sets, transient_name)
+            .and_then(|a| a.periodic.map(|p| p.rtol))
+            .map_or(1e-3, |rtol| (100.0 * rtol).max(1e-4));
+        check_from_rest(
+            source,
+            sets,
+            &dims,
+            &points,
+            &chains,
+            &mut rows,
+            inner,
+            needed.as_deref(),
+            spread,
+        );
+    }
+    rows
+}
+
+/// The points of each warm-started chain that are run again from the model's start values:
+/// every point where a measure jumps (a change more than five times the chain's median
+/// change, and more than 1e-3), every fourth point, and the last. The first point of a chain
+/// started from rest already.
+fn points_to_check(chain: &[usize], rows: &[SweepRow]) -> Vec<usize> {
+    let value = |i: usize, k: usize| rows[i].measures.get(k).map(|m| m.value);
+    let width = chain.first().map_or(0, |&i| rows[i].measures.len());
+    let change = |a: usize, b: usize| {
+        (0..width)
+            .filter_map(|k| match (value(a, k), value(b, k)) {
+                (Some(x), Some(y)) if x.is_finite() && y.is_finite() => {
+                    Some((x - y).abs() / x.abs().max(y.abs()).max(f64::MIN_POSITIVE))
+                }
+                _ => None,
+            })
+            .fold(0.0, f64::max)
+    };
+    let changes: Vec<f64> = chain.windows(2).map(|w| change(w[0], w[1])).collect();
+    let mut sorted = changes.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    let mut out: Vec<usize> = Vec::new();
+    for (k, &i) in chain.iter().enumerate().skip(1) {
+        let jumped = changes[k - 1] > 5.0 * median && changes[k - 1] > 1e-3;
+        if jumped || k % 4 == 3 || k == chain.len() - 1 {
+            out.push(i);
+        }
+    }
+    out
+}
+
+/// Runs some warm-started points of a periodic sweep again from the model's start values, and
+/// flags each whose answer differs by more than `spread` (relative, in any measure or the
+/// target's value): two periodic solutions coexist there (or the continued one was reached by
+/// a jump), and the table's value is the one continuation found. Both are kept.
+#[allow(clippy::too_many_arguments)]
+fn check_from_rest(
+    source: &str,
+    sets: &[(String, String)],
+    dims: &[(String, Option<crate::units::Dim>)],
+    points: &[GridPoint],
+    chains: &[Vec<usize>],
+    rows: &mut [SweepRow],
+    inner: &Analysis,
+    needed: Option<&[String]>,
+    spread: f64,
+) {
+    let picked: Vec<usize> = chains
+        .iter()
+        .flat_map(|c| points_to_check(c, rows))
+        .filter(|&i| rows[i].problem.is_none())
+        .collect();
+    // Per point checked: the target's value (a target sweep) and the measures, from rest.
+    type FromRest = Option<(Option<f64>, Vec<MeasureValue>)>;
+    let cold: Vec<(usize, FromRest)> = picked
+        .par_iter()
+        .map(|&i| {
+            let (variant, params) = &points[i];
+            let mut s: Vec<(String, String)> = sets.to_vec();
+            for (name, v) in params {
+                s = with_set(&s, dims, name, *v);
+            }
+            let answer = match &inner.target {
+                Some(t) => {
+                    let here = analysis_named(source, variant.as_deref(), &s, &inner.name)
+                        .and_then(|a| a.target)
+                        .unwrap_or_else(|| t.clone());
+                    let cold = TargetSpec {
+                        continuation: Some(false),
+                        ..here
+                    };
+                    let tr = run_target_from(source, &s, &cold, variant.as_deref(), None, needed);
+                    tr.converged.then_some((Some(tr.value), tr.measures))
+                }
+                None => evaluate_from(source, variant.as_deref(), &s, &inner.name, None, needed)
+                    .ok()
+                    .map(|o| (None, o.measures)),
+            };
+            (i, answer)
+        })
+        .collect();
+    let differs = |a: f64, b: f64| {
+        a.is_finite() && b.is_finite() && (a - b).abs() > spread * a.abs().max(b.abs())
+    };
+    for (i, answer) in cold {
+        let Some((value, measures)) = answer else {
+            continue;
+        };
+        let row = &mut rows[i];
+        let mut parts = Vec::new();
+        if let (Some(v), Some(t)) = (value, &row.target) {
+            if differs(v, t.value) {
+                parts.push(format!(
+                    "{} = {} (continued) or {} (from rest)",
+                    t.parameter, t.value, v
+                ));
+            }
+        }
+        for m in &measures {
+            if let Some(c) = row.measures.iter().find(|x| x.name == m.name) {
+                if differs(c.value, m.value) {
+                    parts.push(format!(
+                        "{} = {} (continued) or {} (from rest)",
+                        m.name, c.value, m.value
+                    ));
+                }
+            }
+        }
+        if !parts.is_empty() {
+            row.warnings.push(format!(
+                "two periodic solutions: continuing from the neighbouring point and starting from rest reach different cycles: {}; the table shows the continued one",
+                parts.join(", ")
+            ));
+            row.from_rest = Some(measures);
+        }
+    }
 }

@@ -130,8 +130,26 @@ pub struct Settle {
     pub settled: bool,
     /// When the run stopped.
     pub time: f64,
-    /// Whole revolutions of the periodic angle completed.
+    /// Whole revolutions of the periodic angle completed in the reported run.
     pub periods: usize,
+    /// Which method found the steady state: "shooting" (Newton on the return map) or
+    /// "settling" (a transient run until the measures stop changing).
+    pub method: &'static str,
+    /// Shooting: the estimated distance of the reported cycle from the true one, the largest
+    /// over the states of |Newton step| / the state's size.
+    pub residual: Option<f64>,
+    /// Shooting: Newton iterations on the return map.
+    pub newton_iterations: usize,
+    /// Revolutions integrated in all (run-in, Newton, Jacobians, the reported periods).
+    pub periods_integrated: usize,
+    /// Shooting: the cycle's Floquet multipliers (re, im), largest magnitude first. The cycle
+    /// is stable when every magnitude is below 1.
+    pub floquet_multipliers: Vec<[f64; 2]>,
+    /// Settling: the change that the contraction between periods says is still to come,
+    /// relative to each measure's size (the largest over the measures).
+    pub estimated_error: Option<f64>,
+    /// Why shooting was not used, or failed, when the answer is by settling.
+    pub note: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -153,6 +171,10 @@ pub struct Outcome {
     /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
     /// a warm start for a neighbouring run.
     pub final_state: Vec<f64>,
+    /// Per model unknown, the largest magnitude it had at the samples and marks of the last
+    /// whole revolution (of the whole run when none completed; filled only for a periodic
+    /// run): the scale the shooting method weighs its residual with.
+    pub state_scale: Vec<f64>,
     /// Wall time of the run's stages (tapes and start point, integration).
     pub timings: Vec<(&'static str, std::time::Duration)>,
     /// What the reader must know about the numbers (a measure that is not a number, ...), in
@@ -183,6 +205,14 @@ pub struct Request<'a> {
     /// Start from this state (a previous run's `final_state` of the same model, perhaps with
     /// other parameter values) instead of the components' start values.
     pub warm_start: Option<&'a [f64]>,
+    /// Stop at the end of this many revolutions of the periodic angle, settled or not (the
+    /// shooting method's return map).
+    pub revolutions: Option<usize>,
+    /// The warm start lies on the periodic angle's section (where a revolution ends).
+    pub starts_on_section: bool,
+    /// Visit every `step` even without outputs, so that [`Outcome::state_scale`] sees the
+    /// states' sizes over the whole revolution, not only at its ends.
+    pub sample_states: bool,
 }
 
 /// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
@@ -258,7 +288,13 @@ pub fn run_analysis_from(
         periodic: a.periodic.as_ref(),
         keep_samples,
         warm_start,
+        revolutions: None,
+        starts_on_section: false,
+        sample_states: false,
     };
+    if a.periodic.is_some() {
+        return super::shooting::run(p, s, &req, progress);
+    }
     run_request(p, s, &req, progress)
 }
 
@@ -447,6 +483,7 @@ pub fn run_request(
         measures: Vec::new(),
         settle: None,
         final_state: Vec::new(),
+        state_scale: Vec::new(),
         timings: vec![("tapes, start point, IDA set-up", clock.elapsed())],
         warnings: Vec::new(),
     };
@@ -475,7 +512,7 @@ pub fn run_request(
 
     // ----- recording -----
     // Samples every `step`: for the rows asked for, and for minima and maxima.
-    let sampling = req.keep_samples || plan.point.iter().any(Option::is_some);
+    let sampling = req.keep_samples || req.sample_states || plan.point.iter().any(Option::is_some);
     let keep_rows = req.keep_samples;
     let mut values = vec![0.0; req.outputs.len()];
     let mut angle_vals = vec![0.0; angles.len()];
@@ -505,6 +542,7 @@ pub fn run_request(
         }
     };
     let (mut sample_y, mut sample_yp) = (Vec::new(), Vec::new());
+    let track_scale = req.periodic.is_some();
     let mut record = |ida: &mut Ida<CompiledDae>,
                       t: f64,
                       revolution_of: Option<usize>,
@@ -520,6 +558,12 @@ pub fn run_request(
             &mut sample_yp,
         );
         let (ys, yps) = (&sample_y, &sample_yp);
+        if track_scale {
+            outcome.state_scale.resize(n_model, 0.0);
+            for (s, y) in outcome.state_scale.iter_mut().zip(ys) {
+                *s = s.max(y.abs());
+            }
+        }
         if sample_row && keep_rows {
             out_tape.eval(t, ys, yps, &mut values);
             outcome.times.push(t);
@@ -539,10 +583,17 @@ pub fn run_request(
             });
         }
     };
+    // A run that starts on the periodic angle's section (a shot of the shooting method) starts
+    // a revolution: the first one ends a whole period later.
+    let start_mark = if req.starts_on_section {
+        plan.periodic_angle
+    } else {
+        None
+    };
     record(
         &mut ida,
         t0,
-        None,
+        start_mark,
         true,
         &mut outcome,
         &mut marks,
@@ -583,6 +634,7 @@ pub fn run_request(
     let mut settled = false;
     let mut history: Vec<Vec<f64>> = Vec::new();
     let mut revolutions = 0usize;
+    let mut last_revolution_scale: Vec<f64> = Vec::new();
     'run: while t < s.stop && !settled {
         // The next landing: a sample time (when sampling) or the end.
         let tout = if sampling {
@@ -641,9 +693,17 @@ pub fn run_request(
                     );
                     if Some(a) == plan.periodic_angle {
                         revolutions += 1;
-                        if let Some(per) = req.periodic {
+                        // The states' sizes over the revolution just ended; the next one
+                        // starts afresh (a spin-up's peak is not the cycle's size).
+                        if track_scale {
+                            last_revolution_scale = std::mem::take(&mut outcome.state_scale);
+                        }
+                        if let Some(per) = req.periodic.filter(|_| req.revolutions.is_none()) {
                             history.push(per_revolution(req.measures, &plan, &marks, &trace, a));
                             settled = is_settled(&history, per, req.measures);
+                        }
+                        if req.revolutions.is_some_and(|n| revolutions >= n) {
+                            settled = true;
                         }
                     }
                 }
@@ -758,6 +818,15 @@ pub fn run_request(
             settled,
             time: t,
             periods: revolutions,
+            method: "settling",
+            residual: None,
+            newton_iterations: 0,
+            periods_integrated: revolutions,
+            floquet_multipliers: Vec::new(),
+            estimated_error: req
+                .periodic
+                .and_then(|per| settling_error(&history, per, req.measures)),
+            note: None,
         });
     }
     outcome.measures = final_measures(req, &plan, &marks, &trace, t0, r, p);
@@ -765,6 +834,9 @@ pub fn run_request(
         .warnings
         .extend(nonfinite_warnings(&outcome.measures, req, t));
     outcome.final_state = ida.y()[..n_model].to_vec();
+    if !last_revolution_scale.is_empty() {
+        outcome.state_scale = last_revolution_scale;
+    }
     let label = if vector_threads > 1 {
         "integrate (IDA, vector operations on 2 threads) and sample"
     } else {
@@ -866,33 +938,79 @@ fn value_between(
 
 /// Settled: over the last `periods` revolutions each mean, RMS and frequency changed by less
 /// than `rtol` of its size from one revolution to the next (its size: the largest magnitude it
-/// has had, so that a measure near zero is judged against its own scale). Minima, maxima and
-/// final values are sampled every `step`, not located exactly, so they do not take part.
+/// has had, so that a measure near zero is judged against its own scale), and the change still
+/// to come is below `rtol` too. A transient that contracts by a factor mu per period
+/// (mu = d_(k+1)/d_k from the last changes, when they fall steadily) has mu*d/(1 - mu) left
+/// after a change d: a slow transient (mu near 1) changes little per period long before it has
+/// settled. Minima, maxima and final values are sampled every `step`, not located exactly, so
+/// they do not take part.
 fn is_settled(history: &[Vec<f64>], per: &Periodic, measures: &[Measure]) -> bool {
     let n = per.periods;
     if history.len() < n + 1 {
         return false;
     }
     let recent = &history[history.len() - n - 1..];
-    let width = recent[0].len();
-    (0..width)
-        .filter(|&j| {
-            measures[j].settles
-                && matches!(measures[j].stat, Stat::Mean | Stat::Rms | Stat::Frequency)
+    settling_columns(recent, measures).all(|j| {
+        let scale = measure_scale(history, j);
+        let small = recent.windows(2).all(|w| {
+            let (a, b) = (w[0][j], w[1][j]);
+            a.is_finite() && b.is_finite() && (a - b).abs() <= per.rtol * scale
+        });
+        small && still_to_come(recent, j) <= per.rtol * scale
+    })
+}
+
+/// The columns of `history` that take part in the settling test.
+fn settling_columns<'a>(
+    recent: &'a [Vec<f64>],
+    measures: &'a [Measure],
+) -> impl Iterator<Item = usize> + 'a {
+    let width = recent.first().map_or(0, Vec::len);
+    (0..width).filter(|&j| {
+        measures[j].settles && matches!(measures[j].stat, Stat::Mean | Stat::Rms | Stat::Frequency)
+    })
+}
+
+fn measure_scale(history: &[Vec<f64>], j: usize) -> f64 {
+    history
+        .iter()
+        .map(|h| h[j].abs())
+        .filter(|x| x.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(f64::MIN_POSITIVE)
+}
+
+/// The change of column `j` still to come, extrapolated from the last changes when they fall
+/// steadily (a geometric contraction); 0 when they do not (noise, not a transient).
+fn still_to_come(recent: &[Vec<f64>], j: usize) -> f64 {
+    let d: Vec<f64> = recent
+        .windows(2)
+        .map(|w| (w[1][j] - w[0][j]).abs())
+        .collect();
+    let falling = d.len() >= 2 && d.windows(2).all(|w| w[1] < w[0]);
+    match (falling, d.last(), d.len().checked_sub(2).map(|k| d[k])) {
+        (true, Some(&last), Some(prev)) if prev > 0.0 => {
+            let mu = (last / prev).min(0.999);
+            mu * last / (1.0 - mu)
+        }
+        _ => 0.0,
+    }
+}
+
+/// The largest change still to come over the settling measures, relative to their sizes.
+fn settling_error(history: &[Vec<f64>], per: &Periodic, measures: &[Measure]) -> Option<f64> {
+    let n = per.periods;
+    if history.len() < n.max(2) + 1 {
+        return None;
+    }
+    let recent = &history[history.len() - n.max(2) - 1..];
+    settling_columns(recent, measures)
+        .map(|j| {
+            let last = recent.len() - 1;
+            let d = (recent[last][j] - recent[last - 1][j]).abs();
+            (d + still_to_come(recent, j)) / measure_scale(history, j)
         })
-        .all(|j| {
-            let scale = history
-                .iter()
-                .map(|h| h[j].abs())
-                .filter(|x| x.is_finite())
-                .fold(0.0f64, f64::max);
-            recent.windows(2).all(|w| {
-                let (a, b) = (w[0][j], w[1][j]);
-                a.is_finite()
-                    && b.is_finite()
-                    && (a - b).abs() <= per.rtol * scale.max(f64::MIN_POSITIVE)
-            })
-        })
+        .reduce(f64::max)
 }
 
 fn final_measures(

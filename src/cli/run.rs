@@ -961,6 +961,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
                     "runs": r.target.as_ref().map(|t| t.iterations.len()).unwrap_or(1),
                     "problem": r.problem,
                     "warnings": r.warnings,
+                    "from_rest": r.from_rest.as_ref().map(|ms| measures_json(ms)),
                 })
             }).collect::<Vec<_>>(),
         });
@@ -1065,7 +1066,14 @@ fn sweep_text(
             };
             let _ = write!(out, " {cell:>14}");
         }
+        if !r.warnings.is_empty() {
+            // The warnings themselves go to stderr; the row says it has one.
+            let _ = write!(out, "  (!)");
+        }
         let _ = writeln!(out);
+    }
+    if rows.iter().any(|r| !r.warnings.is_empty()) {
+        let _ = writeln!(out, "(!): a warning for this row, printed on stderr");
     }
     out
 }
