@@ -4,8 +4,11 @@
 //! JSON path and byte range of the offending item (rendered as line and column), and an optional
 //! help line. Early stages collect every diagnostic they find; nothing here decides whether to
 //! stop. Rendering is deterministic: diagnostics print in the order they were found, which
-//! follows the file.
+//! follows the file. Rendered text has no control characters but tabs and its own line breaks:
+//! names, values and file names from the user are echoed with each control character escaped
+//! ([`escape_controls`]), so that a model cannot send escape sequences to the terminal.
 
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::ops::Range;
 
@@ -33,6 +36,7 @@ macro_rules! codes {
 codes! {
     FileUnreadable = "E001", "the model file cannot be read";
     JsonSyntax = "E002", "the file is not valid JSON";
+    FileTooLarge = "E003", "the model file is larger than 512 MiB";
     WrongType = "E101", "a value has the wrong JSON type";
     UnknownKey = "E102", "a key that the format does not know";
     MissingKey = "E103", "a required key is missing";
@@ -44,6 +48,8 @@ codes! {
     MissingPort = "E109", "a required port is not connected";
     UnknownParameter = "E110", "a parameter that the component type does not have";
     MissingParameter = "E111", "a required parameter is missing";
+    ValueTooDeep = "E112", "a value nested more than 1000 levels deep (parentheses, signs, calls, `^`)";
+    ValueTooLarge = "E113", "a value of more than 10000 tokens or 1000000 bytes";
     BadExpression = "E201", "a value that does not parse";
     UnknownName = "E202", "a name that is neither a parameter nor a constant";
     DimensionMismatch = "E203", "a value with the wrong physical dimension";
@@ -150,24 +156,26 @@ impl Diagnostic {
             Severity::Warning => "warning",
             Severity::Note => "note",
         };
-        let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), self.message);
+        let e = escape_controls;
+        let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), e(&self.message));
         if let Some(loc) = self
             .location
             .as_ref()
             .filter(|l| l.path.starts_with("--set"))
         {
             // A value given on the command line: there is no line of the file to show.
-            let _ = writeln!(out, " --> the command line ({})", loc.path);
+            let _ = writeln!(out, " --> the command line ({})", e(&loc.path));
         } else if let Some(loc) = &self.location {
             let (line, col) = line_col(source, loc.span.start);
             let path = if loc.path.is_empty() {
                 String::new()
             } else {
-                format!(" ({})", loc.path)
+                format!(" ({})", e(&loc.path))
             };
-            let _ = writeln!(out, " --> {file}:{line}:{col}{path}");
+            let _ = writeln!(out, " --> {}:{line}:{col}{path}", e(file));
             if let Some(text) = source.lines().nth(line - 1) {
-                let shown: String = text.chars().take(160).collect();
+                // Tabs stay (the marker below lines up with them); other controls are escaped.
+                let shown: String = text.chars().take(160).map(escape_char).collect();
                 let gutter = " ".repeat(line.to_string().len());
                 let width = loc.span.end.saturating_sub(loc.span.start).max(1);
                 let line_start = source[..loc.span.start.min(source.len())]
@@ -178,7 +186,7 @@ impl Diagnostic {
                 let marker_width = width
                     .min(line_len.saturating_sub(loc.span.start - line_start))
                     .max(1);
-                let pad: String = source[line_start..loc.span.start.min(source.len())]
+                let pad: String = e(&source[line_start..loc.span.start.min(source.len())])
                     .chars()
                     .map(|c| if c == '\t' { '\t' } else { ' ' })
                     .collect();
@@ -190,10 +198,10 @@ impl Diagnostic {
             }
         }
         for n in &self.notes {
-            let _ = writeln!(out, "  = note: {n}");
+            let _ = writeln!(out, "  = note: {}", e(n));
         }
         if let Some(h) = &self.help {
-            let _ = writeln!(out, "  = help: {h}");
+            let _ = writeln!(out, "  = help: {}", e(h));
         }
         out
     }
@@ -217,6 +225,24 @@ impl Diagnostic {
             v["notes"] = self.notes.clone().into();
         }
         v
+    }
+}
+
+/// `s` with every control character but the tab (C0, DEL, C1; ESC among them) written as a
+/// Rust escape, `\u{1b}`: what a model file says is shown, never acted on by a terminal.
+pub fn escape_controls(s: &str) -> Cow<'_, str> {
+    if !s.chars().any(|c| c.is_control() && c != '\t') {
+        return Cow::Borrowed(s);
+    }
+    Cow::Owned(s.chars().map(escape_char).collect())
+}
+
+/// One character as [`escape_controls`] shows it.
+fn escape_char(c: char) -> String {
+    if c.is_control() && c != '\t' {
+        format!("\\u{{{:x}}}", c as u32)
+    } else {
+        c.to_string()
     }
 }
 

@@ -7,6 +7,13 @@
 //! dimension of its own and adopts the one its context needs ("a number in SI units").
 //! [`Expr::eval`] evaluates a constant expression by walking the tree: it is for parameters, not
 //! for the solver's hot path. Names are not resolved here: the caller says what a name means.
+//!
+//! Limits: a value has at most [`MAX_TOKENS`] tokens and [`MAX_TEXT`] bytes, and nests at most
+//! [`MAX_DEPTH`] levels (each parenthesis, sign, function call and `^` is a level). The parser
+//! and every later pass recurse, once a level and once an operand of a chain of `+ - * /`: the
+//! limits keep every accepted value, and what the equations make of it, within the stack of the
+//! CLI's work threads (`src/main.rs`). A value over a limit is an [`ExprError`] whose `limit`
+//! says which.
 
 use crate::units::{lookup_unit, Dim};
 use std::fmt;
@@ -354,24 +361,63 @@ pub fn format_number(v: f64) -> String {
     format!("{v:e}")
 }
 
+/// The deepest nesting a value may have: parentheses, unary signs, function calls and the
+/// right-hand sides of `^` each count a level. Far beyond any hand-written value, and shallow
+/// enough for the parser's recursion on a 2 MB test thread (release build; the golden tests).
+pub const MAX_DEPTH: usize = 1000;
+
+/// The most tokens (numbers, names, operators, parentheses, commas) one value may have. A chain
+/// `a + b + ...` is a tree as deep as it is long, walked recursively by the later passes (a
+/// node's through-sum of 10^5 branches is as deep, and tested). The bound is lower than the
+/// stack needs because derivatives grow faster than the value: the time derivative of a product
+/// of n factors has n^2 of them (10^4 tokens: 120 MB to compile; 10^5: 11 GB).
+pub const MAX_TOKENS: usize = 10_000;
+
+/// The longest text one value may have, in bytes: the lexer holds every character of it.
+pub const MAX_TEXT: usize = 1_000_000;
+
+/// Which limit a value exceeded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// Nested more than [`MAX_DEPTH`] levels.
+    Depth,
+    /// More than [`MAX_TOKENS`] tokens or [`MAX_TEXT`] bytes.
+    Size,
+}
+
 /// A parse error: what was wrong and where inside the value string (byte range).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExprError {
     pub message: String,
     pub span: Range<usize>,
     pub help: Option<String>,
+    /// Set when the value is well-formed as far as read but over a limit.
+    pub limit: Option<Limit>,
 }
 
 /// Parses a value string into an expression.
 pub fn parse(text: &str) -> Result<Expr, ExprError> {
+    if text.len() > MAX_TEXT {
+        return Err(ExprError {
+            message: format!(
+                "is {} bytes long: at most {MAX_TEXT} are allowed",
+                text.len()
+            ),
+            span: 0..0,
+            help: None,
+            limit: Some(Limit::Size),
+        });
+    }
     let tokens = lex(text)?;
     let mut p = Parser {
         tokens,
         pos: 0,
         text_len: text.len(),
+        depth: 0,
     };
     if p.tokens.is_empty() {
         return Err(ExprError {
+            limit: None,
             message: "empty value".into(),
             span: 0..text.len(),
             help: None,
@@ -386,6 +432,7 @@ pub fn parse(text: &str) -> Result<Expr, ExprError> {
             _ => None,
         };
         return Err(ExprError {
+            limit: None,
             message: format!("unexpected {}", tok.kind.describe()),
             span: tok.span.clone(),
             help,
@@ -461,6 +508,7 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
             }
             let s = &text[start..end_of(j)];
             let v: f64 = s.parse().map_err(|_| ExprError {
+                limit: None,
                 message: format!("`{s}` is not a number"),
                 span: start..end_of(j),
                 help: None,
@@ -477,6 +525,7 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
             let s = &text[start..end_of(j)];
             if s.ends_with('.') || s.contains("..") {
                 return Err(ExprError {
+                    limit: None,
                     message: format!("`{s}` is not a valid name"),
                     span: start..end_of(j),
                     help: Some(
@@ -495,6 +544,7 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
                 ',' => Tok::Comma,
                 _ => {
                     return Err(ExprError {
+                        limit: None,
                         message: format!("unexpected character `{}`", c.escape_default()),
                         span: start..end_of(i + 1),
                         help: None,
@@ -502,6 +552,16 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
                 }
             };
             i += 1;
+        }
+        if out.len() == MAX_TOKENS {
+            return Err(ExprError {
+                message: format!(
+                    "has more than {MAX_TOKENS} tokens: at most {MAX_TOKENS} are allowed (numbers, names, operators, parentheses and commas each count)"
+                ),
+                span: start..end_of(i),
+                help: None,
+                limit: Some(Limit::Size),
+            });
         }
         out.push(Token {
             kind,
@@ -517,9 +577,45 @@ struct Parser {
     tokens: Vec<Token>,
     pos: usize,
     text_len: usize,
+    /// Levels of nesting open at `pos` (see [`MAX_DEPTH`]).
+    depth: usize,
 }
 
 impl Parser {
+    /// Opens a level of nesting at the token before `pos`; [`Parser::leave`] closes it.
+    fn enter(&mut self) -> Result<(), ExprError> {
+        self.depth += 1;
+        if self.depth > MAX_DEPTH {
+            let span = self
+                .tokens
+                .get(self.pos.saturating_sub(1))
+                .map(|t| t.span.clone())
+                .unwrap_or(self.text_len..self.text_len);
+            return Err(ExprError {
+                message: format!(
+                    "nests more than {MAX_DEPTH} levels deep: at most {MAX_DEPTH} are allowed (each parenthesis, sign, function call and `^` is a level)"
+                ),
+                span,
+                help: None,
+                limit: Some(Limit::Depth),
+            });
+        }
+        Ok(())
+    }
+    fn leave(&mut self) {
+        self.depth -= 1;
+    }
+    /// `f` one level deeper.
+    fn nested<T>(
+        &mut self,
+        f: impl FnOnce(&mut Self) -> Result<T, ExprError>,
+    ) -> Result<T, ExprError> {
+        self.enter()?;
+        let r = f(self);
+        self.leave();
+        r
+    }
+
     fn peek(&self) -> Option<&Tok> {
         self.tokens.get(self.pos).map(|t| &t.kind)
     }
@@ -532,11 +628,13 @@ impl Parser {
     fn end_error(&self, what: &str) -> ExprError {
         match self.tokens.get(self.pos) {
             Some(t) => ExprError {
+                limit: None,
                 message: format!("expected {what}, found {}", t.kind.describe()),
                 span: t.span.clone(),
                 help: None,
             },
             None => ExprError {
+                limit: None,
                 message: format!("expected {what} at the end of the value"),
                 span: self.text_len..self.text_len,
                 help: None,
@@ -563,7 +661,7 @@ impl Parser {
             self.pos += 1;
             // `^` is right-associative, and binds tighter than unary minus on its left (-2^2 = -4).
             let rhs = if op == BinOp::Pow {
-                self.expr_pow_rhs()?
+                self.nested(Self::expr_pow_rhs)?
             } else {
                 self.expr(prec + 1)?
             };
@@ -575,13 +673,13 @@ impl Parser {
     fn expr_pow_rhs(&mut self) -> Result<Expr, ExprError> {
         if let Some(Tok::Op('-')) = self.peek() {
             self.pos += 1;
-            let inner = self.expr_pow_rhs()?;
+            let inner = self.nested(Self::expr_pow_rhs)?;
             return Ok(Expr::Neg(Box::new(inner)));
         }
         let base = self.primary()?;
         if let Some(Tok::Op('^')) = self.peek() {
             self.pos += 1;
-            let exp = self.expr_pow_rhs()?;
+            let exp = self.nested(Self::expr_pow_rhs)?;
             return Ok(Expr::bin(BinOp::Pow, base, exp));
         }
         Ok(base)
@@ -591,7 +689,7 @@ impl Parser {
         match self.peek() {
             Some(Tok::Op('-')) => {
                 self.pos += 1;
-                let inner = self.expr(BinOp::Mul.precedence())?;
+                let inner = self.nested(|p| p.expr(BinOp::Mul.precedence()))?;
                 Ok(match inner {
                     Expr::Num { value, dim } => Expr::Num { value: -value, dim },
                     other => Expr::Neg(Box::new(other)),
@@ -599,7 +697,7 @@ impl Parser {
             }
             Some(Tok::Op('+')) => {
                 self.pos += 1;
-                self.expr(BinOp::Mul.precedence())
+                self.nested(|p| p.expr(BinOp::Mul.precedence()))
             }
             _ => self.primary(),
         }
@@ -616,6 +714,7 @@ impl Parser {
                 if let Some(Tok::LParen) = self.peek() {
                     let Some(func) = Func::from_name(&name) else {
                         return Err(ExprError {
+                            limit: None,
                             message: format!("unknown function `{name}`"),
                             span: tok.span,
                             help: Some(format!(
@@ -633,7 +732,7 @@ impl Parser {
                     if let Some(Tok::RParen) = self.peek() {
                     } else {
                         loop {
-                            args.push(self.expr(0)?);
+                            args.push(self.nested(|p| p.expr(0))?);
                             match self.peek() {
                                 Some(Tok::Comma) => self.pos += 1,
                                 _ => break,
@@ -646,6 +745,7 @@ impl Parser {
                     }
                     if args.len() != func.arity() {
                         return Err(ExprError {
+                            limit: None,
                             message: format!(
                                 "`{}` takes {} argument{}, found {}",
                                 func.name(),
@@ -666,7 +766,7 @@ impl Parser {
                 }
             }
             Tok::LParen => {
-                let e = self.expr(0)?;
+                let e = self.nested(|p| p.expr(0))?;
                 match self.peek() {
                     Some(Tok::RParen) => {
                         self.pos += 1;
@@ -678,6 +778,7 @@ impl Parser {
             other => {
                 self.pos -= 1;
                 Err(ExprError {
+                    limit: None,
                     message: format!(
                         "expected a number, a name or `(`, found {}",
                         other.describe()
@@ -701,7 +802,7 @@ impl Parser {
         if !first.spaced || !is_unit_at(self, self.pos) {
             if let Tok::Ident(s) = &first.kind {
                 if !first.spaced && !s.contains('.') {
-                    return Err(ExprError {
+                    return Err(ExprError { limit: None,
                         message: format!("`{s}` right after a number"),
                         span: first.span.clone(),
                         help: Some("put a space between a number and its unit (`45 uH`), or `*` before a name".into()),
@@ -984,6 +1085,44 @@ mod tests {
         assert!(parse("(1").is_err());
         assert!(parse("min(1)").is_err());
         assert!(parse("2 $").is_err());
+    }
+
+    #[test]
+    fn values_over_a_limit_are_refused_and_those_at_it_read() {
+        // The parser recurses once a level: 1000 levels need more than a debug build's test
+        // thread has (the CLI's threads have 256 MB).
+        std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn(limits)
+            .unwrap()
+            .join()
+            .unwrap();
+    }
+
+    fn limits() {
+        let nest =
+            |open: &str, close: &str, n: usize| format!("{}x{}", open.repeat(n), close.repeat(n));
+        for (open, close) in [("(", ")"), ("-", ""), ("+", ""), ("sin(", ")"), ("2^", "")] {
+            let at = nest(open, close, MAX_DEPTH);
+            assert!(parse(&at).is_ok(), "{open} x {MAX_DEPTH}");
+            let over = parse(&nest(open, close, MAX_DEPTH + 1)).unwrap_err();
+            assert_eq!(over.limit, Some(Limit::Depth), "{open}: {}", over.message);
+        }
+        // A long chain of `+` nests nothing; its size is what counts.
+        let terms = |n: usize| vec!["a"; n].join("+");
+        assert!(parse(&terms(MAX_TOKENS / 2)).is_ok());
+        let e = parse(&terms(MAX_TOKENS / 2 + 1)).unwrap_err();
+        assert_eq!(e.limit, Some(Limit::Size));
+        let e = parse(&format!("1{}", " ".repeat(MAX_TEXT))).unwrap_err();
+        assert_eq!(e.limit, Some(Limit::Size));
+        assert_eq!(parse("(1").unwrap_err().limit, None);
+        // docs/errors.md states the limits (the codes' titles).
+        use crate::diagnostics::Code;
+        assert!(Code::ValueTooDeep.title().contains(&MAX_DEPTH.to_string()));
+        assert!(Code::ValueTooLarge
+            .title()
+            .contains(&MAX_TOKENS.to_string()));
+        assert!(Code::ValueTooLarge.title().contains(&MAX_TEXT.to_string()));
     }
 
     #[test]

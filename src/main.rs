@@ -6,8 +6,9 @@
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
-    // `bondsim ... | head` closes the pipe early: stop quietly, as Unix tools do, instead of
-    // reporting a panic from the print that failed.
+    // `bondsim ... | head` closes the pipe early: stop quietly, as Unix tools do. The CLI's own
+    // writes report that as exit 141 without panicking (`cli/out.rs`); this catches a print
+    // elsewhere (a dependency's) that would panic on it.
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let text = info

@@ -415,6 +415,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     let nodes = v.infer_domains(m, nodes, &mut comps);
     let (components, netlist) = v.component_params(comps, &nodes);
     let analyses = v.analyses(m, &components);
+    v.variant_names(m);
     let layout_order = v.layout_order(m, &nodes);
     let checked = Checked {
         name: m
@@ -501,6 +502,24 @@ impl Validator<'_> {
             ValueSrc::Number(x) => Some(Expr::num(*x)),
             ValueSrc::Text(s) => match expr::parse(s) {
                 Ok(e) => Some(e),
+                Err(e) if e.limit.is_some() => {
+                    let (code, help) = match e.limit {
+                        Some(expr::Limit::Depth) => (
+                            Code::ValueTooDeep,
+                            "flatten it: remove parentheses and signs that change nothing, or compute constant parts in top-level parameters of their own",
+                        ),
+                        _ => (
+                            Code::ValueTooLarge,
+                            "split it: compute constant parts in top-level parameters of their own",
+                        ),
+                    };
+                    self.push(
+                        Diagnostic::error(code, format!("the value of {what} {}", e.message))
+                            .at(v.loc.path.clone(), inner_span(&v.loc, &e.span))
+                            .help(help),
+                    );
+                    None
+                }
                 Err(e) => {
                     let mut d = Diagnostic::error(
                         Code::BadExpression,
@@ -2393,10 +2412,37 @@ impl Validator<'_> {
         out
     }
 
+    /// An analysis, measure or variant name that is not a plain name ([`valid_file_name`]).
+    fn check_file_name(&mut self, name: &Spanned<String>, what: &str) {
+        if valid_file_name(&name.value) {
+            return;
+        }
+        let shown = if name.value.is_empty() {
+            format!("{what} name cannot be empty")
+        } else {
+            format!("`{}` cannot be {what} name", name.value)
+        };
+        self.push(
+            Diagnostic::error(Code::BadExpression, shown)
+                .at_loc(&name.loc)
+                .help("these names use letters, digits, `_` and `-`, starting with a letter or digit (`bondsim run --out` names files after them)"),
+        );
+    }
+
+    fn variant_names(&mut self, m: &Model) {
+        for v in &m.variants {
+            self.check_file_name(&v.name, "a variant");
+        }
+    }
+
     fn analyses_each(&mut self, m: &Model, comps: &[Component]) -> Vec<Analysis> {
         let mut out = Vec::new();
         let mut names: BTreeMap<&str, ()> = BTreeMap::new();
         for a in &m.analyses {
+            self.check_file_name(&a.name, "an analysis");
+            for md in &a.measures {
+                self.check_file_name(&md.name, "a measure");
+            }
             if names.insert(a.name.value.as_str(), ()).is_some() {
                 self.push(
                     Diagnostic::error(
@@ -2653,6 +2699,15 @@ fn valid_name(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_alphabetic())
         && chars.all(|c| c.is_alphanumeric() || c == '_')
+}
+
+/// A name that may be part of a file name (analyses, measures, variants: `run --out` names
+/// files after them): letters, digits, `_` and `-`, starting with a letter or digit. No `/`,
+/// `..` or leading `-`, so the file stays in its folder and is not read as an option.
+pub fn valid_file_name(s: &str) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some(c) if c.is_alphanumeric())
+        && chars.all(|c| c.is_alphanumeric() || c == '_' || c == '-')
 }
 
 /// A value as the user wrote it, for messages.

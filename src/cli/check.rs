@@ -25,20 +25,20 @@ pub fn run(args: Args) -> ExitCode {
     if args.json {
         let items: Vec<_> = report.items.iter().map(|d| d.to_json(&source)).collect();
         let v = serde_json::json!({ "file": file, "valid": !report.has_errors(), "diagnostics": items });
-        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        out_json!(&v);
     } else {
         if !report.items.is_empty() {
-            eprint!("{}", report.render(&file, &source));
-            eprintln!();
+            err!("{}", report.render(&file, &source));
+            errln!();
         }
         if let (false, Some(base)) = (report.has_errors(), &outcome.base) {
-            print!("{}", summary(base, &outcome.variants));
+            out!("{}", summary(base, &outcome.variants));
         }
         let (e, w) = (report.errors(), report.warnings());
         if e > 0 {
-            eprintln!("{file}: {e} error{}, {w} warning{}", s(e), s(w));
+            errln!("{file}: {e} error{}, {w} warning{}", s(e), s(w));
         } else {
-            println!("{file}: valid ({w} warning{})", s(w));
+            outln!("{file}: valid ({w} warning{})", s(w));
         }
     }
     if report.has_errors() {

@@ -37,12 +37,12 @@ pub fn run(args: Args) -> ExitCode {
     // Beyond this a ladder is metres wide and no longer a picture anyone reads.
     const MAX_COMPONENTS: usize = 400;
     if p.model.components.len() > MAX_COMPONENTS {
-        eprintln!(
+        errln!(
             "error: `{}` has {} components; `draw` makes readable pictures of up to {MAX_COMPONENTS}",
             p.model.name,
             p.model.components.len()
         );
-        eprintln!("  = help: draw a smaller version (`bondsim generate chain --n 5`)");
+        errln!("  = help: draw a smaller version (`bondsim generate chain --n 5`)");
         return ExitCode::from(1);
     }
     let view = match args.view {
@@ -52,13 +52,13 @@ pub fn run(args: Args) -> ExitCode {
     };
     let svg = bondsim::output::draw::draw(&p, view);
     if args.svg.as_os_str() == "-" {
-        print!("{svg}");
+        out!("{svg}");
         return ExitCode::SUCCESS;
     }
-    if let Err(e) = std::fs::write(&args.svg, svg) {
-        eprintln!("error: cannot write {}: {e}", args.svg.display());
+    if let Err(e) = bondsim::output::files::write_atomic(&args.svg, svg.as_bytes()) {
+        errln!("error: cannot write {}: {e}", args.svg.display());
         return ExitCode::from(2);
     }
-    eprintln!("wrote {}", args.svg.display());
+    errln!("wrote {}", args.svg.display());
     ExitCode::SUCCESS
 }

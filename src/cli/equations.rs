@@ -24,15 +24,15 @@ pub fn run(args: Args) -> ExitCode {
     let file = args.model.display().to_string();
     let compiled = bondsim::compile_source(&source, args.variant.as_deref(), &[]);
     if !compiled.report.items.is_empty() {
-        eprint!("{}", compiled.report.render(&file, &source));
+        err!("{}", compiled.report.render(&file, &source));
     }
     let Some(p) = compiled.prepared else {
         return ExitCode::from(1);
     };
-    print!("{}", bondsim::output::equations::assembled(&p));
+    out!("{}", bondsim::output::equations::assembled(&p));
     if args.reduced {
-        println!();
-        print!("{}", bondsim::output::equations::reduced(&p));
+        outln!();
+        out!("{}", bondsim::output::equations::reduced(&p));
     }
     ExitCode::SUCCESS
 }

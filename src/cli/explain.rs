@@ -21,7 +21,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     let c = bondsim::compile_source(&source, args.variant.as_deref(), &[]);
     if c.report.has_errors() {
-        eprint!(
+        err!(
             "{}",
             c.report.render(&args.model.display().to_string(), &source)
         );
@@ -30,6 +30,6 @@ pub fn run(args: Args) -> ExitCode {
     let Some(p) = c.prepared else {
         return ExitCode::from(1);
     };
-    print!("{}", bondsim::output::explain::explain(&p, args.markdown));
+    out!("{}", bondsim::output::explain::explain(&p, args.markdown));
     ExitCode::SUCCESS
 }

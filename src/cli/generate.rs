@@ -149,18 +149,18 @@ pub fn model(kind: Kind, n: usize) -> String {
 
 pub fn run(args: Args) -> ExitCode {
     if args.n == 0 || args.n > 10_000_000 {
-        eprintln!("error: --n must be between 1 and 10000000, not {}", args.n);
+        errln!("error: --n must be between 1 and 10000000, not {}", args.n);
         return ExitCode::from(2);
     }
     let text = model(args.kind, args.n);
     match &args.out {
         Some(path) => {
-            if let Err(e) = std::fs::write(path, text) {
-                eprintln!("error: cannot write {}: {e}", path.display());
+            if let Err(e) = bondsim::output::files::write_atomic(path, text.as_bytes()) {
+                errln!("error: cannot write {}: {e}", path.display());
                 return ExitCode::from(2);
             }
         }
-        None => print!("{text}"),
+        None => out!("{text}"),
     }
     ExitCode::SUCCESS
 }

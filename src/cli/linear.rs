@@ -71,32 +71,29 @@ pub fn modes(args: ModesArgs) -> ExitCode {
     let (t, modes) = match result {
         Ok(m) => m,
         Err(e) => {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(1);
         }
     };
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({ "model": p.model.name, "t": t, "modes": modes })
-            )
-            .unwrap_or_default()
-        );
+        out_json!(&serde_json::json!({ "model": p.model.name, "t": t, "modes": modes }));
         return ExitCode::SUCCESS;
     }
     let about = match &args.about {
         Some(name) => format!("the end of `{name}`, t = {}", format_sig(t, "s", 6)),
         None => "the start point".to_string(),
     };
-    println!(
+    outln!(
         "{}: modes about {about} ({} states)",
         p.model.name,
         p.reduced.states().count()
     );
-    println!(
+    outln!(
         "\n{:>14} {:>14} {:>10}  {:<}",
-        "natural", "damped", "damping", "shape (largest first)"
+        "natural",
+        "damped",
+        "damping",
+        "shape (largest first)"
     );
     for m in &modes {
         let shape: Vec<String> = m
@@ -122,14 +119,14 @@ pub fn modes(args: ModesArgs) -> ExitCode {
                 "real"
             )
         };
-        println!("{kind}  {}", shape.join(", "));
+        outln!("{kind}  {}", shape.join(", "));
     }
     ExitCode::SUCCESS
 }
 
 pub fn response(args: ResponseArgs) -> ExitCode {
     if !(args.from > 0.0 && args.to > args.from && args.points >= 2 && args.points <= 100_000) {
-        eprintln!("error: need 0 < --from < --to and 2 <= --points <= 100000");
+        errln!("error: need 0 < --from < --to and 2 <= --points <= 100000");
         return ExitCode::from(2);
     }
     let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
@@ -144,7 +141,7 @@ pub fn response(args: ResponseArgs) -> ExitCode {
     let pts = match result {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(1);
         }
     };
@@ -186,17 +183,19 @@ pub fn response(args: ResponseArgs) -> ExitCode {
             )
         });
         if let Err(e) = r {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "model": p.model.name, "input": args.input, "output": args.output, "points": pts })).unwrap_or_default());
+        out_json!(
+            &serde_json::json!({ "model": p.model.name, "input": args.input, "output": args.output, "points": pts })
+        );
     } else {
         let peak = pts
             .iter()
             .max_by(|a, b| a.magnitude.total_cmp(&b.magnitude));
-        println!(
+        outln!(
             "{}: response of {} to {}, {} to {} ({} points)",
             p.model.name,
             args.output,
@@ -206,14 +205,14 @@ pub fn response(args: ResponseArgs) -> ExitCode {
             pts.len()
         );
         if let Some(pk) = peak {
-            println!(
+            outln!(
                 "largest magnitude {:.6e} at {}",
                 pk.magnitude,
                 format_sig(pk.hz, "Hz", 6)
             );
         }
         for q in pts.iter().step_by((pts.len() / 10).max(1)) {
-            println!(
+            outln!(
                 "  {:>12}  |H| = {:.6e}  phase {:8.2} deg",
                 format_sig(q.hz, "Hz", 5),
                 q.magnitude,

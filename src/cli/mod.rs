@@ -1,10 +1,60 @@
 //! The command line: one file per subcommand, each a thin call into the library.
 //!
 //! Exit codes: 0 success, 1 the model is invalid (or the run failed), 2 a usage error (bad
-//! flags, a file that cannot be opened).
+//! flags, a file that cannot be opened or written), 141 standard output was closed early.
+//! Everything printed goes through `out!`, `outln!`, `err!` and `errln!` (or `out::json`), which
+//! escape control characters and end the command on a failed write instead of panicking.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+
+/// `print!` to standard output through [`out::write`]; on a failed write, returns its exit code
+/// from the enclosing function (which returns an `ExitCode`).
+macro_rules! out {
+    ($($arg:tt)*) => {
+        if let Err(code) = $crate::bondsim_cli::out::write(
+            $crate::bondsim_cli::out::Stream::Out,
+            &format!($($arg)*),
+        ) {
+            return code;
+        }
+    };
+}
+
+/// `println!` through [`out!`].
+macro_rules! outln {
+    () => { out!("\n") };
+    ($($arg:tt)*) => { out!("{}\n", format_args!($($arg)*)) };
+}
+
+/// `eprint!` through [`out::write`], returning like [`out!`].
+macro_rules! err {
+    ($($arg:tt)*) => {
+        if let Err(code) = $crate::bondsim_cli::out::write(
+            $crate::bondsim_cli::out::Stream::Err,
+            &format!($($arg)*),
+        ) {
+            return code;
+        }
+    };
+}
+
+/// `eprintln!` through [`err!`].
+macro_rules! errln {
+    () => { err!("\n") };
+    ($($arg:tt)*) => { err!("{}\n", format_args!($($arg)*)) };
+}
+
+/// A JSON value on standard output through [`out::json`], returning like [`out!`].
+macro_rules! out_json {
+    ($v:expr) => {
+        if let Err(code) = $crate::bondsim_cli::out::json($v) {
+            return code;
+        }
+    };
+}
+
+mod out;
 
 mod check;
 mod draw;
@@ -67,7 +117,14 @@ pub fn run() -> ExitCode {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
+            if let Err(w) = e.print() {
+                let stream = if e.use_stderr() {
+                    out::Stream::Err
+                } else {
+                    out::Stream::Out
+                };
+                return out::failed(stream, &w);
+            }
             return ExitCode::from(code);
         }
     };
@@ -80,15 +137,12 @@ pub fn run() -> ExitCode {
         Command::Draw(args) => draw::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
-        Command::Schema => {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&bondsim::schema::schema()).unwrap_or_default()
-            );
-            ExitCode::SUCCESS
-        }
+        Command::Schema => match out::json(&bondsim::schema::schema()) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(code) => code,
+        },
         Command::Docs { page } => {
-            print!(
+            out!(
                 "{}",
                 match page {
                     DocPage::Components => bondsim::docs::components_md(),
@@ -100,24 +154,93 @@ pub fn run() -> ExitCode {
     }
 }
 
-/// Reads a model file as UTF-8 text; a usage error (exit 2) when it cannot be opened.
+/// The largest model file read: 512 MiB. A chain of 10^6 masses (3 * 10^6 components) is about
+/// 230 MB; a larger file is almost surely not a model (`/dev/zero`), and reading it whole would
+/// exhaust memory.
+pub const MAX_MODEL_BYTES: u64 = 512 << 20;
+
+/// Reads a model file as UTF-8 text, at most [`MAX_MODEL_BYTES`] of it; a usage error (exit 2)
+/// when it cannot be opened or is too large.
 pub fn read_model_file(path: &std::path::Path) -> Result<String, ExitCode> {
-    match std::fs::read(path) {
-        Ok(bytes) => match String::from_utf8(bytes) {
-            Ok(s) => Ok(s),
-            Err(e) => {
-                let off = e.utf8_error().valid_up_to();
-                eprintln!(
-                    "error[E001]: {} is not a text file: the byte at offset {off} is not UTF-8",
-                    path.display()
-                );
-                eprintln!("  = help: a model is a JSON text file (UTF-8)");
-                Err(ExitCode::from(1))
+    use std::io::Read as _;
+    let e001 = |e: std::io::Error| -> Result<String, ExitCode> {
+        out::write(
+            out::Stream::Err,
+            &format!("error[E001]: cannot read {}: {e}\n", path.display()),
+        )?;
+        Err(ExitCode::from(2))
+    };
+    let too_large = |size: String| -> Result<String, ExitCode> {
+        out::write(
+            out::Stream::Err,
+            &format!(
+                "error[{}]: {} {size} the {} MiB ({MAX_MODEL_BYTES} bytes) a model file may have\n  = help: is this a model? A chain of 10^6 masses is about 230 MB\n",
+                bondsim::diagnostics::Code::FileTooLarge.id(),
+                path.display(),
+                MAX_MODEL_BYTES >> 20
+            ),
+        )?;
+        Err(ExitCode::from(2))
+    };
+    let file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) => return e001(e),
+    };
+    // A regular file says its size: refuse it before reading, and read it into one allocation.
+    // Anything else (a device, a FIFO) is read in chunks up to one byte past the limit, where
+    // `take` stops: `/dev/zero` costs the limit in memory, not the doubling of a growing buffer.
+    let size = file
+        .metadata()
+        .ok()
+        .filter(|m| m.is_file())
+        .map(|m| m.len());
+    if let Some(n) = size.filter(|&n| n > MAX_MODEL_BYTES) {
+        return too_large(format!("is {n} bytes, more than"));
+    }
+    let mut rest = file.take(MAX_MODEL_BYTES + 1);
+    let bytes = match size {
+        Some(n) => {
+            let mut bytes = Vec::with_capacity(n as usize + 1);
+            if let Err(e) = rest.read_to_end(&mut bytes) {
+                return e001(e);
             }
-        },
+            bytes
+        }
+        None => {
+            const CHUNK: u64 = 16 << 20;
+            let (mut chunks, mut total) = (Vec::new(), 0);
+            loop {
+                let mut chunk = Vec::with_capacity(CHUNK as usize);
+                match (&mut rest).take(CHUNK).read_to_end(&mut chunk) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        total += n;
+                        chunks.push(chunk);
+                    }
+                    Err(e) => return e001(e),
+                }
+            }
+            if total as u64 > MAX_MODEL_BYTES {
+                return too_large("holds more than".to_string());
+            }
+            chunks.concat()
+        }
+    };
+    if bytes.len() as u64 > MAX_MODEL_BYTES {
+        return too_large("holds more than".to_string());
+    }
+    match String::from_utf8(bytes) {
+        Ok(s) => Ok(s),
         Err(e) => {
-            eprintln!("error[E001]: cannot read {}: {e}", path.display());
-            Err(ExitCode::from(2))
+            let off = e.utf8_error().valid_up_to();
+            out::write(
+                out::Stream::Err,
+                &format!(
+                    "error[E001]: {} is not a text file: the byte at offset {off} is not UTF-8\n  = help: a model is a JSON text file (UTF-8)\n",
+                    path.display()
+                ),
+            )?;
+            Err(ExitCode::from(1))
         }
     }
 }
@@ -136,14 +259,20 @@ pub fn compile_model(
                 pairs.push((n.trim().to_string(), v.trim().to_string()))
             }
             _ => {
-                eprintln!("error: --set expects NAME=VALUE, not `{s}`");
+                out::write(
+                    out::Stream::Err,
+                    &format!("error: --set expects NAME=VALUE, not `{s}`\n"),
+                )?;
                 return Err(ExitCode::from(2));
             }
         }
     }
     let c = bondsim::compile_source(&source, variant, &pairs);
     if !c.report.items.is_empty() {
-        eprint!("{}", c.report.render(&model.display().to_string(), &source));
+        out::write(
+            out::Stream::Err,
+            &c.report.render(&model.display().to_string(), &source),
+        )?;
     }
     c.prepared.ok_or(ExitCode::from(1))
 }

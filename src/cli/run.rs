@@ -9,7 +9,7 @@ use bondsim::output::{format_si, format_sig};
 use bondsim::validate::Analysis;
 use rayon::prelude::*;
 use std::fmt::Write as _;
-use std::io::{IsTerminal, Write as _};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -59,9 +59,7 @@ pub fn run(args: Args) -> ExitCode {
                 sets.push((name.trim().to_string(), value.trim().to_string()))
             }
             _ => {
-                eprintln!(
-                    "error: --set expects NAME=VALUE (for example --set m=\"5 g\"), not `{s}`"
-                );
+                errln!("error: --set expects NAME=VALUE (for example --set m=\"5 g\"), not `{s}`");
                 return ExitCode::from(2);
             }
         }
@@ -69,13 +67,15 @@ pub fn run(args: Args) -> ExitCode {
     // A target or sweep runs its own variants; the base model is what is checked here.
     let compiled = bondsim::compile_source(&source, args.variant.as_deref(), &sets);
     if !compiled.report.items.is_empty() {
-        eprint!("{}", compiled.report.render(&file, &source));
+        err!("{}", compiled.report.render(&file, &source));
     }
     let Some(p) = compiled.prepared else {
         return ExitCode::from(1);
     };
     if args.timings {
-        print_timings(&compiled.timings, p.reduced.y_vars.len());
+        if let Err(code) = print_timings(&compiled.timings, p.reduced.y_vars.len()) {
+            return code;
+        }
     }
     let analysis = match &args.analysis {
         Some(name) => p.model.analyses.iter().find(|a| &a.name == name),
@@ -89,19 +89,19 @@ pub fn run(args: Args) -> ExitCode {
             .map(|a| format!("`{}`", a.name))
             .collect();
         match &args.analysis {
-            Some(name) => eprintln!(
+            Some(name) => errln!(
                 "error: the model has no analysis `{name}`; it has {}",
                 if known.is_empty() { "none".into() } else { known.join(", ") }
             ),
-            None => eprintln!(
+            None => errln!(
                 "error: {file} declares no analysis\n  = help: add one to `analyses`, e.g. {{ \"name\": \"run\", \"type\": \"transient\", \"stop\": \"1 s\", \"step\": \"1 ms\" }}"
             ),
         }
         return ExitCode::from(2);
     };
     if let Some(dir) = &args.out {
-        if let Err(e) = std::fs::create_dir_all(dir) {
-            eprintln!("error: cannot create {}: {e}", dir.display());
+        if let Err(e) = bondsim::output::files::ensure_dir(dir) {
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
@@ -113,7 +113,7 @@ pub fn run(args: Args) -> ExitCode {
         args: &args,
     };
     if analysis.kind != "transient" && args.csv.is_some() {
-        eprintln!(
+        errln!(
             "warning: --csv writes a transient's samples; `{}` is a {}: use --out DIR for its table and plots",
             analysis.name, analysis.kind
         );
@@ -127,11 +127,13 @@ pub fn run(args: Args) -> ExitCode {
     }
 }
 
-fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) {
+fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) -> Result<(), ExitCode> {
+    let mut text = String::new();
     for (name, d) in t {
-        eprintln!("  {:>10.3} ms  {name}", d.as_secs_f64() * 1e3);
+        let _ = writeln!(text, "  {:>10.3} ms  {name}", d.as_secs_f64() * 1e3);
     }
-    eprintln!("  ({unknowns} unknowns after reduction)");
+    let _ = writeln!(text, "  ({unknowns} unknowns after reduction)");
+    super::out::write(super::out::Stream::Err, &text)
 }
 
 struct Context<'a> {
@@ -202,17 +204,21 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     }
     let result =
         transient::run_analysis(p, &with_audit, &settings, keep, &mut |t| progress.update(t));
-    progress.finish();
+    if let Err(code) = progress.finish() {
+        return code;
+    }
     let wall = started.elapsed();
     let mut outcome = match result {
         Ok(o) => o,
         Err(e) => {
-            eprintln!("error: the run could not be set up: {e}");
+            errln!("error: the run could not be set up: {e}");
             return ExitCode::from(1);
         }
     };
     if args.timings {
-        print_timings(&outcome.timings, p.reduced.y_vars.len());
+        if let Err(code) = print_timings(&outcome.timings, p.reduced.y_vars.len()) {
+            return code;
+        }
     }
     let audit = args.audit.then(|| {
         let periods = window_periods(analysis, &outcome);
@@ -227,18 +233,18 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         for name in variant_names(ctx.source) {
             match audit_variant(ctx, &name, &analysis.name) {
                 Ok(a) if same_audit(&a, &audits[0]) => {
-                    eprintln!(
+                    errln!(
                         "note: variant `{name}` audits the same as the base model; not repeated"
                     );
                 }
                 Ok(a) => audits.push(a),
-                Err(e) => eprintln!("warning: the audit of variant `{name}` could not be run: {e}"),
+                Err(e) => errln!("warning: the audit of variant `{name}` could not be run: {e}"),
             }
         }
     }
     if let Some(path) = &args.csv {
         if let Err(e) = write_csv(path, &outcome) {
-            eprintln!("error: cannot write {}: {e}", path.display());
+            errln!("error: cannot write {}: {e}", path.display());
             return ExitCode::from(2);
         }
     }
@@ -255,7 +261,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         .collect();
     if let Some(dir) = &args.out {
         if let Err(e) = transient_files(dir, &p.model.name, &outcome, &units) {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
@@ -268,10 +274,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         if audits.len() > 1 {
             report["audits"] = serde_json::to_value(&audits).unwrap_or_default();
         }
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).unwrap_or_default()
-        );
+        out_json!(&report);
     } else {
         let text = text_report(
             &p.model.name,
@@ -282,33 +285,33 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             &units,
             wall,
         );
-        print!("{text}");
+        out!("{text}");
         for a in &audits {
-            print!("{}", audit_text(a));
+            out!("{}", audit_text(a));
         }
     }
     if let (false, Some(dir)) = (audits.is_empty(), &args.out) {
         if let Err(e) = audit_plot(dir, &p.model.name, &audits) {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
     if let Some(f) = &outcome.failure {
-        eprintln!(
+        errln!(
             "error[E502]: the run of `{}` stopped early: {f}",
             analysis.name
         );
-        eprintln!("  = help: look at the equation named above, tighten `rtol`/`atol`, or set `max_step` in the analysis");
+        errln!("  = help: look at the equation named above, tighten `rtol`/`atol`, or set `max_step` in the analysis");
         return ExitCode::from(1);
     }
     if let Some(s) = outcome.settle.as_ref().filter(|s| !s.settled) {
-        eprintln!(
+        errln!(
             "warning: `{}` did not reach periodic steady state by t = {} ({} revolutions); its measures are over the last revolutions run",
             analysis.name,
             format_si(s.time, "s"),
             s.periods
         );
-        eprintln!("  = help: raise `stop` (the time limit), or loosen `periodic.rtol`");
+        errln!("  = help: raise `stop` (the time limit), or loosen `periodic.rtol`");
     }
     ExitCode::SUCCESS
 }
@@ -500,20 +503,15 @@ fn audit_plot(
 }
 
 fn write_csv(path: &Path, o: &Outcome) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(w, "t")?;
-    for c in &o.columns {
-        write!(w, ",{c}")?;
-    }
-    writeln!(w)?;
-    for (t, row) in o.times.iter().zip(&o.rows) {
-        write!(w, "{t}")?;
-        for v in row {
-            write!(w, ",{v}")?;
+    use bondsim::output::csv::{Cell, Writer};
+    bondsim::output::files::write_atomic_with(path, |w| {
+        let mut w = Writer::new(w);
+        w.header(std::iter::once("t").chain(o.columns.iter().map(String::as_str)))?;
+        for (t, row) in o.times.iter().zip(&o.rows) {
+            w.row(std::iter::once(Cell::Num(*t)).chain(row.iter().map(|v| Cell::Num(*v))))?;
         }
-        writeln!(w)?;
-    }
-    w.flush()
+        w.finish()
+    })
 }
 
 fn transient_files(dir: &Path, model: &str, o: &Outcome, units: &[String]) -> Result<(), String> {
@@ -527,7 +525,7 @@ fn transient_files(dir: &Path, model: &str, o: &Outcome, units: &[String]) -> Re
             .map(|(t, r)| (*t, r[c]))
             .collect();
         let unit = units.get(c).map(String::as_str).unwrap_or("");
-        let file = dir.join(format!("{}.svg", name.replace('.', "_")));
+        let file = bondsim::output::files::file_in(dir, &[&name.replace('.', "_")], "svg")?;
         line_plot(
             &file,
             &format!("{model}: {name}"),
@@ -708,9 +706,15 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         .map(|d| bondsim::output::unit_of(Some(d)))
         .unwrap_or_default();
     if let Some(dir) = &ctx.args.out {
-        let path = dir.join(format!("{}.csv", a.name));
+        let path = match bondsim::output::files::file_in(dir, &[&a.name], "csv") {
+            Ok(path) => path,
+            Err(e) => {
+                errln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        };
         if let Err(e) = write_target_csv(&path, &results) {
-            eprintln!("error: cannot write {}: {e}", path.display());
+            errln!("error: cannot write {}: {e}", path.display());
             return ExitCode::from(2);
         }
     }
@@ -738,13 +742,13 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             "measures": measures,
             "targets": results,
         });
-        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        out_json!(&v);
     } else {
-        print!("{}", target_text(p, a, &results, &unit_of_param, wall));
+        out!("{}", target_text(p, a, &results, &unit_of_param, wall));
     }
     if results.iter().any(|r| !r.converged) {
         for r in results.iter().filter(|r| !r.converged) {
-            eprintln!(
+            errln!(
                 "error: target `{}` for variant {}: {}",
                 a.name,
                 r.variant.as_deref().unwrap_or("(base)"),
@@ -853,21 +857,22 @@ fn target_text(
 }
 
 fn write_target_csv(path: &Path, results: &[TargetResult]) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "variant,iteration,parameter,measure")?;
-    for r in results {
-        for (i, it) in r.iterations.iter().enumerate() {
-            writeln!(
-                w,
-                "{},{},{},{}",
-                r.variant.as_deref().unwrap_or("base"),
-                i + 1,
-                it.parameter,
-                it.measure
-            )?;
+    use bondsim::output::csv::{Cell, Writer};
+    bondsim::output::files::write_atomic_with(path, |w| {
+        let mut w = Writer::new(w);
+        w.header(["variant", "iteration", "parameter", "measure"])?;
+        for r in results {
+            for (i, it) in r.iterations.iter().enumerate() {
+                w.row([
+                    Cell::Text(r.variant.as_deref().unwrap_or("base")),
+                    Cell::Int(i + 1),
+                    Cell::Num(it.parameter),
+                    Cell::Num(it.measure),
+                ])?;
+            }
         }
-    }
-    w.flush()
+        w.finish()
+    })
 }
 
 // ----- sweep -----
@@ -908,7 +913,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
     if let Some(dir) = &ctx.args.out {
         if let Err(e) = sweep_files(dir, p, a, &spec, &rows, &wanted, target_param.as_deref()) {
-            eprintln!("error: {e}");
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
@@ -935,9 +940,9 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
                 })
             }).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        out_json!(&v);
     } else {
-        print!(
+        out!(
             "{}",
             sweep_text(p, a, &rows, &wanted, target_param.as_deref(), wall)
         );
@@ -949,7 +954,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             .iter()
             .map(|(n, v)| format!("{n} = {v}"))
             .collect();
-        eprintln!(
+        errln!(
             "warning: sweep `{}`, variant {}, {}: {}",
             a.name,
             r.variant.as_deref().unwrap_or("(base)"),
@@ -1037,33 +1042,33 @@ fn sweep_files(
     wanted: &[String],
     target_param: Option<&str>,
 ) -> Result<(), String> {
-    let path = dir.join(format!("{}.csv", a.name));
-    let mut text = String::new();
+    use bondsim::output::csv::{Cell, Writer};
+    use bondsim::output::files::file_in;
+    let path = file_in(dir, &[&a.name], "csv")?;
     let pnames: Vec<&str> = spec.parameters.iter().map(|x| x.0.as_str()).collect();
     let mut cols: Vec<String> = target_param
         .map(|t| vec![t.to_string()])
         .unwrap_or_default();
     cols.extend(wanted.iter().cloned());
-    let _ = writeln!(text, "variant,{},{}", pnames.join(","), cols.join(","));
-    for r in rows {
-        let ps: Vec<String> = r.parameters.iter().map(|x| x.1.to_string()).collect();
-        let cs: Vec<String> = cols
+    bondsim::output::files::write_atomic_with(&path, |w| {
+        let mut w = Writer::new(w);
+        let header = pnames
             .iter()
-            .map(|c| {
-                row_value(r, c, target_param)
-                    .map(|v| v.0.to_string())
-                    .unwrap_or_default()
-            })
-            .collect();
-        let _ = writeln!(
-            text,
-            "{},{},{}",
-            r.variant.as_deref().unwrap_or("base"),
-            ps.join(","),
-            cs.join(",")
-        );
-    }
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+            .copied()
+            .chain(cols.iter().map(String::as_str));
+        w.header(std::iter::once("variant").chain(header))?;
+        for r in rows {
+            let ps = r.parameters.iter().map(|x| Cell::Num(x.1));
+            let cs = cols.iter().map(|c| match row_value(r, c, target_param) {
+                Some(v) => Cell::Num(v.0),
+                None => Cell::Empty,
+            });
+            let variant = Cell::Text(r.variant.as_deref().unwrap_or("base"));
+            w.row(std::iter::once(variant).chain(ps).chain(cs))?;
+        }
+        w.finish()
+    })
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let Some((xname, _)) = spec.parameters.first() else {
         return Ok(());
     };
@@ -1101,7 +1106,7 @@ fn sweep_files(
                     .collect(),
             })
             .collect();
-        let file = dir.join(format!("{}_{}.svg", a.name, c));
+        let file = file_in(dir, &[&a.name, c], "svg")?;
         let ylabel = if unit.is_empty() {
             c.clone()
         } else {
@@ -1140,7 +1145,7 @@ fn sweep_files(
                         .collect(),
                 })
                 .collect();
-            let file = dir.join(format!("{}_{}_saving.svg", a.name, c));
+            let file = file_in(dir, &[&a.name, c, "saving"], "svg")?;
             line_plot(
                 &file,
                 &format!(
@@ -1166,6 +1171,8 @@ struct Progress {
     last: Option<Instant>,
     terminal: bool,
     shown: bool,
+    /// A write to stderr that failed: no more are tried, and the run ends with its exit code.
+    failed: Option<ExitCode>,
 }
 
 impl Progress {
@@ -1177,11 +1184,12 @@ impl Progress {
             last: None,
             terminal: std::io::stderr().is_terminal(),
             shown: false,
+            failed: None,
         }
     }
     fn update(&mut self, t: f64) {
         let now = Instant::now();
-        if now.duration_since(self.began) < Duration::from_secs(1) {
+        if self.failed.is_some() || now.duration_since(self.began) < Duration::from_secs(1) {
             return;
         }
         let every = if self.terminal {
@@ -1201,16 +1209,22 @@ impl Progress {
             frac * 100.0,
             now.duration_since(self.began).as_secs_f64()
         );
-        if self.terminal {
-            eprint!("\r{msg}   ");
+        // The line's own `\r` is written as it is; `msg` holds only numbers.
+        let line = if self.terminal {
+            format!("\r{msg}   ")
         } else {
-            eprintln!("{msg}");
-        }
+            format!("{msg}\n")
+        };
+        self.failed = super::out::write_raw(super::out::Stream::Err, &line).err();
         self.shown = true;
     }
-    fn finish(&mut self) {
-        if self.shown && self.terminal {
-            eprintln!();
+    fn finish(&mut self) -> Result<(), ExitCode> {
+        if let Some(code) = self.failed {
+            return Err(code);
         }
+        if self.shown && self.terminal {
+            super::out::write(super::out::Stream::Err, "\n")?;
+        }
+        Ok(())
     }
 }

@@ -295,8 +295,24 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
             }
         }
         Expr::Call(f, args) => {
+            let da = diff(args.first().unwrap_or(&num(0.0)), wrt);
+            let db = args.get(1).map(|b| diff(b, wrt));
+            // A derivative that vanishes, found before the argument is copied into `cos(a)` and
+            // the like: nested calls copied every argument only to multiply it by zero, cubic in
+            // the nesting depth. The values are what the constructors below fold to when `a` is
+            // not a number (`neg` of a zero product is -0).
+            let zero = |d: &Expr| as_num(d).is_some_and(|x| x == 0.0);
+            if zero(&da)
+                && db.as_ref().is_none_or(zero)
+                && args.first().is_some_and(|a| as_num(a).is_none())
+            {
+                return num(if matches!(f, Func::Cos | Func::Acos) {
+                    -0.0
+                } else {
+                    0.0
+                });
+            }
             let a = args.first().cloned().unwrap_or_else(|| num(0.0));
-            let da = diff(&a, wrt);
             let one = || num(1.0);
             match f {
                 Func::Sin => mul(call(Func::Cos, vec![a]), da),
@@ -318,7 +334,7 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
                 Func::Floor | Func::Step | Func::Sign => num(0.0),
                 Func::Min | Func::Max => {
                     let b = args.get(1).cloned().unwrap_or_else(|| num(0.0));
-                    let db = diff(&b, wrt);
+                    let db = db.unwrap_or_else(|| num(0.0));
                     // The branch that is selected carries the derivative.
                     let first = if *f == Func::Min {
                         call(Func::Step, vec![sub(b, a)])

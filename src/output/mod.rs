@@ -1,10 +1,13 @@
 //! Output formatting shared by every command: numbers with SI prefixes, tables.
 //!
-//! Contract: pure formatting, deterministic, no I/O. Files and plots arrive with later stages.
+//! Contract: this file is pure formatting, deterministic, no I/O. Files are written only
+//! through `files` (atomically, under names it checks); `csv` and `plot` make their contents.
 
+pub mod csv;
 pub mod draw;
 pub mod equations;
 pub mod explain;
+pub mod files;
 pub mod plot;
 
 /// `0.003, "F"` -> `3 mF`; `1184, "N/m"` -> `1.184 kN/m`. Units that take no prefix (`1`, `rad/s`

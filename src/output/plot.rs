@@ -2,7 +2,8 @@
 //!
 //! Contract: one chart per file, axes fitted to the data with a margin, one colour per series in
 //! a fixed order, a legend when there is more than one series, markers when asked (sweeps).
-//! Non-finite points are skipped. Deterministic output for the same data.
+//! Non-finite points are skipped. Deterministic output for the same data. Each chart is drawn
+//! into a string and written with `files::write_atomic`: a failed write leaves no half a file.
 
 use plotters::prelude::*;
 use std::path::Path;
@@ -46,9 +47,28 @@ pub fn stacked_bars(
     y_label: &str,
     bars: &[(String, Vec<(String, f64)>)],
 ) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
     let width = (320 + 200 * bars.len() as u32).max(640);
-    let root = SVGBackend::new(path, (width, 520)).into_drawing_area();
+    let mut svg = String::new();
+    draw_bars(&mut svg, (width, 520), title, y_label, bars)
+        .map_err(|e| format!("cannot draw {}: {e}", path.display()))?;
+    write_svg(path, &svg)
+}
+
+/// The file, whole, or an error naming it.
+fn write_svg(path: &Path, svg: &str) -> Result<(), String> {
+    super::files::write_atomic(path, svg.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn draw_bars(
+    svg: &mut String,
+    size: (u32, u32),
+    title: &str,
+    y_label: &str,
+    bars: &[(String, Vec<(String, f64)>)],
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let root = SVGBackend::with_string(svg, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let total = bars
         .iter()
@@ -128,8 +148,22 @@ pub fn line_plot(
     series: &[Series],
     markers: bool,
 ) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
-    let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
+    let mut svg = String::new();
+    draw_lines(&mut svg, title, x_label, y_label, series, markers)
+        .map_err(|e| format!("cannot draw {}: {e}", path.display()))?;
+    write_svg(path, &svg)
+}
+
+fn draw_lines(
+    svg: &mut String,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    markers: bool,
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let root = SVGBackend::with_string(svg, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let (x0, x1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let (y0, y1) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));

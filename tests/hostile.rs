@@ -1,0 +1,368 @@
+//! Hostile input through the command line: values too deep or too large to read, files that never
+//! end, outputs that cannot be written, control characters in names, file names that would leave
+//! `--out`, writes cut off midway. Each case was filed as an issue; each runs the binary, whose
+//! work thread has the stack the recursive passes need (`src/main.rs`).
+
+mod common;
+use common::bondsim;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bondsim-hostile-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A source driving a capacitor directly (so its value is differentiated by the index
+/// reduction) and a resistor; the parameter `R0` and the source's `V` are given.
+fn model(r0: &str, v: &str) -> String {
+    serde_json::json!({
+        "format": "bondsim/1",
+        "name": "hostile",
+        "parameters": { "R0": r0 },
+        "components": [
+            { "name": "V1", "type": "voltage_source", "ports": { "p": "a" }, "V": v },
+            { "name": "C1", "type": "capacitor", "ports": { "p": "a" }, "C": "1 mF" },
+            { "name": "R1", "type": "resistor", "ports": { "p": "a" }, "R": "R0" }
+        ],
+        "analyses": [ { "name": "run", "type": "transient", "stop": "1 ms", "step": "0.5 ms", "outputs": ["C1.i"] } ]
+    })
+    .to_string()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+/// The issue's values aborted the process with a stack overflow (SIGABRT); now each is an error
+/// naming the value, the limit and its code.
+#[test]
+fn values_too_deep_or_too_large_are_errors_not_stack_overflows() {
+    let dir = scratch("limits");
+    let n = 1_000_000;
+    let cases = [
+        (
+            "parens",
+            format!("{}1{}", "(".repeat(n / 2), ")".repeat(n / 2)),
+            "E113",
+        ),
+        ("sum", vec!["1"; n].join("+"), "E113"),
+        ("minus", format!("{}1", "-".repeat(n)), "E113"),
+        ("pow", vec!["1"; 100_000].join("^"), "E113"),
+        (
+            "sin",
+            format!("{}1{}", "sin(".repeat(100_000), ")".repeat(100_000)),
+            "E113",
+        ),
+        (
+            "parens1001",
+            format!("{}1{}", "(".repeat(1001), ")".repeat(1001)),
+            "E112",
+        ),
+        ("minus1001", format!("{}1", "-".repeat(1001)), "E112"),
+        ("pow1001", vec!["1"; 1002].join("^"), "E112"),
+        (
+            "sin1001",
+            format!("{}1{}", "sin(".repeat(1001), ")".repeat(1001)),
+            "E112",
+        ),
+        ("sum10001", vec!["1"; 5001].join("+"), "E113"),
+    ];
+    for (name, value, code) in cases {
+        let f = write(
+            &dir,
+            &format!("{name}.json"),
+            &model(&format!("1 ohm*({value})"), "1 V"),
+        );
+        let (status, _, stderr) = bondsim(&["check", &f]);
+        assert_eq!(status, 1, "{name}: {}", &stderr[..stderr.len().min(400)]);
+        let first = stderr.lines().next().unwrap_or("");
+        assert!(
+            first.starts_with(&format!("error[{code}]: the value of parameter `R0`")),
+            "{name}: {first}"
+        );
+        let limit = if code == "E112" {
+            "more than 1000 levels deep: at most 1000 are allowed"
+        } else {
+            "at most"
+        };
+        assert!(first.contains(limit), "{name}: {first}");
+        assert!(stderr.contains("(parameters.R0)"), "{name}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Values at the limits compile, run and print: every pass over them (dimensions, index
+/// reduction, derivatives, tapes, printing) stays within the stack.
+#[test]
+fn values_at_the_limits_compile_and_run() {
+    let dir = scratch("at-limits");
+    let leaf = "t*1 Hz";
+    // The outer `1 V*(...)` is one level: 999 more make 1000.
+    let d = 999;
+    let cases = [
+        (
+            "sin",
+            format!("{}{leaf}{}", "sin(".repeat(d), ")".repeat(d)),
+        ),
+        ("minus", format!("{}{leaf}", "-".repeat(d))),
+        ("pow", format!("{leaf}{}", "^1".repeat(d))),
+        (
+            "parens",
+            format!("{}{leaf}{}", "(".repeat(d), ")".repeat(d)),
+        ),
+        (
+            "calls",
+            format!("{}{leaf}{}", "sin(-(".repeat(d / 3), "))".repeat(d / 3)),
+        ),
+        // 4 tokens a term and 1 between: 9994 tokens with the `1 V*( )` around them.
+        ("sum", vec![leaf; 1998].join("+")),
+    ];
+    for (name, value) in cases {
+        let f = write(
+            &dir,
+            &format!("{name}.json"),
+            &model("1 kohm", &format!("1 V*({value})")),
+        );
+        for args in [
+            vec!["run", &f, "--json"],
+            vec!["equations", &f, "--reduced"],
+        ] {
+            let (status, _, stderr) = bondsim(&args);
+            assert_eq!(
+                status,
+                0,
+                "{name} {args:?}: {}",
+                &stderr[..stderr.len().min(400)]
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `check /dev/zero` read until memory ran out; a model file is read up to 512 MiB.
+#[test]
+fn model_files_are_read_up_to_a_limit() {
+    let (status, _, stderr) = bondsim(&["check", "/dev/zero"]);
+    assert_eq!(status, 2, "{stderr}");
+    assert!(
+        stderr.starts_with("error[E003]: /dev/zero holds more than the 512 MiB (536870912 bytes)"),
+        "{stderr}"
+    );
+    let dir = scratch("big");
+    let big = dir.join("big.json");
+    // Sparse: no disk space is used.
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len((512 << 20) + 1)
+        .unwrap();
+    let (status, _, stderr) = bondsim(&["check", big.to_str().unwrap()]);
+    assert_eq!(status, 2, "{stderr}");
+    assert!(
+        stderr.contains("big.json is 536870913 bytes, more than the 512 MiB"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn to_dev_full(args: &[&str], which: &str) -> (i32, String) {
+    let full = || {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap()
+    };
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bondsim"));
+    c.args(args);
+    if which == "stdout" {
+        c.stdout(full()).stderr(Stdio::piped());
+    } else {
+        c.stdout(Stdio::null()).stderr(full());
+    }
+    let out = c.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// A failed write to stdout panicked (exit 101); now it is reported and the exit code is 2. A
+/// closed pipe still ends quietly with 141.
+#[test]
+fn failed_writes_are_reported_and_a_closed_pipe_is_quiet() {
+    for args in [
+        &["run", "models/msd.json", "--json"][..],
+        &["run", "models/msd.json"],
+        &["check", "models/msd.json"],
+        &["check", "--json", "models/msd.json"],
+        &["equations", "models/msd.json"],
+        &["explain", "models/msd.json"],
+        &["modes", "models/msd.json"],
+        &["docs"],
+        &["schema"],
+        &["--help"],
+    ] {
+        let (status, stderr) = to_dev_full(args, "stdout");
+        assert_eq!(status, 2, "{args:?}: {stderr}");
+        assert_eq!(
+            stderr.lines().last(),
+            Some("bondsim: could not write to standard output: No space left on device"),
+            "{args:?}"
+        );
+    }
+    // Standard error itself cannot be written: nothing to say it on, but no panic either.
+    let (status, _) = to_dev_full(
+        &["check", "tests/bad/E110-unknown-parameter.json"],
+        "stderr",
+    );
+    assert_eq!(status, 2);
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bondsim"))
+        .args(["run", "models/msd.json", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(141));
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+}
+
+/// Escape sequences in a component's type or name reached the terminal raw (clearing it,
+/// retitling the window); now every control character is shown escaped, `\u{1b}`.
+#[test]
+fn control_characters_from_the_model_are_shown_escaped() {
+    let dir = scratch("controls");
+    let bad = serde_json::json!({
+        "format": "bondsim/1",
+        "components": [
+            { "name": "V1", "type": "voltage_source", "ports": { "p": "a" }, "V": "1 V" },
+            { "name": "R1", "type": "\u{1b}[2Jresistor\u{1b}]0;pwned\u{7}\u{9b}", "ports": { "p": "a" }, "R": "1 ohm" },
+            { "name": "R\u{1b}[31m2", "type": "resistor", "ports": { "p": "a" }, "R": "1 ohm" }
+        ]
+    });
+    let f = write(&dir, "bad.json", &bad.to_string());
+    let (status, _, stderr) = bondsim(&["check", &f]);
+    assert_eq!(status, 1);
+    assert!(
+        stderr.contains("unknown component type `\\u{1b}[2Jresistor\\u{1b}]0;pwned\\u{7}\\u{9b}`")
+            && stderr.contains("`R\\u{1b}[31m2` cannot be a component name"),
+        "{stderr}"
+    );
+    // A valid model's text (its description) in the summary, and C1 and DEL controls, which
+    // JSON output escapes as JSON does.
+    let good = model("1 ohm", "1 V").replace(
+        "\"name\":\"hostile\"",
+        "\"name\":\"hostile\",\"description\":\"\\u001b[2J \\u009b31m \\u007f\"",
+    );
+    let f = write(&dir, "good.json", &good);
+    let (status, stdout, stderr) = bondsim(&["check", &f]);
+    assert_eq!(status, 0, "{stderr}");
+    assert!(stdout.contains("\\u{1b}[2J \\u{9b}31m \\u{7f}"), "{stdout}");
+    // JSON keeps the text, escaped as JSON escapes it (`\u009b`, not a raw C1 control).
+    let (_, stdout, _) = bondsim(&[
+        "check",
+        "--json",
+        &dir.join("bad.json").display().to_string(),
+    ]);
+    assert!(
+        !stdout.contains(['\u{1b}', '\u{9b}']) && stdout.contains("\\u009b"),
+        "{stdout}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(v["diagnostics"][0]["message"]
+        .as_str()
+        .unwrap()
+        .contains("\u{1b}[2J"));
+    // The name of a file that cannot be read.
+    let (_, _, stderr) = bondsim(&["check", &format!("{}/no\u{1b}[2J.json", dir.display())]);
+    assert!(
+        stderr.contains("no\\u{1b}[2J.json") && !stderr.contains('\u{1b}'),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A sweep named `../../x` wrote its table outside `--out`; analysis, measure and variant names
+/// are now plain names, checked with a location, and `--out` must be a directory.
+#[test]
+fn names_that_would_leave_the_output_folder_are_refused() {
+    let dir = scratch("names");
+    let out = dir.join("a").join("b").join("out");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/rc.json").unwrap()).unwrap();
+    m["analyses"][0]["measures"] = serde_json::json!({ "../../m": { "final": "C1.v" } });
+    m["variants"] = serde_json::json!({ "": { "set": { "R": "2 kohm" } } });
+    m["analyses"].as_array_mut().unwrap().push(serde_json::json!({
+        "name": "../../x", "type": "sweep", "analysis": "charge", "parameters": { "R": ["1 kohm", "2 kohm"] }
+    }));
+    let f = write(&dir, "names.json", &m.to_string());
+    let (status, _, stderr) = bondsim(&[
+        "run",
+        &f,
+        "--analysis",
+        "../../x",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 1, "{stderr}");
+    for want in [
+        "error[E201]: `../../x` cannot be an analysis name",
+        "(analyses[1].name)",
+        "error[E201]: `../../m` cannot be a measure name",
+        "error[E201]: a variant name cannot be empty",
+    ] {
+        assert!(stderr.contains(want), "{want} missing from\n{stderr}");
+    }
+    assert!(!dir.join("a").join("x.csv").exists());
+
+    let (status, _, stderr) = bondsim(&["run", "models/rc.json", "--out", "/dev/null"]);
+    assert_eq!(status, 2);
+    assert!(
+        stderr.contains("--out must be a directory, and /dev/null is not one"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A write cut off midway (here by the file size limit, whose signal kills the process as a
+/// crash would) truncated the previous file and left half a new one; now the previous file
+/// stays whole until the new one is complete. Both a CSV and an SVG (`draw`).
+#[test]
+fn a_write_cut_off_midway_leaves_the_previous_file_whole() {
+    let dir = scratch("atomic");
+    let bin = env!("CARGO_BIN_EXE_bondsim");
+    let csv = dir.join("rc.csv").display().to_string();
+    let svg = dir.join("clipper.svg").display().to_string();
+    let good = [
+        format!("run models/rc.json --csv {csv}"),
+        format!("draw models/clipper.json --view circuit --svg {svg}"),
+    ];
+    // Other contents, in the same files, with files limited to 8 blocks (4 or 8 kB): SIGXFSZ
+    // kills the process in its first write past the limit.
+    let cut = [
+        format!("{} --set R=2000", good[0]),
+        format!("draw models/clipper.json --view bondgraph --svg {svg}"),
+    ];
+    for ((good, cut), file) in good.iter().zip(&cut).zip([&csv, &svg]) {
+        let (status, _, stderr) = bondsim(&good.split(' ').collect::<Vec<_>>());
+        assert_eq!(status, 0, "{stderr}");
+        let before = std::fs::read(file).unwrap();
+        assert!(before.len() > 8192, "{file}: {} bytes", before.len());
+        let status = Command::new("sh")
+            .arg("-c")
+            .arg(format!("ulimit -f 8; exec {bin} {cut}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(!status.success(), "{cut}");
+        assert!(std::fs::read(file).unwrap() == before, "{file} was changed");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
