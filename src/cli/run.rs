@@ -300,7 +300,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         }
     }
     for w in &outcome.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if let Some(f) = &outcome.failure {
         errln!(
@@ -640,17 +640,47 @@ fn text_report(
         s.atol
     );
     if let Some(st) = &o.settle {
-        let _ = writeln!(
-            out,
-            "{} after {} revolutions, at t = {}",
-            if st.settled {
-                "periodic steady state"
-            } else {
-                "NOT settled"
-            },
-            st.periods,
-            format_sig(st.time, "s", 4)
-        );
+        if st.method == "shooting" {
+            let mus: Vec<String> = st
+                .floquet_multipliers
+                .iter()
+                .map(|m| {
+                    if m[1] == 0.0 {
+                        format!("{:.4}", m[0])
+                    } else {
+                        format!("{:.4}{:+.4}i", m[0], m[1])
+                    }
+                })
+                .collect();
+            let _ = writeln!(
+                out,
+                "periodic steady state by shooting: {} Newton iterations, distance to the cycle {:.1e}, {} revolutions integrated; measures over {} revolutions of the cycle, to t = {}",
+                st.newton_iterations,
+                st.residual.unwrap_or(f64::NAN),
+                st.periods_integrated,
+                st.periods,
+                format_sig(st.time, "s", 4)
+            );
+            let _ = writeln!(out, "Floquet multipliers: {}", mus.join(", "));
+        } else {
+            let _ = writeln!(
+                out,
+                "{} by settling after {} revolutions, at t = {}{}",
+                if st.settled {
+                    "periodic steady state"
+                } else {
+                    "NOT settled"
+                },
+                st.periods,
+                format_sig(st.time, "s", 4),
+                st.estimated_error
+                    .map(|e| format!(" (change still to come {e:.1e})"))
+                    .unwrap_or_default()
+            );
+        }
+        if let Some(note) = &st.note {
+            let _ = writeln!(out, "  note: {note}");
+        }
     }
     let st = &o.stats;
     let _ = writeln!(
@@ -767,7 +797,7 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     }
     for r in &results {
         for w in &r.warnings {
-            eprintln!(
+            errln!(
                 "warning: target `{}` for variant {}: {w}",
                 a.name,
                 r.variant.as_deref().unwrap_or("(base)")
@@ -984,7 +1014,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             .map(|(n, v)| format!("{n} = {v}"))
             .collect();
         for w in &r.warnings {
-            eprintln!(
+            errln!(
                 "warning: sweep `{}`, variant {}, {}: {w}",
                 a.name,
                 r.variant.as_deref().unwrap_or("(base)"),
