@@ -570,7 +570,8 @@ pub fn run_sweep(
 
 /// The points of each warm-started chain that are run again from the model's start values:
 /// every point where a measure jumps (a change more than five times the chain's median
-/// change, and more than 1e-3), every fourth point, and the last. The first point of a chain
+/// change, and more than 1e-3), the middle one and the last (each check is a whole run, or a
+/// whole target, from rest: the sample is kept small). The first point of a chain
 /// started from rest already.
 fn points_to_check(chain: &[usize], rows: &[SweepRow]) -> Vec<usize> {
     let value = |i: usize, k: usize| rows[i].measures.get(k).map(|m| m.value);
@@ -592,7 +593,7 @@ fn points_to_check(chain: &[usize], rows: &[SweepRow]) -> Vec<usize> {
     let mut out: Vec<usize> = Vec::new();
     for (k, &i) in chain.iter().enumerate().skip(1) {
         let jumped = changes[k - 1] > 5.0 * median && changes[k - 1] > 1e-3;
-        if jumped || k % 4 == 3 || k == chain.len() - 1 {
+        if jumped || k == chain.len() / 2 || k == chain.len() - 1 {
             out.push(i);
         }
     }
