@@ -320,3 +320,29 @@ fn a_periodic_sweep_flags_where_two_cycles_coexist() {
     // w = 1.4 is a chain's first point, run from rest: one cycle, no warning.
     assert!(rows[0].warnings.is_empty() && rows[0].from_rest.is_none());
 }
+
+#[test]
+fn a_flag_that_does_not_apply_to_the_analysis_is_an_error() {
+    let m = "models/clipper/ch5.json";
+    for (args, says) in [
+        (
+            vec!["--analysis", "at_f", "--csv", "/tmp/bondsim-never.csv"],
+            "--csv writes a transient's samples",
+        ),
+        (
+            vec!["--analysis", "at_f", "--audit"],
+            "--audit audits one transient run",
+        ),
+        (
+            vec!["--analysis", "sweep_Tc", "--set", "Tc=1e-4"],
+            "sets a parameter that sweep `sweep_Tc` varies",
+        ),
+    ] {
+        let mut all = vec!["run", m];
+        all.extend(args.iter().copied());
+        let (code, _, err) = bondsim(&all);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    assert!(!std::path::Path::new("/tmp/bondsim-never.csv").exists());
+}

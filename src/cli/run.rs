@@ -112,11 +112,40 @@ pub fn run(args: Args) -> ExitCode {
         sets: &sets,
         args: &args,
     };
+    // A flag that does not apply to the chosen analysis is an error, never ignored.
     if analysis.kind != "transient" && args.csv.is_some() {
         errln!(
-            "warning: --csv writes a transient's samples; `{}` is a {}: use --out DIR for its table and plots",
+            "error: --csv writes a transient's samples; `{}` is a {}: use --out DIR for its table and plots",
             analysis.name, analysis.kind
         );
+        return ExitCode::from(2);
+    }
+    if analysis.kind != "transient" && args.audit {
+        errln!(
+            "error: --audit audits one transient run; `{}` is a {}: run its transient (`--analysis {}`) with --audit and --set for the point you want",
+            analysis.name,
+            analysis.kind,
+            analysis
+                .sweep
+                .as_ref()
+                .map(|s| s.analysis.as_str())
+                .or(analysis.target.as_ref().map(|t| t.analysis.as_str()))
+                .unwrap_or("NAME")
+        );
+        return ExitCode::from(2);
+    }
+    if let Some(spec) = &analysis.sweep {
+        if let Some((name, _)) = sets
+            .iter()
+            .find(|(n, _)| spec.parameters.iter().any(|(p, _)| p == n))
+        {
+            errln!(
+                "error: --set {name}=... sets a parameter that sweep `{}` varies; the sweep would override it at every point",
+                analysis.name
+            );
+            errln!("  = help: leave out --set {name}, or change the sweep's values in the model");
+            return ExitCode::from(2);
+        }
     }
     if analysis.target.is_some() {
         target(&ctx, &p, &analysis)
