@@ -911,28 +911,37 @@ fn value_between(
                 .iter()
                 .filter(|(t, _)| *t >= m0.t - 1e-15 && *t <= m1.t + 1e-15)
                 .map(|(_, v)| v[pt]);
-            // f64::min and max skip a NaN: a NaN sample must make the measure NaN instead.
-            let nan_aware = |pick: fn(f64, f64) -> f64| {
-                move |acc: f64, v: f64| {
-                    if acc.is_nan() || v.is_nan() {
-                        f64::NAN
-                    } else {
-                        pick(acc, v)
-                    }
-                }
-            };
             match m.stat {
-                Stat::Min => vals.fold(f64::INFINITY, nan_aware(f64::min)),
-                Stat::Max => vals.fold(f64::NEG_INFINITY, nan_aware(f64::max)),
+                Stat::Min => vals.fold(f64::INFINITY, nan_min),
+                Stat::Max => vals.fold(f64::NEG_INFINITY, nan_max),
                 Stat::PeakToPeak => {
                     let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                        (nan_aware(f64::min)(lo, v), nan_aware(f64::max)(hi, v))
+                        (nan_min(lo, v), nan_max(hi, v))
                     });
                     hi - lo
                 }
                 _ => vals.fold(f64::NAN, |_, v| v),
             }
         }
+    }
+}
+
+/// The smaller of two values, NaN when either is: f64::min skips a NaN, and a NaN sample must
+/// make a minimum NaN, not vanish from it.
+pub fn nan_min(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.min(b)
+    }
+}
+
+/// The larger of two values, NaN when either is (see [`nan_min`]).
+pub fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }
 

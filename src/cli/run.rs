@@ -585,18 +585,12 @@ fn column_summary(o: &Outcome, c: usize) -> (f64, f64, f64, f64) {
     let vals: Vec<f64> = o.rows.iter().map(|r| r[c]).collect();
     let n = vals.len().max(1) as f64;
     let mean = vals.iter().sum::<f64>() / n;
-    // f64::min and max skip NaN; a NaN sample makes the summary NaN.
-    let pick = |f: fn(f64, f64) -> f64| {
-        move |a: f64, v: f64| {
-            if a.is_nan() || v.is_nan() {
-                f64::NAN
-            } else {
-                f(a, v)
-            }
-        }
-    };
-    let min = vals.iter().copied().fold(f64::INFINITY, pick(f64::min));
-    let max = vals.iter().copied().fold(f64::NEG_INFINITY, pick(f64::max));
+    // A NaN sample makes the summary NaN (f64::min and max would skip it).
+    let min = vals.iter().copied().fold(f64::INFINITY, transient::nan_min);
+    let max = vals
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, transient::nan_max);
     (mean, min, max, vals.last().copied().unwrap_or(f64::NAN))
 }
 
