@@ -9,6 +9,7 @@
 
 pub mod audit;
 pub mod linear;
+pub mod settle;
 pub mod shooting;
 pub mod study;
 pub mod transient;
