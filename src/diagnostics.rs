@@ -59,6 +59,8 @@ codes! {
     VariableNotAllowed = "E207", "a model variable or time where only constants are allowed";
     UnknownVariable = "E208", "a reference to a variable the model does not have";
     BadWaveform = "E209", "a waveform that is malformed";
+    BadChoice = "E210", "a setting that is not one of the words it takes";
+    NotApplicable = "E211", "a parameter that does not apply with the component's other settings";
     UnknownDomain = "E301", "an unknown domain name";
     DomainConflict = "E302", "a node whose ports belong to different domains";
     NoReference = "E303", "a connected part with no reference (ground)";

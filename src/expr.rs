@@ -43,6 +43,10 @@ pub enum Func {
     Step,
     Min,
     Max,
+    /// `mode(k)`: the discrete mode of hybrid element k (a friction: -1 sliding backward,
+    /// 0 stuck, 1 sliding forward), frozen between events. Built by components, never parsed
+    /// (it is not in [`Func::ALL`]); only tapes compiled with modes can read it.
+    Mode,
 }
 
 impl Func {
@@ -86,6 +90,7 @@ impl Func {
             Func::Step => "step",
             Func::Min => "min",
             Func::Max => "max",
+            Func::Mode => "mode",
         }
     }
     pub fn arity(self) -> usize {
@@ -131,6 +136,8 @@ impl Func {
             }
             Func::Min => a.min(b),
             Func::Max => a.max(b),
+            // Known only to the tapes that hold the modes: never folded to a number.
+            Func::Mode => f64::NAN,
         }
     }
 }
@@ -982,7 +989,7 @@ pub fn infer_dim(
             match func {
                 Func::Abs | Func::Floor => dims[0],
                 // The Heaviside step of a quantity of any dimension is a pure number.
-                Func::Step | Func::Sign => Free,
+                Func::Step | Func::Sign | Func::Mode => Free,
                 Func::Sqrt => match dims[0] {
                     Known(x) => match x.root(2) {
                         Some(r) => Known(r),

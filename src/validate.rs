@@ -1262,8 +1262,45 @@ impl Validator<'_> {
                     );
                 }
             }
+            // The words chosen for settings (`law`), written or defaulted: they decide which
+            // other parameters apply.
+            let chosen = |name: &str| -> Option<String> {
+                let def = kind.param(name)?;
+                match given.iter().find(|p| p.name.value == name) {
+                    Some(p) => match &p.value.value {
+                        ValueSrc::Text(t) => Some(t.trim().to_string()),
+                        _ => None,
+                    },
+                    None => def.default.map(str::to_string),
+                }
+            };
             for def in kind.params {
                 let written = given.iter().find(|p| p.name.value == def.name);
+                if let Some((setting, word)) = def.only_with {
+                    let current = chosen(setting);
+                    if current.as_deref() != Some(word) {
+                        if let Some(p) = written {
+                            let defaulted = !given.iter().any(|g| g.name.value == setting);
+                            let now = current.unwrap_or_default();
+                            let tail = if defaulted { " (the default)" } else { "" };
+                            self.push(
+                                Diagnostic::error(
+                                    Code::NotApplicable,
+                                    format!(
+                                        "`{cname}.{}` does not apply with {setting} `{now}`{tail}",
+                                        def.name
+                                    ),
+                                )
+                                .at_loc(&p.name.loc)
+                                .help(format!(
+                                    "{}: {}; add \"{setting}\": \"{word}\" to use it, or remove `{}`",
+                                    def.name, def.doc, def.name
+                                )),
+                            );
+                        }
+                        continue;
+                    }
+                }
                 let dim = def
                     .dim
                     .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
@@ -1364,6 +1401,32 @@ impl Validator<'_> {
         defaulted: bool,
     ) -> Option<CParam> {
         let text = value_text(src);
+        if !def.choices.is_empty() {
+            let word = match &src.value {
+                ValueSrc::Text(t) => def.choices.iter().position(|w| *w == t.trim()),
+                _ => None,
+            };
+            let quoted: Vec<String> = def.choices.iter().map(|w| format!("\"{w}\"")).collect();
+            let Some(index) = word else {
+                self.push(
+                    Diagnostic::error(
+                        Code::BadChoice,
+                        format!("{what} is \"{text}\", which is not one of {}", quoted.join(", ")),
+                    )
+                    .at_loc(&src.loc)
+                    .help(format!("{}: {}", def.name, def.doc)),
+                );
+                return None;
+            };
+            return Some(CParam {
+                name: def.name,
+                value: PValue::Const(index as f64),
+                text: def.choices[index].to_string(),
+                defaulted,
+                loc: (!defaulted).then(|| src.loc.clone()),
+                breakpoints: vec![],
+            });
+        }
         if let ValueSrc::Waveform(w) = &src.value {
             if def.accepts < Accepts::Time {
                 self.push(

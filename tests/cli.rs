@@ -34,7 +34,7 @@ fn check_exits_0_for_valid_1_for_invalid_2_for_usage() {
 fn defaults_that_matter_are_said_out_loud() {
     let (_, _, stderr) = bondsim(&["check", "models/clipper.json"]);
     assert!(
-        stderr.contains("`guard.v_th` is not given: using 1e-4 m/s"),
+        stderr.contains("`guard.law` is not given: using hybrid"),
         "{stderr}"
     );
 }
@@ -129,7 +129,7 @@ fn equations_shows_where_the_derivative_causality_went() {
     let (code, stdout, _) = bondsim(&["equations", "models/clipper.json", "--reduced"]);
     assert_eq!(code, 0);
     assert!(
-        stdout.contains("Pantelides: 1 equation differentiated"),
+        stdout.contains("Pantelides: 2 equations differentiated"),
         "{stdout}"
     );
     assert!(

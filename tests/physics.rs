@@ -419,7 +419,8 @@ fn the_clipper_keeps_rotor_speed_and_angle_as_states() {
             .iter()
             .map(|d| r.dae.variables[d.var].name.as_str())
             .collect();
-        assert_eq!(dummies, vec!["der(v(cut))"]);
+        // The slot friction's stuck equation reads der(v(slot)): it is a dummy too.
+        assert_eq!(dummies, vec!["der(v(cut))", "der(v(slot))"]);
     }
     // Driven by an ideal speed source, only the angle (and the springs) keep states.
     let p = prepare("models/clipper-speed.json");

@@ -169,8 +169,8 @@ fn json_keeps_null_for_a_window_that_never_completed() {
 
 /// The clipper's periodic steady state against an independent solution of the thesis's
 /// equations (scripts/independent/clipper.py: scipy, the angle as the independent variable,
-/// shooting to a return-map residual of 1e-12, the same tanh smoothing as bondsim's defaults),
-/// for 26 parameter sets with and without springs, one with a slow transient (multiplier 0.92).
+/// shooting to a return-map residual of 1e-12, its `exact` law: sgn, as the stick-slip law
+/// that is bondsim's default), for 26 parameter sets with and without springs, one with a slow transient (multiplier 0.92).
 #[test]
 fn clipper_steady_states_match_an_independent_solution_to_1e_5() {
     let reference: serde_json::Value = serde_json::from_str(
@@ -200,7 +200,7 @@ fn clipper_steady_states_match_an_independent_solution_to_1e_5() {
             eprintln!("{id} {variant}: by settling: {:?}", settle.note);
         }
         for (m, key) in [("P", "P"), ("f", "f"), ("I", "I")] {
-            let want = c["smoothed"][key].as_f64().unwrap();
+            let want = c["exact"][key].as_f64().unwrap();
             let got = o.measure(m).unwrap();
             let rel = (got / want - 1.0).abs();
             worst = worst.max(rel);
@@ -217,7 +217,7 @@ fn clipper_steady_states_match_an_independent_solution_to_1e_5() {
         if settle.method != "shooting" {
             continue;
         }
-        let want = c["floquet_multipliers"]
+        let want = c["floquet_multipliers_exact"]
             .as_array()
             .unwrap()
             .iter()
@@ -259,7 +259,7 @@ fn the_clippers_voltage_for_100_hz_matches_the_independent_solution() {
     let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
     let a = p.model.analyses.iter().find(|a| a.name == "at_f").unwrap();
     for t in reference["targets"].as_array().unwrap() {
-        if t["law"] != "smoothed" {
+        if t["law"] != "exact" {
             continue;
         }
         let variant = t["variant"].as_str().unwrap();

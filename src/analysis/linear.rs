@@ -31,6 +31,13 @@ pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
     let (mut y, mut yp) = (s.y, s.yp);
     let t = p.model.analyses.first().map(|a| a.start).unwrap_or(0.0);
     sys.init_modes(t, &y, &yp);
+    if sys.hybrid_count() > 0 {
+        // Stick-slip frictions decide their modes at a consistent point first.
+        let (mut y1, mut yp1) = (y.clone(), yp.clone());
+        if sys.project(t, &mut y1, &mut yp1).is_some() {
+            super::hybrid::start(&mut sys, t, &y1, &yp1);
+        }
+    }
     sys.project(t, &mut y, &mut yp)
         .ok_or("the start point could not be made consistent")?;
     Ok(OperatingPoint { t, y, yp })

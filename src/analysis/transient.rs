@@ -167,6 +167,8 @@ pub struct Outcome {
     pub unrefined_samples: usize,
     /// Restarts where a non-smooth function (abs, min, max...) changed branch.
     pub mode_switches: usize,
+    /// Mode changes of the stick-slip frictions (each friction counted once per event).
+    pub hybrid_switches: usize,
     pub measures: Vec<MeasureValue>,
     pub settle: Option<Settle>,
     /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
@@ -435,12 +437,20 @@ pub fn run_request(
     let mut unrefined = 0;
     // Branches of abs/sign/min/max from the start point, made consistent, then checked again.
     system.init_modes(t0, &y, &yp);
-    if n <= PROJECT_LIMIT {
+    if n <= PROJECT_LIMIT || system.hybrid_count() > 0 {
         if system.project(t0, &mut y, &mut yp).is_none() {
             unrefined += 1;
         }
         system.init_modes(t0, &y, &yp);
-        let _ = system.project(t0, &mut y, &mut yp);
+        // Stick-slip frictions, from the relative velocities at a consistent point: stuck where
+        // it is zero and the force needed stays within the static limit, else sliding.
+        super::hybrid::start(&mut system, t0, &y, &yp);
+        let (y0, yp0) = (y.clone(), yp.clone());
+        if system.project(t0, &mut y, &mut yp).is_none() {
+            // A failed projection leaves its last iterate (possibly not finite): IDACalcIC
+            // starts from the point before it instead.
+            (y, yp) = (y0, yp0);
+        }
     }
     let modes = system.mode_count();
     let mut opts = Options::new(n, s.rtol, s.atol);
@@ -481,6 +491,7 @@ pub fn run_request(
         failure: None,
         unrefined_samples: 0,
         mode_switches: 0,
+        hybrid_switches: 0,
         measures: Vec::new(),
         settle: None,
         final_state: Vec::new(),
@@ -510,6 +521,17 @@ pub fn run_request(
         fail(&mut ida, e, &mut outcome, t0);
         return Ok(outcome);
     }
+    // While a friction is stuck its holding force (algebraic) decides when it breaks away: the
+    // error test watches it, or IDA's long steps through a stuck phase would interpolate it
+    // and find the break-away late (measured: 4 ms late on models/friction/brake.json).
+    let suppress_algebraic = opts.suppress_algebraic;
+    let watch_holding_forces = |ida: &mut Ida<CompiledDae>| {
+        if suppress_algebraic {
+            let stuck = ida.system().any_stuck();
+            ida.set_suppress_algebraic(!stuck);
+        }
+    };
+    watch_holding_forces(&mut ida);
 
     // ----- recording -----
     // Samples every `step`: for the rows asked for, and for minima and maxima.
@@ -629,6 +651,10 @@ pub fn run_request(
     });
     let mut next_stop = 0;
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
+    // The friction that switched last (for a chattering message), and per friction the largest
+    // velocity and static limit seen (the scale of a missed crossing).
+    let mut last_hybrid: Option<usize> = None;
+    let mut hybrid_scale: Vec<f64> = Vec::new();
     let steps = ((s.stop - t0) / s.step).round().max(1.0) as usize;
     let mut t = t0;
     let mut k = 0usize;
@@ -666,11 +692,16 @@ pub fn run_request(
             if reached.root {
                 let mut switched = false;
                 let mut turned: Vec<usize> = Vec::new();
+                let mut fired: Vec<usize> = Vec::new();
                 for (i, dir) in ida.root_info().into_iter().enumerate() {
                     if dir == 0 {
                         continue;
                     }
                     if i < modes {
+                        if let Some(k) = ida.system().hybrid_of_mode(i) {
+                            fired.push(k);
+                            continue;
+                        }
                         // Right after a restart the argument can sit a rounding error on the old
                         // side and cross again: the branch is already right, nothing to do.
                         if ida.system().set_mode(i, dir) {
@@ -680,6 +711,15 @@ pub fn run_request(
                         outcome.events.push((t, i - modes, dir));
                     } else {
                         turned.push(i - modes - user_events);
+                    }
+                }
+                if !fired.is_empty() {
+                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                    let switches = super::hybrid::settle(ida.system(), t, &y, &yp, &fired);
+                    if !switches.changed.is_empty() || switches.branches_changed {
+                        switched = true;
+                        outcome.hybrid_switches += switches.changed.len();
+                        last_hybrid = switches.changed.first().map(|c| c.0);
                     }
                 }
                 for a in turned {
@@ -719,7 +759,11 @@ pub fn run_request(
                     let stop_reason = if outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS {
                         Some(("too much work", "the run took more steps than any run should (events restarting IDA at a very high rate): check the model's values"))
                     } else if burst > 100 {
-                        Some(("chattering", "a non-smooth function (abs, sign, min, max) keeps switching at the same instant"))
+                        Some(("chattering", if last_hybrid.is_some() {
+                            "a friction keeps switching between stuck and sliding at the same instant"
+                        } else {
+                            "a non-smooth function (abs, sign, min, max) keeps switching at the same instant"
+                        }))
                     } else {
                         None
                     };
@@ -741,6 +785,7 @@ pub fn run_request(
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
+                    watch_holding_forces(&mut ida);
                 }
                 if settled {
                     break 'run;
@@ -765,12 +810,16 @@ pub fn run_request(
                         let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                         let next = (b + s.step).min(s.stop.max(b + s.step));
                         ida.system().init_modes(b, &y, &yp);
+                        // A stuck friction may not hold the new input.
+                        let switches = super::hybrid::settle(ida.system(), b, &y, &yp, &[]);
+                        outcome.hybrid_switches += switches.changed.len();
                         outcome.stats = outcome.stats.plus(&ida.stats());
                         let restarted = restart(&mut ida, b, y, yp, next);
                         if let Err(e) = restarted {
                             fail(&mut ida, e, &mut outcome, t);
                             break 'run;
                         }
+                        watch_holding_forces(&mut ida);
                     }
                     t = b;
                 }
@@ -778,13 +827,31 @@ pub fn run_request(
             // A branch that disagrees with its argument (a crossing the root finder missed, or
             // a function that started at its kink) is corrected at every landing.
             let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-            if ida.system().check_modes(t, &y, &yp) {
+            let mut hybrid_missed = false;
+            if ida.system().hybrid_count() > 0 {
+                let values = ida.system().hybrid_values(t, &y, &yp);
+                hybrid_scale.resize(values.len(), 0.0);
+                for (scale, [v, _, limit]) in hybrid_scale.iter_mut().zip(&values) {
+                    *scale = scale.max(v.abs()).max(limit.abs());
+                }
+                let (rtol, atol) = (s.rtol, s.atol);
+                let scales = &hybrid_scale;
+                let tolerance = |k: usize, _: [f64; 3]| 10.0 * (atol + rtol * scales[k]);
+                let missed = super::hybrid::missed(ida.system(), t, &y, &yp, &tolerance);
+                if !missed.is_empty() {
+                    let switches = super::hybrid::settle(ida.system(), t, &y, &yp, &missed);
+                    outcome.hybrid_switches += switches.changed.len();
+                    hybrid_missed = !switches.changed.is_empty() || switches.branches_changed;
+                }
+            }
+            if ida.system().check_modes(t, &y, &yp) || hybrid_missed {
                 outcome.mode_switches += 1;
                 outcome.stats = outcome.stats.plus(&ida.stats());
                 if let Err(e) = restart(&mut ida, t, y, yp, t + s.step) {
                     fail(&mut ida, e, &mut outcome, t);
                     break 'run;
                 }
+                watch_holding_forces(&mut ida);
             }
         }
         if t >= tout && sampling {

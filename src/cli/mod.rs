@@ -63,6 +63,7 @@ mod explain;
 mod generate;
 mod linear;
 mod run;
+mod verify;
 
 #[derive(Parser)]
 #[command(

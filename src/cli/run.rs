@@ -44,6 +44,10 @@ pub struct Args {
     /// (the last revolutions at periodic steady state, else the whole run) and the balance.
     #[arg(long)]
     audit: bool,
+    /// Rerun a transient at 10x tighter tolerances (and any smoothed friction on the stick-slip
+    /// law) and report how much each output and measure moves: its estimated error.
+    #[arg(long)]
+    verify: bool,
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -116,6 +120,13 @@ pub fn run(args: Args) -> ExitCode {
     if analysis.kind != "transient" && args.csv.is_some() {
         errln!(
             "error: --csv writes a transient's samples; `{}` is a {}: use --out DIR for its table and plots",
+            analysis.name, analysis.kind
+        );
+        return ExitCode::from(2);
+    }
+    if analysis.kind != "transient" && args.verify {
+        errln!(
+            "error: --verify reruns one transient; `{}` is a {}: verify its transient (`--analysis NAME`) with --set for the point you want",
             analysis.name, analysis.kind
         );
         return ExitCode::from(2);
@@ -298,8 +309,18 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         }
     }
     let variant = args.variant.as_deref();
+    let checks = if args.verify && outcome.failure.is_none() {
+        super::verify::verify(p, analysis, &settings, &outcome, ctx.source, variant, ctx.sets)
+    } else {
+        Vec::new()
+    };
+    let accuracy = super::verify::accuracy(analysis);
+    let (verify_text, verify_warnings) = super::verify::text(&checks, accuracy);
     if args.json {
         let mut report = json_report(ctx, analysis, &settings, variant, &outcome, wall);
+        if args.verify {
+            report["verify"] = super::verify::json(&checks, accuracy);
+        }
         if let Some(a) = &audit {
             report["audit"] = serde_json::to_value(a).unwrap_or_default();
         }
@@ -321,6 +342,12 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         for a in &audits {
             out!("{}", audit_text(a));
         }
+        if args.verify {
+            out!("{verify_text}");
+        }
+    }
+    for w in &verify_warnings {
+        errln!("warning: {w}");
     }
     if let (false, Some(dir)) = (audits.is_empty(), &args.out) {
         if let Err(e) = audit_plot(dir, &p.model.name, &audits) {

@@ -8,16 +8,17 @@ const SPEED: DimSpec = DimSpec::fixed(Dim::VELOCITY);
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "friction",
     family: Family::Translational,
-    summary: "Translational friction as Simscape's Translational Friction: f = (Fc + (Fbrk - Fc)*exp(-(v/(sqrt(2)*v_brk))^2))*tanh(v/v_th) + c*v, with Fc = mu*normal or given.",
+    summary: "Translational friction: sliding, f = sgn(v)*(Fc + (Fbrk - Fc)*exp(-(v/(sqrt(2)*v_brk))^2)) + c*v (Simscape's Translational Friction), with Fc = mu*normal or given; with law \"hybrid\" (the default) it sticks while the force needed stays within Fbrk (else Fc), as Modelica's friction; with law \"smooth\" tanh(v/v_th) stands for sgn(v) and it never sticks.",
     ports: PN_TRANSLATIONAL,
     params: &[
+        ParamDef::new("law", DimSpec::fixed(Dim::NONE), "friction law: \"hybrid\" sticks and slips (stuck/sliding modes with events, as Modelica), \"smooth\" replaces sgn(v) by tanh(v/v_th) and cannot stick").choice(&["hybrid", "smooth"]).default_matters("hybrid"),
         ParamDef::new("mu", DimSpec::fixed(Dim::NONE), "Coulomb coefficient (with `normal`)").optional().non_negative(),
         ParamDef::new("normal", FORCE, "normal force; may depend on model variables, e.g. abs(yoke.fx)").optional().accepts(Accepts::Variables),
         ParamDef::new("Fc", FORCE, "Coulomb force (instead of mu and normal)").optional().non_negative(),
         ParamDef::new("c", DimSpec::fixed(Dim([1, 0, -1, 0])), "viscous coefficient").optional().non_negative(),
         ParamDef::new("Fbrk", FORCE, "breakaway force (Stribeck peak at rest); none when left out").optional().non_negative(),
         ParamDef::new("v_brk", SPEED, "breakaway velocity (with Fbrk)").default_matters("0.1 m/s").positive(),
-        ParamDef::new("v_th", SPEED, "smoothing velocity of the Coulomb term: tanh(v/v_th) stands for sgn(v)").default_matters("1e-4 m/s").positive(),
+        ParamDef::new("v_th", SPEED, "smoothing velocity of law \"smooth\": tanh(v/v_th) stands for sgn(v)").default_matters("1e-4 m/s").positive().only_with("law", "smooth"),
     ],
     one_of: &[&["mu", "normal"], &["Fc"]],
     variables: &[

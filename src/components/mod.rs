@@ -273,6 +273,11 @@ pub struct ParamDef {
     pub min_inclusive: bool,
     pub accepts: Accepts,
     pub doc: &'static str,
+    /// For a setting written as a word (`"law": "smooth"`): the words it takes. The parameter's
+    /// value is then the chosen word's position in this list.
+    pub choices: &'static [&'static str],
+    /// Given only when parameter `.0` is `.1` (`v_th` with `law` = `smooth`); an error otherwise.
+    pub only_with: Option<(&'static str, &'static str)>,
 }
 
 impl ParamDef {
@@ -286,7 +291,18 @@ impl ParamDef {
             min_inclusive: true,
             accepts: Accepts::Constant,
             doc,
+            choices: &[],
+            only_with: None,
         }
+    }
+    /// A setting written as one of `words`.
+    pub const fn choice(mut self, words: &'static [&'static str]) -> ParamDef {
+        self.choices = words;
+        self
+    }
+    pub const fn only_with(mut self, param: &'static str, word: &'static str) -> ParamDef {
+        self.only_with = Some((param, word));
+        self
     }
     pub const fn default(mut self, v: &'static str) -> ParamDef {
         self.default = Some(v);
@@ -448,6 +464,17 @@ pub struct Builder<'a> {
     pub observables: Vec<(&'static str, Expr)>,
     /// Start values: (local unknown or port potential, value); fixed initial conditions.
     pub initial: Vec<(Expr, Expr)>,
+    /// A stick-slip element's switching quantities (at most one per component).
+    pub hybrid: Option<HybridDecl>,
+}
+
+/// What the event logic of a stick-slip friction reads: its relative velocity, its force (the
+/// holding force while stuck) and the largest force it can hold (the static limit).
+#[derive(Clone, Debug)]
+pub struct HybridDecl {
+    pub velocity: Expr,
+    pub force: Expr,
+    pub limit: Expr,
 }
 
 impl<'a> Builder<'a> {
@@ -465,7 +492,13 @@ impl<'a> Builder<'a> {
             throughs: Vec::new(),
             observables: Vec::new(),
             initial: Vec::new(),
+            hybrid: None,
         }
+    }
+    /// This component's discrete mode (-1 sliding backward, 0 stuck, 1 sliding forward): the
+    /// marker `Ref("mode:")`, which the equations stage maps to the element's `mode(k)`.
+    pub fn mode(&self) -> Expr {
+        Expr::reference("mode:")
     }
     /// A new unknown of this component, exposed as `<component>.<name>`.
     pub fn unknown(&mut self, name: &'static str, dim: DimSpec) -> Expr {
@@ -655,28 +688,63 @@ pub(crate) fn build_conductive(
 }
 
 /// Coulomb friction with optional Stribeck breakaway and viscous part (Simscape's Translational
-/// and Rotational Friction): `f = (Fc + (Fbrk - Fc)*exp(-(v/v_st)^2))*tanh(v/v_th) + c*v` with
-/// `v_st = v_brk*sqrt(2)`. `coulomb` is Fc as an expression (it may depend on model variables).
+/// and Rotational Friction): sliding, `f = sgn(v)*(Fc + (Fbrk - Fc)*exp(-(v/v_st)^2)) + c*v` with
+/// `v_st = v_brk*sqrt(2)`; `coulomb` is Fc as an expression (it may depend on model variables).
+///
+/// `law` "hybrid" (the default) is Modelica's stick-slip mode machine in one equation that holds
+/// in every mode, so that the structure stage sees one structure (the union of the modes):
+/// `(1 - m^2)*der(v) + m^2*f = m^2*(m*level(v) + c*v)`, m the discrete mode. Sliding (m = +-1)
+/// it is the law with the sign frozen, continuous while the root finder works; stuck (m = 0) it
+/// pins the relative acceleration, and `f` becomes the algebraic unknown the rest of the network
+/// determines. The analysis switches m at events (`analysis::transient`). "smooth" replaces
+/// sgn(v) by tanh(v/v_th): no events, but no sticking either.
 pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionNames) {
     use crate::expr::Func;
+    let smooth = crate::equations::symbolic::as_num(&b.param("law")) == Some(1.0);
     let (v, f) = two_terminal(b, names.through, names.across, THROUGH);
-    let smooth = call(Func::Tanh, vec![div(v.clone(), b.param(names.v_th))]);
     let mut level = coulomb.clone();
+    let mut limit = coulomb.clone();
     if b.has_param(names.brk) {
         let v_st = mul(b.param(names.v_brk), Expr::num(std::f64::consts::SQRT_2));
         let ratio = div(v.clone(), v_st);
         let bump = call(Func::Exp, vec![neg(mul(ratio.clone(), ratio))]);
         level = add(level, mul(sub(b.param(names.brk), coulomb), bump));
+        limit = b.param(names.brk);
     }
-    let mut rhs = mul(level, smooth);
-    if b.has_param(names.viscous) {
-        rhs = add(rhs, mul(b.param(names.viscous), v));
+    let viscous = b
+        .has_param(names.viscous)
+        .then(|| mul(b.param(names.viscous), v.clone()));
+    if smooth {
+        let tanh = call(Func::Tanh, vec![div(v.clone(), b.param(names.v_th))]);
+        let mut rhs = mul(level, tanh);
+        if let Some(c) = viscous {
+            rhs = add(rhs, c);
+        }
+        b.equation(
+            f,
+            rhs,
+            "friction force: Coulomb level smoothed by tanh(v/v_th), plus breakaway and viscous parts",
+        );
+        return;
+    }
+    let m = b.mode();
+    let sliding = mul(m.clone(), m.clone());
+    let stuck = sub(Expr::num(1.0), sliding.clone());
+    let acceleration = sub(b.der(&b.across("p")), b.der(&b.across("n")));
+    let mut law = mul(m, level);
+    if let Some(c) = viscous {
+        law = add(law, c);
     }
     b.equation(
-        f,
-        rhs,
-        "friction force: Coulomb level smoothed by tanh(v/v_th), plus breakaway and viscous parts",
+        add(mul(stuck, acceleration), mul(sliding.clone(), f.clone())),
+        mul(sliding, law),
+        "friction: stuck, the relative velocity holds (its derivative is 0) and the force is what the network needs; sliding, Coulomb level with the sign of the sliding direction, plus breakaway and viscous parts",
     );
+    b.hybrid = Some(HybridDecl {
+        velocity: v,
+        force: f,
+        limit,
+    });
 }
 
 pub(crate) struct FrictionNames {

@@ -93,6 +93,20 @@ pub struct Dae {
     pub breakpoints: Vec<f64>,
     pub component_names: Vec<String>,
     pub node_names: Vec<String>,
+    /// The stick-slip elements, numbered as their `mode(k)` in the equations.
+    pub hybrid: Vec<Hybrid>,
+}
+
+/// A stick-slip friction's switching quantities, as expressions of the unknowns.
+#[derive(Clone, Debug)]
+pub struct Hybrid {
+    pub comp: usize,
+    /// Relative velocity (p - n).
+    pub velocity: Expr,
+    /// The friction force; while stuck, the force that holds the element.
+    pub force: Expr,
+    /// The largest force the stuck element holds (static friction).
+    pub limit: Expr,
 }
 
 impl Dae {
@@ -125,7 +139,7 @@ impl Dae {
 
     /// An expression with variable names in place of indices, for people.
     pub fn show(&self, e: &Expr) -> String {
-        let rounded = round_numbers(e);
+        let rounded = self.name_modes(&round_numbers(e));
         sym::map_vars(&rounded, &mut |k| {
             Expr::name(
                 self.variables
@@ -135,6 +149,28 @@ impl Dae {
             )
         })
         .to_string()
+    }
+
+    /// `mode(k)` as `<friction>.mode`, the name people know it by.
+    fn name_modes(&self, e: &Expr) -> Expr {
+        match e {
+            Expr::Call(crate::expr::Func::Mode, args) => {
+                let comp = sym::as_num(&args[0])
+                    .and_then(|k| self.hybrid.get(k as usize))
+                    .and_then(|h| self.component_names.get(h.comp));
+                match comp {
+                    Some(name) => Expr::name(format!("{name}.mode")),
+                    None => e.clone(),
+                }
+            }
+            Expr::Neg(a) => Expr::Neg(Box::new(self.name_modes(a))),
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                Expr::bin(*op, self.name_modes(a), self.name_modes(b))
+            }
+            Expr::Call(f, args) => Expr::Call(*f, args.iter().map(|a| self.name_modes(a)).collect()),
+            other => other.clone(),
+        }
     }
 
     /// Where an equation comes from, in the model's terms.
@@ -212,6 +248,7 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
         breakpoints: Vec::new(),
         component_names: m.components.iter().map(|c| c.name.clone()).collect(),
         node_names: m.nodes.iter().map(|n| n.name.clone()).collect(),
+        hybrid: Vec::new(),
     };
     for (i, n) in m.nodes.iter().enumerate() {
         dae.variables.push(Variable {
@@ -227,8 +264,25 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
     let mut comp_unknowns: Vec<Vec<(&'static str, usize)>> = Vec::new();
     let mut pending_eqs: Vec<(usize, crate::components::Equation)> = Vec::new();
 
+    // Per hybrid element, its switching quantities before reference resolution.
+    let mut pending_hybrid: Vec<(usize, crate::components::HybridDecl)> = Vec::new();
     for (ci, c) in m.components.iter().enumerate() {
-        let built = build_component(c);
+        let mut built = build_component(c);
+        if built.hybrid.is_some() {
+            // The element's number replaces the builder's mode marker.
+            let element = Expr::Call(
+                crate::expr::Func::Mode,
+                thin_vec::thin_vec![Expr::num(pending_hybrid.len() as f64)],
+            );
+            let mut number = |e: &Expr| match e {
+                Expr::Ref(r) if r.as_str() == "mode:" => Some(element.clone()),
+                _ => None,
+            };
+            for eq in &mut built.equations {
+                eq.lhs = eq.lhs.substitute(&mut number);
+                eq.rhs = eq.rhs.substitute(&mut number);
+            }
+        }
         let base = dae.variables.len();
         let mut locals = Vec::new();
         for (k, (name, spec)) in built.unknowns.iter().enumerate() {
@@ -283,6 +337,16 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
                 }),
                 None => return Err(format!("{}: a start value is not a constant", c.name)),
             }
+        }
+        if let Some(h) = built.hybrid {
+            pending_hybrid.push((
+                ci,
+                crate::components::HybridDecl {
+                    velocity: localize(&h.velocity, &mut dae)?,
+                    force: localize(&h.force, &mut dae)?,
+                    limit: localize(&h.limit, &mut dae)?,
+                },
+            ));
         }
         for p in &c.params {
             dae.breakpoints.extend(p.breakpoints.iter().copied());
@@ -339,6 +403,14 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
         let e = sym::simplify(&resolve(&dae.observables[o].expr)?);
         dae.observables[o].expr = e;
     }
+    for (comp, h) in pending_hybrid {
+        dae.hybrid.push(Hybrid {
+            comp,
+            velocity: sym::simplify(&resolve(&h.velocity)?),
+            force: sym::simplify(&resolve(&h.force)?),
+            limit: sym::simplify(&resolve(&h.limit)?),
+        });
+    }
     for i in 0..dae.initial.len() {
         let e = sym::simplify(&resolve(&dae.initial[i].expr)?);
         dae.initial[i].expr = e;
@@ -362,6 +434,7 @@ struct Built {
     throughs: Vec<(&'static str, Expr)>,
     observables: Vec<(&'static str, Expr)>,
     initial: Vec<(Expr, Expr)>,
+    hybrid: Option<crate::components::HybridDecl>,
 }
 
 fn build_component(c: &Component) -> Built {
@@ -381,6 +454,7 @@ fn build_component(c: &Component) -> Built {
             throughs: b.throughs,
             observables: b.observables,
             initial: b.initial,
+            hybrid: b.hybrid,
         }
     })
 }

@@ -331,7 +331,7 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
                 Func::Log => div(da, a),
                 Func::Sqrt => div(da, mul(num(2.0), call(Func::Sqrt, vec![a]))),
                 Func::Abs => mul(call(Func::Sign, vec![a]), da),
-                Func::Floor | Func::Step | Func::Sign => num(0.0),
+                Func::Floor | Func::Step | Func::Sign | Func::Mode => num(0.0),
                 Func::Min | Func::Max => {
                     let b = args.get(1).cloned().unwrap_or_else(|| num(0.0));
                     let db = db.unwrap_or_else(|| num(0.0));

@@ -27,16 +27,37 @@ pub enum Slot {
 /// locking). Functions of time alone are left alone: waveform breakpoints handle them.
 #[derive(Clone, Debug, Default)]
 pub struct ModeTable {
-    /// The sign-deciding argument of each mode (for min/max: a - b).
+    /// The sign-deciding argument of each mode (for min/max: a - b); a placeholder 0 for the
+    /// modes of hybrid elements.
     pub arguments: Vec<Expr>,
+    /// Per mode: the hybrid element (`mode(k)`, a friction) whose discrete mode it is, or None
+    /// for a mode that the sign of its argument decides.
+    pub hybrid: Vec<Option<usize>>,
 }
 
 impl ModeTable {
     fn index_of(&mut self, arg: &Expr) -> usize {
-        match self.arguments.iter().position(|a| a == arg) {
+        self.hybrid.resize(self.arguments.len(), None);
+        match (0..self.arguments.len()).find(|&i| self.hybrid[i].is_none() && self.arguments[i] == *arg) {
             Some(i) => i,
             None => {
                 self.arguments.push(arg.clone());
+                self.hybrid.push(None);
+                self.arguments.len() - 1
+            }
+        }
+    }
+    /// The mode of hybrid element `element`, added if no tape has read it yet.
+    pub fn mode_of_hybrid(&mut self, element: usize) -> usize {
+        self.index_of_hybrid(element)
+    }
+    fn index_of_hybrid(&mut self, element: usize) -> usize {
+        self.hybrid.resize(self.arguments.len(), None);
+        match self.hybrid.iter().position(|h| *h == Some(element)) {
+            Some(i) => i,
+            None => {
+                self.arguments.push(Expr::num(0.0));
+                self.hybrid.push(Some(element));
                 self.arguments.len() - 1
             }
         }
@@ -396,6 +417,19 @@ impl Compiler<'_> {
                     BinOp::Pow => Inst::Pow(a, b),
                 })
             }
+            Expr::Call(Func::Mode, args) => {
+                let Some(table) = self.modes.as_deref_mut() else {
+                    return Err("a hybrid element's mode read outside the model's equations".into());
+                };
+                let element = args
+                    .first()
+                    .and_then(super::symbolic::as_num)
+                    .filter(|k| *k >= 0.0 && k.fract() == 0.0)
+                    .ok_or("mode() of something else than an element number")?;
+                let mode = table.index_of_hybrid(element as usize);
+                let a = self.expr(&args[0])?;
+                self.push(Inst::Locked(Func::Mode, mode as u32, a, a))
+            }
             Expr::Call(f, args)
                 if self.modes.is_some()
                     && matches!(
@@ -462,7 +496,7 @@ fn compile_order(
             Expr::Call(f, args) => {
                 *non_smooth |= matches!(
                     f,
-                    Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
+                    Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max | Func::Mode
                 );
                 args.iter().for_each(|a| scan(a, slot, first, non_smooth));
             }
@@ -577,6 +611,9 @@ impl Tape {
                 Inst::PowI(a, n) => g(a).powi(n),
                 Inst::Pow(a, b) => g(a).powf(g(b)),
                 Inst::Call(f, a, b) => f.apply(g(a), g(b)),
+                Inst::Locked(Func::Mode, m, _, _) => {
+                    modes.get(m as usize).copied().unwrap_or(f64::NAN)
+                }
                 Inst::Locked(f, m, a, b) => match modes.get(m as usize) {
                     Some(&s) if s != 0.0 => match f {
                         Func::Abs => s * g(a),

@@ -647,6 +647,11 @@ impl<S: Dae> Ida<S> {
                 if rc == 0 {
                     rc = sys::IDASetNoInactiveRootWarn(ida.mem);
                 }
+                // IDA copies the `roots` directions into its own array during the call.
+                let mut directions = ida.callback.system.root_directions();
+                if rc == 0 && directions.len() == roots {
+                    rc = sys::IDASetRootDirection(ida.mem, directions.as_mut_ptr());
+                }
             }
             if rc != 0 {
                 return Err(IdaError::Setup(format!(
@@ -715,6 +720,13 @@ impl<S: Dae> Ida<S> {
             )));
         }
         Ok(())
+    }
+
+    /// Whether algebraic unknowns are left out of the local error test from now on.
+    pub fn set_suppress_algebraic(&mut self, on: bool) {
+        // SAFETY: valid handle; IDASetSuppressAlg stores the flag, and the id vector it relies on
+        // was set when the integrator was made.
+        unsafe { sys::IDASetSuppressAlg(self.mem, on as c_int) };
     }
 
     /// Which root functions crossed zero at the last root return (+1 rising, -1 falling, 0 not).

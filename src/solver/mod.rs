@@ -58,6 +58,11 @@ pub trait Dae {
     }
     /// The event functions `g(t, y, y')`.
     fn roots(&mut self, _t: f64, _y: &[f64], _yp: &[f64], _g: &mut [f64]) {}
+    /// Per event function, the crossings IDA reports: 1 rising only, -1 falling only, 0 both.
+    /// Empty: both, for every function.
+    fn root_directions(&self) -> Vec<i32> {
+        Vec::new()
+    }
 }
 
 /// Integration settings.

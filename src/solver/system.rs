@@ -31,6 +31,13 @@ pub struct CompiledDae {
     /// The largest magnitude each mode's argument has had (the scale of its hysteresis).
     mode_scale: Vec<f64>,
     mode_arguments: Tape,
+    /// Per hybrid element (a stick-slip friction): the mode that holds its discrete state.
+    hybrid_mode: Vec<usize>,
+    /// Per mode: whether a hybrid element owns it (its sign is not decided by an argument).
+    owned: Vec<bool>,
+    /// Per hybrid element: relative velocity, force and static limit, in that order.
+    switching: Tape,
+    switch_values: Vec<f64>,
     events: Tape,
     /// First non-finite residual: (time, row).
     pub nonfinite: Option<(f64, usize)>,
@@ -122,6 +129,23 @@ impl CompiledDae {
             csc_position[k] = pos as u32;
             csc_row_idx[pos] = e.row as usize;
         }
+        // The hybrid elements' switching quantities read the same locked branches (a normal
+        // force `abs(yoke.fx)`), so they are compiled into the same table.
+        let switching_exprs: Vec<crate::expr::Expr> = r
+            .dae
+            .hybrid
+            .iter()
+            .flat_map(|h| [&h.velocity, &h.force, &h.limit])
+            .map(|e| r.substitute_aliases(e))
+            .collect();
+        let switching = Tape::compile_locked(&switching_exprs, &slot, &mut table)?;
+        let hybrid_mode: Vec<usize> = (0..r.dae.hybrid.len())
+            .map(|k| table.mode_of_hybrid(k))
+            .collect();
+        let mut owned = vec![false; table.arguments.len()];
+        for &m in &hybrid_mode {
+            owned[m] = true;
+        }
         let mode_arguments = Tape::compile(&table.arguments, &slot)?;
         let events: Vec<_> = events.iter().map(|e| r.substitute_aliases(e)).collect();
         let events = Tape::compile(&events, &slot)?;
@@ -138,6 +162,10 @@ impl CompiledDae {
             modes: vec![1.0; table.arguments.len()],
             mode_scale: vec![0.0; table.arguments.len()],
             mode_arguments,
+            switch_values: vec![0.0; switching_exprs.len()],
+            switching,
+            hybrid_mode,
+            owned,
             events,
             nonfinite: None,
             projection: ProjectionBuffers::default(),
@@ -156,7 +184,10 @@ impl CompiledDae {
     pub fn init_modes(&mut self, t: f64, y: &[f64], yp: &[f64]) {
         let mut v = vec![0.0; self.modes.len()];
         self.mode_arguments.eval(t, y, yp, &mut v);
-        for (m, x) in self.modes.iter_mut().zip(v) {
+        for ((m, x), &owned) in self.modes.iter_mut().zip(v).zip(&self.owned) {
+            if owned {
+                continue;
+            }
             *m = if x > 0.0 {
                 1.0
             } else if x < 0.0 {
@@ -177,7 +208,16 @@ impl CompiledDae {
         if self.mode_scale.len() != self.modes.len() {
             self.mode_scale = vec![0.0; self.modes.len()];
         }
-        for ((m, x), scale) in self.modes.iter_mut().zip(v).zip(self.mode_scale.iter_mut()) {
+        for (((m, x), scale), &owned) in self
+            .modes
+            .iter_mut()
+            .zip(v)
+            .zip(self.mode_scale.iter_mut())
+            .zip(&self.owned)
+        {
+            if owned {
+                continue;
+            }
             *scale = scale.max(x.abs());
             // Hysteresis: right after a switch the argument sits at rounding level on either
             // side; only a clear disagreement flips a locked branch.
@@ -204,6 +244,9 @@ impl CompiledDae {
     /// After the argument of mode `i` crossed zero in direction `dir`; true when the branch
     /// changed.
     pub fn set_mode(&mut self, i: usize, dir: i32) -> bool {
+        if self.owned.get(i).copied().unwrap_or(false) {
+            return false;
+        }
         let Some(m) = self.modes.get_mut(i) else {
             return false;
         };
@@ -211,6 +254,53 @@ impl CompiledDae {
         let changed = *m != new;
         *m = new;
         changed
+    }
+
+    /// The number of hybrid elements (stick-slip frictions).
+    pub fn hybrid_count(&self) -> usize {
+        self.hybrid_mode.len()
+    }
+
+    /// Whether some hybrid element is stuck: its holding force, an algebraic unknown, decides
+    /// when it breaks away, so the error test must watch the algebraic unknowns too.
+    pub fn any_stuck(&self) -> bool {
+        self.hybrid_mode.iter().any(|&i| self.modes[i] == 0.0)
+    }
+
+    /// The hybrid element that owns mode `i`, if one does.
+    pub fn hybrid_of_mode(&self, i: usize) -> Option<usize> {
+        self.hybrid_mode.iter().position(|&m| m == i)
+    }
+
+    /// Element `k`'s discrete mode: -1 sliding backward, 0 stuck, 1 sliding forward.
+    pub fn hybrid_mode(&self, k: usize) -> f64 {
+        self.modes[self.hybrid_mode[k]]
+    }
+
+    pub fn set_hybrid_mode(&mut self, k: usize, mode: f64) {
+        let i = self.hybrid_mode[k];
+        self.modes[i] = mode;
+    }
+
+    /// Per element, (relative velocity, force, static limit) at a point, in the current modes.
+    pub fn hybrid_values(&mut self, t: f64, y: &[f64], yp: &[f64]) -> Vec<[f64; 3]> {
+        self.switching
+            .eval_in_modes(t, y, yp, &self.modes, &mut self.switch_values);
+        self.switch_values
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect()
+    }
+
+    /// Element `k`'s switching function: the sliding velocity in the sliding direction, or,
+    /// stuck, the margin of the static limit over the holding force. It falls through zero
+    /// when the mode must change, and is positive while it holds.
+    pub fn switching_function(mode: f64, [velocity, force, limit]: [f64; 3]) -> f64 {
+        if mode != 0.0 {
+            mode * velocity
+        } else {
+            limit - force.abs()
+        }
     }
 
     /// The Jacobian entries that are expressions, into the front of `jac_values`.
@@ -274,6 +364,22 @@ impl CompiledDae {
             yp.copy_from_slice(&yp0);
         }
         self.newton(t, y, yp, true)
+    }
+
+    /// [`CompiledDae::project`], failing also when the equations are singular or nearly so at
+    /// the point (a pivot below 1e-10 of the largest): a stuck friction whose holding force
+    /// the network does not determine (a guard at the Scotch-yoke's dead centre).
+    pub fn project_regular(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
+        self.projection.resize(self.n);
+        self.projection.lu.factored = false;
+        let norm = self.newton(t, y, yp, true)?;
+        let d = &self.projection.lu;
+        let n = d.perm.len();
+        let (lo, hi) = (0..n).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+            let u = d.lu[(i, i)].abs();
+            (lo.min(u), hi.max(u))
+        });
+        (n == 0 || lo > 1e-10 * hi).then_some(norm)
     }
 
     /// Newton on the consistent-point equations; `refactor`: a fresh Jacobian at every
@@ -513,6 +619,26 @@ impl Dae for CompiledDae {
     fn roots(&mut self, t: f64, y: &[f64], yp: &[f64], g: &mut [f64]) {
         let m = self.modes.len();
         self.mode_arguments.eval(t, y, yp, &mut g[..m]);
+        if !self.hybrid_mode.is_empty() {
+            self.switching
+                .eval_in_modes(t, y, yp, &self.modes, &mut self.switch_values);
+            for (k, &i) in self.hybrid_mode.iter().enumerate() {
+                let v = &self.switch_values[3 * k..3 * k + 3];
+                g[i] = Self::switching_function(self.modes[i], [v[0], v[1], v[2]]);
+            }
+        }
         self.events.eval(t, y, yp, &mut g[m..]);
+    }
+    fn root_directions(&self) -> Vec<i32> {
+        if self.hybrid_mode.is_empty() {
+            return Vec::new();
+        }
+        // A hybrid element's switching function matters only when it falls: rising, it is
+        // leaving zero after its own switch.
+        let mut d = vec![0; self.root_count()];
+        for &i in &self.hybrid_mode {
+            d[i] = -1;
+        }
+        d
     }
 }

@@ -1,0 +1,130 @@
+//! Stick-slip friction against independent references (scripts/independent/friction.py: scipy,
+//! each mode's equations written by hand, mode changes located as events, rtol 1e-12).
+
+mod common;
+
+use bondsim::analysis::transient::{self, Settings};
+
+fn reference() -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string("tests/data/friction_reference.json").unwrap())
+        .unwrap()
+}
+
+/// Largest difference from the reference over its grid, as a fraction of the signal's range,
+/// per signal.
+fn worst_against_reference(src: &str, example: &serde_json::Value) -> Vec<(String, f64)> {
+    let p = bondsim::compile_source(src, None, &[]).prepared.unwrap();
+    let a = p.model.analyses[0].clone();
+    let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{:?}", o.failure);
+    let times: Vec<f64> = example["times"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    let mut out = Vec::new();
+    for (name, values) in example["signals"].as_object().unwrap() {
+        let want: Vec<f64> = values.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let c = o.columns.iter().position(|c| c == name).unwrap();
+        let lo = want.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = want.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut worst: f64 = 0.0;
+        for (t, w) in times.iter().zip(&want) {
+            // Samples every 1 ms; the reference every 10 ms.
+            let k = o.times.iter().position(|s| (s - t).abs() < 1e-9).unwrap();
+            worst = worst.max((o.rows[k][c] - w).abs() / (hi - lo));
+        }
+        out.push((name.clone(), worst));
+    }
+    out
+}
+
+fn smoothed(src: &str) -> String {
+    let mut v: serde_json::Value = serde_json::from_str(src).unwrap();
+    for c in v["components"].as_array_mut().unwrap() {
+        if c["type"].as_str().unwrap().contains("friction") {
+            c["law"] = "smooth".into();
+        }
+    }
+    v.to_string()
+}
+
+#[test]
+fn sticking_examples_match_the_independent_reference_to_1e_3_of_range_at_default_settings() {
+    let r = reference();
+    for (name, example) in r["examples"].as_object().unwrap() {
+        let path = example["model"].as_str().unwrap();
+        let src = std::fs::read_to_string(path).unwrap();
+        // The examples leave rtol and atol at their defaults.
+        assert!(!src.contains("rtol"), "{path}");
+        for (signal, worst) in worst_against_reference(&src, example) {
+            eprintln!("{name} {signal}: {worst:.1e} of range");
+            assert!(worst < 1e-3, "{name} {signal}: {worst:.1e} of its range");
+        }
+    }
+}
+
+/// The smoothed law cannot stick (it creeps): on these examples it is off by more than 1e-3 of
+/// a signal's range, and `--verify` says so, naming the signal and the friction.
+#[test]
+fn the_smoothed_law_is_either_as_good_or_flagged_by_verify() {
+    let r = reference();
+    for (name, example) in r["examples"].as_object().unwrap() {
+        let path = example["model"].as_str().unwrap();
+        let src = smoothed(&std::fs::read_to_string(path).unwrap());
+        let bad: Vec<String> = worst_against_reference(&src, example)
+            .into_iter()
+            .filter(|(_, w)| *w >= 1e-3)
+            .map(|(s, _)| s)
+            .collect();
+        let file = std::env::temp_dir().join(format!("bondsim-smoothed-{name}.json"));
+        std::fs::write(&file, &src).unwrap();
+        let (code, out, err) = common::bondsim(&["run", file.to_str().unwrap(), "--verify"]);
+        assert_eq!(code, 0, "{err}");
+        assert!(out.contains("verify (friction law)"), "{out}");
+        for s in &bad {
+            assert!(
+                err.contains(&format!("warning: `{s}` changes by")) && err.contains("on law \"hybrid\""),
+                "{name}: {s} is off but not flagged:\n{err}"
+            );
+        }
+    }
+}
+
+/// The stuck phases are exact: a stuck brake holds the wheel at rest (not creeping) while the
+/// load is within the static limit, and the friction torque equals the load there.
+#[test]
+fn a_stuck_brake_holds_exactly_and_its_torque_is_the_load() {
+    let src = std::fs::read_to_string("models/friction/brake.json").unwrap();
+    let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
+    let a = p.model.analyses[0].clone();
+    let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+    let (w, tau) = (0, 1);
+    let mut stuck = 0;
+    for (t, row) in o.times.iter().zip(&o.rows) {
+        let load = 0.8 * (2.0 * std::f64::consts::PI * t).sin();
+        if row[w].abs() < 1e-9 {
+            stuck += 1;
+            assert!((row[tau] - load).abs() < 1e-9, "t = {t}: {} against {load}", row[tau]);
+            assert!(row[tau].abs() <= 0.6 + 1e-9, "t = {t}: holds {} > 0.6 N*m", row[tau]);
+        }
+    }
+    assert!(stuck > 500, "{stuck} stuck samples");
+    // It sticks and slips at every half period: events, not a creep.
+    assert!(o.mode_switches >= 10, "{}", o.mode_switches);
+}
+
+#[test]
+fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoothed_law_are_errors() {
+    let src = std::fs::read_to_string("models/friction/brake.json").unwrap();
+    let bad = src.replace("\"Tc\": \"Tc\",", "\"Tc\": \"Tc\", \"law\": \"tanh\", ");
+    let file = std::env::temp_dir().join("bondsim-bad-law.json");
+    std::fs::write(&file, &bad).unwrap();
+    let (code, _, err) = common::bondsim(&["check", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("error[E210]") && err.contains("\"hybrid\", \"smooth\""), "{err}");
+    let bad = src.replace("\"Tc\": \"Tc\",", "\"Tc\": \"Tc\", \"w_th\": \"1e-4 rad/s\",");
+    std::fs::write(&file, &bad).unwrap();
+    let (code, _, err) = common::bondsim(&["check", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("error[E211]") && err.contains("add \"law\": \"smooth\""),
+        "{err}"
+    );
+}
