@@ -346,3 +346,33 @@ fn a_flag_that_does_not_apply_to_the_analysis_is_an_error() {
     }
     assert!(!std::path::Path::new("/tmp/bondsim-never.csv").exists());
 }
+
+/// The audit's integrals are judged against the energy supplied, not each against its own size:
+/// the yoke's net power integrates to rounding, and with `atol` 1e-30 an audited run used to
+/// stop with IDA_TOO_MUCH_WORK where the plain run was fine.
+#[test]
+fn an_audited_run_at_a_tiny_atol_runs_as_the_plain_one_does() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/clipper/ch5.json").unwrap()).unwrap();
+    for a in v["analyses"].as_array_mut().unwrap() {
+        if a["name"] == "steady" {
+            a["atol"] = 1e-30.into();
+        }
+    }
+    let file = std::env::temp_dir().join("bondsim-tiny-atol.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let f = file.to_str().unwrap();
+    let (code, _, err) = common::bondsim(&["run", f, "--analysis", "steady", "--variant", "springs"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) =
+        common::bondsim(&["run", f, "--analysis", "steady", "--variant", "springs", "--audit"]);
+    assert_eq!(code, 0, "{err}");
+    let balance = out.lines().find(|l| l.starts_with("supplied")).unwrap();
+    let rel: f64 = balance
+        .split("(balance ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|x| x.parse().ok())
+        .unwrap();
+    assert!(rel.abs() < 1e-9, "{balance}");
+}

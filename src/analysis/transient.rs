@@ -473,6 +473,16 @@ pub fn run_request(
                 .then_some(1.0)
         })
         .collect();
+    // The audit's integrals are judged against the largest of them (the energy supplied).
+    opts.scale_group = (0..n)
+        .map(|i| {
+            let k = i.checked_sub(n_model)?;
+            integrand_names
+                .get(k)
+                .filter(|name| name.starts_with("audit:"))
+                .map(|_| 0)
+        })
+        .collect();
     let first_out = (t0 + s.step).min(s.stop);
     let mut ida =
         Ida::new(system, t0, &y, &yp, &r.differential, &opts, true).map_err(|e| e.to_string())?;

@@ -172,32 +172,24 @@ pub fn text(checks: &[Check], accuracy: f64) -> (String, Vec<String>) {
             warnings.push(format!("--verify could not rerun with {}: {f}", c.how));
             continue;
         }
-        if !c.outputs.is_empty() {
-            s.push_str(&format!("  {:<24} {:>14}\n", "output", "change / range"));
-        }
-        for (name, change) in &c.outputs {
-            let flag = !(*change <= accuracy);
-            s.push_str(&format!("  {name:<24} {change:>14.2e}{}\n", if flag { "  (!)" } else { "" }));
-            if flag {
-                warnings.push(format!(
-                    "`{name}` changes by {change:.1e} of its range with {} ({}): more than the analysis's accuracy {accuracy:.0e}",
-                    c.how, c.what
-                ));
+        let mut table = |heading: &str, rows: &[(String, f64)], what: &str| {
+            if !rows.is_empty() {
+                s.push_str(&format!("  {:<24} {heading:>14}\n", what));
             }
-        }
-        if !c.measures.is_empty() {
-            s.push_str(&format!("  {:<24} {:>14}\n", "measure", "rel. change"));
-        }
-        for (name, change) in &c.measures {
-            let flag = !(*change <= accuracy);
-            s.push_str(&format!("  {name:<24} {change:>14.2e}{}\n", if flag { "  (!)" } else { "" }));
-            if flag {
-                warnings.push(format!(
-                    "measure `{name}` changes by {change:.1e} (relative) with {} ({}): more than the analysis's accuracy {accuracy:.0e}",
-                    c.how, c.what
-                ));
+            for (name, change) in rows {
+                let flag = !(*change <= accuracy);
+                s.push_str(&format!("  {name:<24} {change:>14.2e}{}\n", if flag { "  (!)" } else { "" }));
+                if flag {
+                    let subject = if what == "output" { format!("`{name}`") } else { format!("measure `{name}`") };
+                    warnings.push(format!(
+                        "{subject} changes by {change:.1e} ({heading}) with {} ({}): more than the analysis's accuracy {accuracy:.0e}",
+                        c.how, c.what
+                    ));
+                }
             }
-        }
+        };
+        table("of its range", &c.outputs, "output");
+        table("relative", &c.measures, "measure");
     }
     (s, warnings)
 }

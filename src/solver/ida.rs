@@ -103,6 +103,9 @@ struct Callback<S: Dae> {
     rtol: f64,
     atol: Vec<f64>,
     scale: Vec<Option<f64>>,
+    /// See `Options::scale_group`; and each group's largest |y|, a buffer.
+    scale_group: Vec<Option<u32>>,
+    group_size: Vec<f64>,
     /// The sparse Jacobian's pattern (SUNDIALS index type) and a buffer for its values.
     csc: Option<Csc>,
 }
@@ -292,8 +295,21 @@ extern "C" fn weights_cb<S: Dae>(y: sys::N_Vector, ewt: sys::N_Vector, data: *mu
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(ewt), n),
         )
     };
+    if !cb.group_size.is_empty() {
+        cb.group_size.fill(0.0);
+        for (i, g) in cb.scale_group.iter().enumerate() {
+            if let Some(g) = g {
+                let s = &mut cb.group_size[*g as usize];
+                *s = s.max(y[i].abs());
+            }
+        }
+    }
     for i in 0..n {
-        let size = cb.scale[i].unwrap_or(y[i].abs());
+        let own = cb.scale[i].unwrap_or(y[i].abs());
+        let size = match cb.scale_group[i] {
+            Some(g) => own.max(cb.group_size[g as usize]),
+            None => own,
+        };
         let d = cb.rtol * size + cb.atol[i];
         if d.is_nan() || d <= 0.0 {
             return -1;
@@ -482,6 +498,9 @@ impl<S: Dae> Ida<S> {
         }
         let mut scale = opts.scale.clone();
         scale.resize(n, None);
+        let mut scale_group = opts.scale_group.clone();
+        scale_group.resize(n, None);
+        let groups = scale_group.iter().flatten().map(|g| *g as usize + 1).max().unwrap_or(0);
         let callback = Box::new(Callback {
             system,
             n,
@@ -489,6 +508,8 @@ impl<S: Dae> Ida<S> {
             rtol: opts.rtol,
             atol: opts.atol.clone(),
             scale,
+            scale_group,
+            group_size: vec![0.0; groups],
             csc: None,
         });
         let mut ida = Ida {
@@ -563,7 +584,9 @@ impl<S: Dae> Ida<S> {
                     &mut rc,
                     sys::IDAInit(ida.mem, Some(residual_cb::<S>), t0, ida.y, ida.yp),
                 );
-                if opts.scale.iter().any(Option::is_some) {
+                if opts.scale.iter().any(Option::is_some)
+                    || opts.scale_group.iter().any(Option::is_some)
+                {
                     step(
                         &mut rc,
                         sys::IDAWFtolerances(ida.mem, Some(weights_cb::<S>)),

@@ -76,6 +76,11 @@ pub struct Options {
     /// Per unknown, a fixed size that replaces |y| in the error weight `rtol*|y| + atol`: an
     /// angle is accurate to rtol of a radian, not of the many radians it has turned.
     pub scale: Vec<Option<f64>>,
+    /// Per unknown, a group whose largest |y| is the size of each member's error weight (at
+    /// least its own |y|): the energy audit's integrals, where a component whose net power is
+    /// zero (an ideal transformer) integrates to rounding and would otherwise be held to a
+    /// relative error of rounding.
+    pub scale_group: Vec<Option<u32>>,
     /// Leave the algebraic unknowns out of the local error test (IDASetSuppressAlg).
     pub suppress_algebraic: bool,
     /// faer's sparse LU on a CSC Jacobian instead of SUNDIALS' dense LU.
@@ -109,6 +114,7 @@ impl Options {
             max_steps: 1_000_000,
             max_step: None,
             scale: Vec::new(),
+            scale_group: Vec::new(),
             suppress_algebraic: false,
             sparse: false,
             vector_threads: 1,
