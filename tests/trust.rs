@@ -376,3 +376,54 @@ fn an_audited_run_at_a_tiny_atol_runs_as_the_plain_one_does() {
         .unwrap();
     assert!(rel.abs() < 1e-9, "{balance}");
 }
+
+/// The accuracy rule: a periodic analysis without `rtol`/`atol` integrates at
+/// periodic.rtol/1000 (atol 1e-3 of that), and its measures are then right to periodic.rtol.
+/// Checked against the independent clipper solutions, the slow set (multiplier 0.92) included.
+#[test]
+fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("tests/data/clipper_reference.json").unwrap(),
+    )
+    .unwrap();
+    for periodic_rtol in [1e-4, 1e-6] {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string("models/clipper/ch5.json").unwrap())
+                .unwrap();
+        for a in v["analyses"].as_array_mut().unwrap() {
+            if a["name"] == "steady" {
+                let a = a.as_object_mut().unwrap();
+                a.remove("rtol");
+                a.remove("atol");
+                a["periodic"]["rtol"] = periodic_rtol.into();
+            }
+        }
+        let src = v.to_string();
+        let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
+        let a = p.model.analyses.iter().find(|a| a.name == "steady").unwrap();
+        let s = bondsim::analysis::transient::Settings::of(a);
+        assert!((s.rtol / (periodic_rtol / 1000.0) - 1.0).abs() < 1e-12, "{}", s.rtol);
+        for c in reference["cases"].as_array().unwrap() {
+            let id = c["id"].as_str().unwrap();
+            if !["ch5", "slowJ", "V3"].contains(&id) {
+                continue;
+            }
+            let sets: Vec<(String, String)> = c["parameters"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .filter(|(k, _)| k.as_str() != "k")
+                .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
+                .collect();
+            let variant = c["variant"].as_str().unwrap();
+            let o = study::evaluate(&src, Some(variant), &sets, "steady").unwrap();
+            for m in ["P", "f", "I"] {
+                let want = c["exact"][m].as_f64().unwrap();
+                let rel = (o.measure(m).unwrap() / want - 1.0).abs();
+                assert!(rel < periodic_rtol, "{id} {variant} at periodic.rtol {periodic_rtol}: {m} off by {rel:.1e}");
+            }
+        }
+    }
+    let (_, out, _) = bondsim(&["run", "models/clipper/ch5.json", "--analysis", "steady"]);
+    assert!(!out.contains("accuracy rule"), "explicit tolerances are kept as given:\n{out}");
+}

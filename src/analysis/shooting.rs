@@ -518,6 +518,22 @@ fn shoot(
         progress,
     )?;
     integrated += periods;
+    // Held directions must really be conserved: on a cycle the reported revolutions end where
+    // they started. A slow mode taken for a conserved quantity (its multiplier within the
+    // cut of 1) drifts instead; measured on a clipper set with multiplier 0.92 at rtol 1e-6,
+    // where P came out 38 % off with a small Newton step.
+    if held > 0 && last.end.len() >= x.len() {
+        let drift = unknowns
+            .iter()
+            .zip(&scale)
+            .map(|(&i, sc)| ((last.end[i] - x[i]) / sc).abs())
+            .fold(0.0, f64::max);
+        if !(drift <= 10.0 * per.rtol) {
+            return Err(format!(
+                "the cycle found drifts by {drift:.1e} of the states' sizes over the {periods} revolutions reported: a slow motion was taken for a conserved quantity"
+            ));
+        }
+    }
     let mut out = last.outcome;
     out.stats = out.stats.plus(&stats);
     out.mode_switches += mode_switches;

@@ -44,14 +44,42 @@ pub struct Settings {
 pub const DEFAULT_RTOL: f64 = 1e-6;
 pub const DEFAULT_ATOL: f64 = 1e-9;
 
+/// The accuracy rule: a periodic analysis that leaves `rtol` out integrates at
+/// `periodic.rtol / PERIODIC_TOLERANCE_RATIO`, and `atol` at 1e-3 of that (in SI units), so that
+/// its measures are right to `periodic.rtol`. Measured on the 26 independent clipper sets
+/// (docs/engine.md, "The accuracy rule"): at periodic.rtol 1e-5, solver rtol 1e-8 gives P, f and
+/// I within 3.6e-7; rtol 3.3e-7 left one slow set (multiplier 0.92) 1e-4 off.
+pub const PERIODIC_TOLERANCE_RATIO: f64 = 1000.0;
+
 impl Settings {
+    /// The solver rtol an analysis gets: its own, else the accuracy rule's for a periodic one,
+    /// else the default.
+    pub fn rtol_for(a: &Analysis) -> f64 {
+        match (a.rtol, &a.periodic) {
+            (Some(r), _) => r,
+            (None, Some(per)) => (per.rtol / PERIODIC_TOLERANCE_RATIO).min(DEFAULT_RTOL),
+            (None, None) => DEFAULT_RTOL,
+        }
+    }
+    pub fn atol_for(a: &Analysis) -> f64 {
+        match (a.atol, &a.periodic) {
+            (Some(x), _) => x,
+            (None, Some(_)) => (Self::rtol_for(a) * 1e-3).min(DEFAULT_ATOL),
+            (None, None) => DEFAULT_ATOL,
+        }
+    }
+    /// Whether the tolerances come from the accuracy rule (said in the report).
+    pub fn from_accuracy_rule(a: &Analysis) -> bool {
+        a.periodic.is_some() && (a.rtol.is_none() || a.atol.is_none())
+    }
+
     pub fn of(a: &Analysis) -> Settings {
         Settings {
             start: a.start,
             stop: a.stop,
             step: a.step,
-            rtol: a.rtol.unwrap_or(DEFAULT_RTOL),
-            atol: a.atol.unwrap_or(DEFAULT_ATOL),
+            rtol: a.rtol.unwrap_or_else(|| Self::rtol_for(a)),
+            atol: a.atol.unwrap_or_else(|| Self::atol_for(a)),
             max_step: a.max_step,
             error_test_all: a.error_test_all,
             sparse: a.sparse,

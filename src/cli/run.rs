@@ -680,14 +680,19 @@ fn text_report(
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{model}, variant {}, analysis `{}`: transient {} to {}, step {}, rtol {:e}, atol {:e}",
+        "{model}, variant {}, analysis `{}`: transient {} to {}, step {}, rtol {:e}, atol {:e}{}",
         variant.unwrap_or("(base)"),
         a.name,
         format_si(s.start, "s"),
         format_si(s.stop, "s"),
         format_si(s.step, "s"),
         s.rtol,
-        s.atol
+        s.atol,
+        if Settings::from_accuracy_rule(a) {
+            " (from periodic.rtol by the accuracy rule, docs/engine.md)"
+        } else {
+            ""
+        }
     );
     if let Some(st) = &o.settle {
         if st.method == "shooting" {
