@@ -427,3 +427,24 @@ fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
     let (_, out, _) = bondsim(&["run", "models/clipper/ch5.json", "--analysis", "steady"]);
     assert!(!out.contains("accuracy rule"), "explicit tolerances are kept as given:\n{out}");
 }
+
+/// A run whose local error test keeps failing (here a square-wave input written as an
+/// expression, so its jumps are no breakpoints) is flagged, naming the unknown that limited the
+/// steps; the shipped models are not.
+#[test]
+fn error_test_failures_piling_up_are_a_warning_that_names_the_unknown() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/rc.json").unwrap()).unwrap();
+    v["components"][0]["V"] = "1 V*sign(sin(2*pi*3 kHz*t + 0.1))".into();
+    v["analyses"][0]["stop"] = "20 ms".into();
+    let file = std::env::temp_dir().join("bondsim-square.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let (code, _, err) = bondsim(&["run", file.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning: IDA's local error test failed in") && err.contains("limited by `v(out)`"),
+        "{err}"
+    );
+    let (_, _, err) = bondsim(&["run", "models/rc.json"]);
+    assert!(!err.contains("error test failed"), "{err}");
+}

@@ -692,6 +692,8 @@ pub fn run_request(
     // The friction that switched last (for a chattering message), and per friction the largest
     // velocity and static limit seen (the scale of a missed crossing).
     let mut last_hybrid: Option<usize> = None;
+    let mut seen_fails = 0i64;
+    let mut fails_by_unknown: std::collections::BTreeMap<usize, i64> = Default::default();
     let mut hybrid_scale: Vec<f64> = Vec::new();
     let steps = ((s.stop - t0) / s.step).round().max(1.0) as usize;
     let mut t = t0;
@@ -723,6 +725,16 @@ pub fn run_request(
                 }
             };
             t = reached.t;
+            // Error-test failures since the last look, charged to the unknown whose local error
+            // was the largest (after a failure, the one that forced the step down).
+            let fails = ida.stats().error_test_fails;
+            let new_fails = if fails < seen_fails { fails } else { fails - seen_fails };
+            seen_fails = fails;
+            if new_fails > 0 {
+                if let Some(i) = ida.worst_local_error() {
+                    *fails_by_unknown.entry(i).or_insert(0) += new_fails;
+                }
+            }
             if !reached.root && stop_at.is_none() {
                 // IDA_NORMAL returns at tout unless a stop or a root came first.
                 t = t.max(tout);
@@ -918,6 +930,37 @@ pub fn run_request(
                 &mut trace,
             );
         }
+    }
+    // Statistics that say the run is not to be trusted to its tolerance, in the model's names.
+    let name_of = |i: usize| {
+        r.y_vars
+            .get(i)
+            .map(|&k| r.dae.variables[k].name.clone())
+            .unwrap_or_else(|| format!("unknown {i}"))
+    };
+    let st = &outcome.stats;
+    if st.steps >= 100 && st.error_test_fails * 5 >= st.steps {
+        let worst = fails_by_unknown.iter().max_by_key(|(_, &c)| c);
+        outcome.warnings.push(format!(
+            "IDA's local error test failed in {} of {} steps{}: the step size is fighting a switch or a steep stretch there, and the results may be less accurate than rtol; `--verify` estimates by how much",
+            st.error_test_fails,
+            st.steps,
+            worst
+                .map(|(&i, &c)| format!(", {c} of them limited by `{}`", name_of(i)))
+                .unwrap_or_default()
+        ));
+    }
+    if st.steps >= 100 && st.nonlinear_conv_fails * 5 >= st.steps {
+        outcome.warnings.push(format!(
+            "IDA's Newton iteration failed to converge in {} of {} steps: the equations are stiff or nearly singular along the run; `--verify` estimates the effect",
+            st.nonlinear_conv_fails, st.steps
+        ));
+    }
+    if st.steps >= 100 && outcome.mode_switches * 4 >= st.steps as usize {
+        outcome.warnings.push(format!(
+            "the run restarted {} times in {} steps at switches (abs, sign, min, max or a friction's stick and slip): a mode is chattering; `--verify` estimates the effect",
+            outcome.mode_switches, st.steps
+        ));
     }
     if req.periodic.is_some() {
         outcome.settle = Some(Settle {
