@@ -727,6 +727,19 @@ pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionName
         );
         return;
     }
+    // No Coulomb level at all (a coefficient of zero): nothing can stick, and the law is the
+    // viscous part alone, with no events.
+    let no_level = crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&limit))
+        == Some(0.0)
+        && crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&level)) == Some(0.0);
+    if no_level {
+        b.equation(
+            f,
+            viscous.unwrap_or_else(|| Expr::num(0.0)),
+            "friction force: no Coulomb level (its coefficient is zero), the viscous part alone",
+        );
+        return;
+    }
     let m = b.mode();
     let sliding = mul(m.clone(), m.clone());
     let stuck = sub(Expr::num(1.0), sliding.clone());
