@@ -128,3 +128,35 @@ fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoot
         "{err}"
     );
 }
+
+/// The motor's rotor friction sticks too: below its breakaway (stall torque K*V/R under Tc)
+/// the rotor stays at rest, held by tau_f = K*i; above it the rotor runs up to the speed where
+/// K*i = Tc + (B + b)*w, i = (V - K*w)/R.
+#[test]
+fn a_motor_below_its_breakaway_torque_stays_at_rest_and_above_it_runs_to_its_closed_form() {
+    let src = std::fs::read_to_string("models/dc-motor.json").unwrap().replace(
+        "\"B\": \"1e-7 N*m*s/rad\" }",
+        "\"B\": \"1e-7 N*m*s/rad\", \"Tc\": \"1 mN*m\" }",
+    );
+    let src = src
+        .replace("\"stop\": \"0.2 s\"", "\"stop\": \"1 s\"")
+        .replace("[\"motor.w\", \"motor.i\", \"supply.power\"]", "[\"motor.w\", \"motor.i\", \"motor.tau_f\"]");
+    let (k, r, tc, b) = (0.0072, 1.94, 1e-3, 1e-7 + 2e-7);
+    for (volts, runs) in [(0.2, false), (0.5, true)] {
+        let sets = [("V".to_string(), format!("{volts} V"))];
+        let p = bondsim::compile_source(&src, None, &sets).prepared.unwrap();
+        let a = p.model.analyses[0].clone();
+        let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+        assert!(o.failure.is_none(), "{:?}", o.failure);
+        let last = o.rows.last().unwrap();
+        if runs {
+            let w = (k * volts / r - tc) / (k * k / r + b);
+            assert!((last[0] / w - 1.0).abs() < 1e-5, "{} against {w}", last[0]);
+        } else {
+            for row in &o.rows {
+                assert!(row[0].abs() < 1e-9, "the rotor moved: w = {}", row[0]);
+                assert!((row[2] - k * row[1]).abs() < 1e-12, "tau_f {} against K*i {}", row[2], k * row[1]);
+            }
+        }
+    }
+}

@@ -70,7 +70,20 @@ pub fn run(
     };
     match shoot(p, s, req, unknowns, progress) {
         Ok(o) => Ok(o),
-        Err(why) => settle(p, s, req, progress, why),
+        Err(why) => {
+            let mut o = settle(p, s, req, progress, why)?;
+            // Settling's estimate extrapolates the change per revolution; on a slow transient
+            // with a noisy return map it under-reported the error eightfold (the clipper's slow
+            // set at periodic.rtol 1e-4: estimate 1.1e-4, error 8e-4). Only a small estimate
+            // (below half the accuracy asked) is taken on trust.
+            let estimate = o.settle.as_ref().and_then(|st| st.estimated_error);
+            if let Some(e) = estimate.filter(|e| !(*e <= 0.5 * per.rtol)) {
+                o.warnings.push(format!(
+                    "shooting did not converge, and settling answered with an estimated error of {e:.1e}, which its extrapolation can under-report several times over on a slow transient: tighten `periodic.rtol` (the accuracy rule tightens the solver with it) or check with --verify"
+                ));
+            }
+            Ok(o)
+        }
     }
 }
 
