@@ -351,6 +351,18 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
         let before = out.components.len();
         out.components.retain(|c| c.name.value != r.value);
         if out.components.len() == before {
+            // Removed already by this variant: a repeat, not a typo.
+            if m.components.iter().any(|c| c.name.value == r.value) {
+                report.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("variant `{name}` removes `{}` twice", r.value),
+                    )
+                    .at_loc(&r.loc)
+                    .help("list each component once in `remove`"),
+                );
+                continue;
+            }
             let names: Vec<&str> = m.components.iter().map(|c| c.name.value.as_str()).collect();
             let mut d = Diagnostic::error(
                 Code::UnknownComponentRef,

@@ -366,3 +366,20 @@ fn a_write_cut_off_midway_leaves_the_previous_file_whole() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A variant that removes a component twice is told so, not offered the same name as a
+/// "did you mean".
+#[test]
+fn a_variant_removing_a_component_twice_says_so() {
+    let dir = scratch("remove-twice");
+    let src = std::fs::read_to_string("models/clipper/ch5.json")
+        .unwrap()
+        .replace("\"remove\": [\"springs\"]", "\"remove\": [\"springs\", \"springs\"]");
+    assert!(src.contains("[\"springs\", \"springs\"]"));
+    let file = dir.join("m.json");
+    std::fs::write(&file, src).unwrap();
+    let (code, _, err) = bondsim(&["run", file.to_str().unwrap(), "--analysis", "steady", "--variant", "no_springs"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("variant `no_springs` removes `springs` twice"), "{err}");
+    assert!(!err.contains("did you mean"), "{err}");
+}

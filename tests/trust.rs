@@ -185,13 +185,7 @@ fn clipper_steady_states_match_an_independent_solution_to_1e_5() {
     for c in cases {
         let id = c["id"].as_str().unwrap();
         let variant = c["variant"].as_str().unwrap();
-        let sets: Vec<(String, String)> = c["parameters"]
-            .as_object()
-            .unwrap()
-            .iter()
-            .filter(|(k, _)| k.as_str() != "k")
-            .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
-            .collect();
+        let sets = reference_sets(c);
         let o = study::evaluate(&src, Some(variant), &sets, "steady").unwrap();
         let settle = o.settle.as_ref().unwrap();
         if settle.method == "shooting" {
@@ -408,13 +402,7 @@ fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
             if !["ch5", "slowJ", "V3"].contains(&id) {
                 continue;
             }
-            let sets: Vec<(String, String)> = c["parameters"]
-                .as_object()
-                .unwrap()
-                .iter()
-                .filter(|(k, _)| k.as_str() != "k")
-                .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
-                .collect();
+            let sets = reference_sets(c);
             let variant = c["variant"].as_str().unwrap();
             let o = study::evaluate(&src, Some(variant), &sets, "steady").unwrap();
             // Within periodic.rtol, or flagged: at periodic.rtol 1e-4 shooting does not
@@ -456,4 +444,15 @@ fn error_test_failures_piling_up_are_a_warning_that_names_the_unknown() {
     );
     let (_, _, err) = bondsim(&["run", "models/rc.json"]);
     assert!(!err.contains("error test failed"), "{err}");
+}
+
+/// A reference case's parameters as `--set` pairs (k follows from f_res in the model).
+fn reference_sets(c: &serde_json::Value) -> Vec<(String, String)> {
+    c["parameters"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(k, _)| k.as_str() != "k")
+        .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
+        .collect()
 }
