@@ -145,5 +145,16 @@ pub fn errors_md() -> String {
     for c in crate::diagnostics::Code::ALL {
         let _ = writeln!(out, "| {} | {} |", c.id(), c.title());
     }
+    out.push_str("\n## Exit codes\n\n| code | meaning |\n| --- | --- |\n");
+    for (code, meaning) in [
+        ("0", "done (warnings may have been printed)"),
+        ("1", "the model is invalid, or a run failed (`E502`: what was computed before is kept)"),
+        ("2", "a usage mistake: an unknown command or flag, a flag that does not apply, a file that cannot be read or written"),
+        ("101", "a bug in bondsim (a panic): please report it with the model"),
+        ("130", "interrupted (SIGINT or SIGTERM): the run stopped at its next landing and wrote what it had, whole; a second signal quits at once"),
+        ("141", "the output pipe was closed (`bondsim ... | head`)"),
+    ] {
+        let _ = writeln!(out, "| {code} | {} |", meaning.replace('|', "\\|"));
+    }
     out
 }

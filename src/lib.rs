@@ -13,6 +13,7 @@ pub mod diagnostics;
 pub mod docs;
 pub mod equations;
 pub mod expr;
+pub mod interrupt;
 pub mod model;
 pub mod network;
 pub mod output;

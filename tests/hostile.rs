@@ -383,3 +383,42 @@ fn a_variant_removing_a_component_twice_says_so() {
     assert!(err.contains("variant `no_springs` removes `springs` twice"), "{err}");
     assert!(!err.contains("did you mean"), "{err}");
 }
+
+/// SIGINT (and SIGTERM) during a long run: it stops at the next landing, writes the samples it
+/// has as a whole CSV (no partial row, no temporary file left), says so and exits 130.
+#[test]
+fn an_interrupted_run_stops_cleanly_and_keeps_what_it_computed() {
+    let dir = scratch("sigint");
+    let model = dir.join("chain.json");
+    let (code, _, err) = bondsim(&["generate", "chain", "--n", "2000", "--out", model.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    v["analyses"][0]["stop"] = "1000 s".into();
+    std::fs::write(&model, v.to_string()).unwrap();
+    for signal in ["-INT", "-TERM"] {
+        let csv = dir.join("out.csv");
+        let _ = std::fs::remove_file(&csv);
+        let child = Command::new(env!("CARGO_BIN_EXE_bondsim"))
+            .args(["run", model.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let killed = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(killed.success());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{signal}: {err}");
+        assert!(err.contains("interrupted at t = ") && err.contains("bondsim: interrupted"), "{err}");
+        let text = std::fs::read_to_string(&csv).unwrap();
+        assert!(text.ends_with('\n') && text.lines().count() > 2, "{text:.200}");
+        assert!(text.lines().skip(1).all(|l| l.split(',').count() == 2), "a partial row");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
+    }
+}

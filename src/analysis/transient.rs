@@ -100,8 +100,22 @@ pub struct Failure {
     pub limiting: Option<String>,
 }
 
+impl Failure {
+    /// Whether the run was stopped from outside (SIGINT, SIGTERM) rather than by the solver.
+    pub fn interrupted(&self) -> bool {
+        matches!(&self.error, IdaError::Failed { flag, .. } if flag == "interrupted")
+    }
+}
+
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let (true, IdaError::Failed { t, .. }) = (self.interrupted(), &self.error) {
+            return write!(
+                f,
+                "interrupted at t = {t:.6e} s (SIGINT or SIGTERM); samples up to t = {:.6e} s are kept",
+                self.last_good
+            );
+        }
         write!(f, "{}", self.error)?;
         if let Some((t, eq)) = &self.nonfinite {
             write!(
@@ -703,6 +717,16 @@ pub fn run_request(
     let mut revolutions = 0usize;
     let mut last_revolution_scale: Vec<f64> = Vec::new();
     'run: while t < s.stop && !settled {
+        if crate::interrupt::requested() {
+            let e = IdaError::Failed {
+                flag: "interrupted".into(),
+                meaning: "stopped on request (SIGINT or SIGTERM)",
+                t,
+                h: 0.0,
+            };
+            fail(&mut ida, e, &mut outcome, t);
+            break 'run;
+        }
         // The next landing: a sample time (when sampling) or the end.
         let tout = if sampling {
             k += 1;

@@ -129,7 +129,25 @@ pub fn run() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    match cli.command {
+    // SIGINT/SIGTERM: a run stops at its next landing, keeps and writes what it computed (files
+    // are written whole, to a temporary name then renamed) and exits 130. A second signal quits
+    // at once, which can leave a `.NAME.PID.N.tmp` file but never a half-written result.
+    let _ = ctrlc::set_handler(|| {
+        if bondsim::interrupt::requested() {
+            std::process::exit(130);
+        }
+        bondsim::interrupt::request();
+    });
+    let code = dispatch(cli.command);
+    if bondsim::interrupt::requested() {
+        errln!("bondsim: interrupted; what was computed before the stop is above (and in the files written)");
+        return ExitCode::from(130);
+    }
+    code
+}
+
+fn dispatch(command: Command) -> ExitCode {
+    match command {
         Command::Check(args) => check::run(args),
         Command::Run(args) => run::run(args),
         Command::Equations(args) => equations::run(args),

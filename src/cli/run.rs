@@ -363,7 +363,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             "error[E502]: the run of `{}` stopped early: {f}",
             analysis.name
         );
-        errln!("  = help: look at the equation named above, tighten `rtol`/`atol`, or set `max_step` in the analysis");
+        if !f.interrupted() {
+            errln!("  = help: look at the equation named above, tighten `rtol`/`atol`, or set `max_step` in the analysis");
+        }
         return ExitCode::from(1);
     }
     if let Some(s) = outcome.settle.as_ref().filter(|s| !s.settled) {
