@@ -623,7 +623,11 @@ impl Validator<'_> {
             });
         }
         let mut in_cycle = vec![false; parsed.len()];
-        for scc in petgraph::algo::tarjan_scc(&graph) {
+        // Tarjan gives the strongly connected parts dependents first: reversed, it is an order
+        // in which every parameter comes after what it reads, cycles or not (a cycle's members
+        // fail together and only what depends on them follows them).
+        let sccs = petgraph::algo::tarjan_scc(&graph);
+        for scc in &sccs {
             let self_loop = scc.len() == 1 && graph.contains_edge(scc[0], scc[0]);
             if scc.len() > 1 || self_loop {
                 let mut members: Vec<usize> = scc.iter().map(|&n| graph[n]).collect();
@@ -651,7 +655,7 @@ impl Validator<'_> {
                 );
             }
         }
-        let order = petgraph::algo::toposort(&graph, None).unwrap_or_default();
+        let order: Vec<_> = sccs.iter().rev().flatten().copied().collect();
         let mut out = Vec::new();
         let mut failed: Vec<bool> = in_cycle.clone();
         for node in order.iter().map(|&n| graph[n]) {

@@ -422,3 +422,22 @@ fn an_interrupted_run_stops_cleanly_and_keeps_what_it_computed() {
         assert!(leftovers.is_empty(), "{leftovers:?}");
     }
 }
+
+/// Two parameters defined in terms of each other are one mistake: the other parameters still
+/// resolve (they used to be reported "unknown", one error each, with a help about units).
+#[test]
+fn a_parameter_cycle_is_one_error_not_a_cascade() {
+    let dir = scratch("cycle");
+    let src = std::fs::read_to_string("models/msd.json")
+        .unwrap()
+        .replace("\"x0\": \"1 mm\" }", "\"x0\": \"1 mm\", \"a\": \"b\", \"b\": \"2*a\" }");
+    assert!(src.contains("\"b\": \"2*a\""));
+    let file = dir.join("m.json");
+    std::fs::write(&file, src).unwrap();
+    let (code, _, err) = bondsim(&["check", file.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.matches("error[").count(), 1, "{err}");
+    assert!(err.contains("error[E204]: parameters defined in terms of each other: a -> b -> a"), "{err}");
+    let (_, _, err) = bondsim(&["run", "models/msd.json", "--set", "k=m*k"]);
+    assert_eq!(err.matches("error[").count(), 1, "{err}");
+}
