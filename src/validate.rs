@@ -1393,8 +1393,11 @@ impl Validator<'_> {
                         let expected = def
                             .dim
                             .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
+                        // The value as written, with its parameters' own dimensions (the
+                        // folded one has them as bare numbers, which would pass anything).
+                        let written = expr::parse(&p.text).ok();
                         self.check_dim_with_refs(
-                            e,
+                            written.as_ref().unwrap_or(e),
                             &dims,
                             expected,
                             &src,
@@ -2468,6 +2471,8 @@ impl Validator<'_> {
         let got = expr::infer_dim(e, &mut |n| match n {
             Expr::Ref(r) => dims.get(r.as_str()).map(|d| DimOf::Known(*d)),
             Expr::Time => Some(DimOf::Known(Dim::TIME)),
+            Expr::Name(s) if s.as_str() == "t" => Some(DimOf::Known(Dim::TIME)),
+            Expr::Name(_) => self.name_dim(n),
             _ => None,
         });
         match got {

@@ -441,3 +441,27 @@ fn a_parameter_cycle_is_one_error_not_a_cascade() {
     let (_, _, err) = bondsim(&["run", "models/msd.json", "--set", "k=m*k"]);
     assert_eq!(err.matches("error[").count(), 1, "{err}");
 }
+
+/// Values that read model variables are dimension-checked with their parameters' own
+/// dimensions: a force where a lever's ratio belongs is rejected, a ratio that varies with a
+/// velocity made dimensionless is accepted (both used to pass, the parameters counted as bare
+/// numbers).
+#[test]
+fn values_that_read_model_variables_are_dimension_checked_with_their_parameters() {
+    let dir = scratch("dims");
+    let src = std::fs::read_to_string("models/lever.json").unwrap();
+    let wrong = src.replace("\"n\": \"n\" }", "\"n\": \"F*cos(mass1.v/(1 m/s))\" }");
+    let right = src.replace("\"n\": \"n\" }", "\"n\": \"n*(1 + 0.1*mass1.v/(1 m/s))\" }");
+    assert!(wrong != src && right != src);
+    for (text, ok) in [(wrong, false), (right, true)] {
+        let file = dir.join("m.json");
+        std::fs::write(&file, text).unwrap();
+        let (code, _, err) = bondsim(&["check", file.to_str().unwrap()]);
+        if ok {
+            assert_eq!(code, 0, "{err}");
+        } else {
+            assert_eq!(code, 1, "{err}");
+            assert!(err.contains("error[E203]: `lever.n` should be dimensionless number [1], but `F*cos(mass1.v/(1 m/s))` is force [N]"), "{err}");
+        }
+    }
+}
