@@ -286,6 +286,9 @@ pub struct SweepSpec {
     pub continuation: Option<bool>,
 }
 
+/// The most grid points a sweep may have (the product over its parameters), per variant.
+pub const MAX_SWEEP_POINTS: usize = 100_000;
+
 /// Whether the runs of a study start from a neighbour's final state. A periodic analysis
 /// warm-starts by default (its steady state does not depend on where it starts, unless two
 /// cycles coexist, which the sweep checks); a plain transient starts every run from the model's
@@ -2165,6 +2168,31 @@ impl Validator<'_> {
                     }
                 }
                 parameters.push((sp.name.value.clone(), values));
+            }
+            // The grid is the product of the parameters' values: bounded before anything is
+            // allocated for it (3 parameters of 3000 values each once passed and ran out of memory).
+            let points = parameters
+                .iter()
+                .fold(1usize, |n, (_, v)| n.saturating_mul(v.len().max(1)));
+            if ok && points > MAX_SWEEP_POINTS {
+                ok = false;
+                let sizes: Vec<String> = parameters
+                    .iter()
+                    .map(|(name, v)| format!("{} values of `{name}`", v.len()))
+                    .collect();
+                self.push(
+                    Diagnostic::error(
+                        Code::BadAnalysis,
+                        format!(
+                            "sweep `{}` has {} points ({}), more than the {MAX_SWEEP_POINTS} a sweep may have",
+                            a.name.value,
+                            if points == usize::MAX { "more than 10^19".to_string() } else { points.to_string() },
+                            sizes.join(" x ")
+                        ),
+                    )
+                    .at_loc(&a.name.loc)
+                    .help("sweep fewer values (a coarser `step`), or split the study into several sweeps"),
+                );
             }
             let measures = a
                 .lists

@@ -465,3 +465,32 @@ fn values_that_read_model_variables_are_dimension_checked_with_their_parameters(
         }
     }
 }
+
+/// A sweep whose grid (the product of its parameters' values) is beyond the limit is an error
+/// at check time; it used to pass and then allocate until the machine ran out of memory.
+#[test]
+fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
+    let dir = scratch("big-sweep");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/msd.json").unwrap()).unwrap();
+    v["analyses"].as_array_mut().unwrap().push(serde_json::json!({
+        "name": "big", "type": "sweep", "analysis": "free",
+        "parameters": {
+            "m": { "from": "1 g", "to": "3000 g", "step": "1 g" },
+            "k": { "from": "1 N/m", "to": "3000 N/m", "step": "1 N/m" },
+            "c": { "from": "0.001 N*s/m", "to": "3 N*s/m", "step": "0.001 N*s/m" }
+        }
+    }));
+    let file = dir.join("m.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    for cmd in ["check", "run"] {
+        let args: Vec<&str> = if cmd == "run" {
+            vec!["run", file.to_str().unwrap(), "--analysis", "big"]
+        } else {
+            vec!["check", file.to_str().unwrap()]
+        };
+        let (code, _, err) = bondsim(&args);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains("error[E401]: sweep `big` has 27000000000 points"), "{err}");
+    }
+}
