@@ -5,6 +5,17 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+static DEFERRED: AtomicBool = AtomicBool::new(false);
+
+/// Says that this process's work reads [`requested`] at every landing, so that a signal can
+/// wait for the next one; work that does not (checking a file, a dense analysis) quits at once.
+pub fn defer() {
+    DEFERRED.store(true, Ordering::SeqCst);
+}
+
+pub fn deferred() -> bool {
+    DEFERRED.load(Ordering::SeqCst)
+}
 
 /// Asks every running analysis to stop at its next landing.
 pub fn request() {

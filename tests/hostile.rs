@@ -494,3 +494,19 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
         assert!(err.contains("error[E401]: sweep `big` has 27000000000 points"), "{err}");
     }
 }
+
+/// The dense linear analyses refuse a model too large for them, naming its size and the
+/// alternative, before allocating (10^4 masses asked for a 3.2 GB block and aborted).
+#[test]
+fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
+    let dir = scratch("dense");
+    let model = dir.join("chain.json");
+    let (code, _, err) = bondsim(&["generate", "chain", "--n", "1001", "--out", model.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let m = model.to_str().unwrap();
+    for args in [vec!["modes", m], vec!["response", m, "--input", "push", "--output", "m1.v"]] {
+        let (code, _, err) = bondsim(&args);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains("the model has 2002 unknowns") && err.contains("take at most 2000"), "{err}");
+    }
+}

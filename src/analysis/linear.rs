@@ -26,6 +26,7 @@ pub struct OperatingPoint {
 /// The start point of the model (its components' start values, the rest at rest), made
 /// consistent.
 pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
+    dense_size_allowed(p)?;
     let mut sys = CompiledDae::new(&p.reduced, &[])?;
     let s = p.start_point();
     let (mut y, mut yp) = (s.y, s.yp);
@@ -46,6 +47,7 @@ pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
 /// Where the analysis `name` (a transient) ends: at periodic steady state when it has a
 /// `periodic` spec, else at its stop time; made consistent there.
 pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
+    dense_size_allowed(p)?;
     let a = p
         .model
         .analyses
@@ -102,7 +104,24 @@ pub struct Mode {
     pub shape: Vec<(String, f64, f64)>,
 }
 
+/// The most unknowns the dense linear analyses take: their matrices are n*n (32 MB at 2000)
+/// and their work n^3 per point. Beyond it they refuse, naming the size, instead of asking for
+/// gigabytes (10^4 masses wanted one 3.2 GB block and aborted).
+pub const DENSE_LIMIT: usize = 2000;
+
+fn dense_size_allowed(p: &Prepared) -> Result<(), String> {
+    let n = p.reduced.y_vars.len();
+    if n > DENSE_LIMIT {
+        return Err(format!(
+            "the model has {n} unknowns after index reduction; modes and frequency responses use dense {n} x {n} matrices ({:.0} MB each, work growing as n^3) and take at most {DENSE_LIMIT}: study a smaller part of the network, or its time response with `bondsim run`",
+            (n * n * 8) as f64 / 1e6
+        ));
+    }
+    Ok(())
+}
+
 fn dense_parts(p: &Prepared, op: &OperatingPoint) -> Result<(usize, Vec<f64>, Vec<f64>), String> {
+    dense_size_allowed(p)?;
     let mut sys = CompiledDae::new(&p.reduced, &[])?;
     sys.init_modes(op.t, &op.y, &op.yp);
     let n = p.reduced.y_vars.len();

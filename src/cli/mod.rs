@@ -129,11 +129,11 @@ pub fn run() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    // SIGINT/SIGTERM: a run stops at its next landing, keeps and writes what it computed (files
+    // SIGINT/SIGTERM: a run (the one command whose loops look) stops at its next landing, keeps and writes what it computed (files
     // are written whole, to a temporary name then renamed) and exits 130. A second signal quits
     // at once, which can leave a `.NAME.PID.N.tmp` file but never a half-written result.
     let _ = ctrlc::set_handler(|| {
-        if bondsim::interrupt::requested() {
+        if bondsim::interrupt::requested() || !bondsim::interrupt::deferred() {
             std::process::exit(130);
         }
         bondsim::interrupt::request();

@@ -51,6 +51,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> ExitCode {
+    bondsim::interrupt::defer();
     let source = match super::read_model_file(&args.model) {
         Ok(s) => s,
         Err(code) => return code,
