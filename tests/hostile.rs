@@ -510,3 +510,18 @@ fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
         assert!(err.contains("the model has 2002 unknowns") && err.contains("take at most 2000"), "{err}");
     }
 }
+
+/// `generate` streams its model (10^7 masses: 2.5 GB written with 5 MB resident, measured for
+/// docs/robustness.md) and writes the same text it always did.
+#[test]
+fn generate_streams_the_same_model_text() {
+    let (code, out, err) = bondsim(&["generate", "chain", "--n", "3"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out, std::fs::read_to_string("docs/figures/draw/chain-3.json").unwrap());
+    let dir = scratch("generate");
+    let file = dir.join("ladder.json");
+    let (code, _, err) = bondsim(&["generate", "ladder", "--n", "20000", "--out", file.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert_eq!(v["components"].as_array().unwrap().len(), 60001);
+}

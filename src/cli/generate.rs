@@ -2,6 +2,7 @@
 //! model files so that anyone can reproduce a benchmark.
 
 use serde_json::{json, Map, Value};
+use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -38,20 +39,43 @@ fn component(name: String, kind: &str, ports: Value, params: &[(&str, &str)]) ->
     Value::Object(c)
 }
 
-/// The model as JSON text (one component per line).
-pub fn model(kind: Kind, n: usize) -> String {
+/// Writes the model as JSON text, one component per line, as it generates them: 10^7 masses
+/// (3 * 10^7 components, about 2.4 GB of text) in memory bounded by one line.
+fn write_model(kind: Kind, n: usize, w: &mut dyn Write) -> io::Result<()> {
     let n = n.max(1);
-    let mut comps = Vec::new();
     let (name, description, params, first_output) = match kind {
+        Kind::Chain => (
+            format!("chain-{n}"),
+            format!("{n} masses in a row, each tied to its neighbour (the first to the wall) by a spring and a damper; a sine force on x1"),
+            json!({ "m": "1 g", "k": "1000 N/m", "c": "0.05 N*s/m", "F": "1 N", "f": "50 Hz" }),
+            "m1.v",
+        ),
+        Kind::Ladder => (
+            format!("ladder-{n}"),
+            format!("an RLC ladder of {n} sections (series R and L, shunt C) driven by a sine voltage"),
+            json!({ "R": "0.05 ohm", "L": "1 mH", "C": "1 mF", "V": "1 V", "f": "50 Hz" }),
+            "L1.i",
+        ),
+    };
+    // One component per line: the file stays readable and diffs stay small at any size.
+    writeln!(w, "{{\n  \"format\": \"bondsim/1\",")?;
+    writeln!(w, "  \"name\": {},", json!(name))?;
+    writeln!(w, "  \"description\": {},", json!(description))?;
+    writeln!(w, "  \"parameters\": {},", params)?;
+    writeln!(w, "  \"components\": [")?;
+    let mut first = true;
+    let mut emit = |c: Value| -> io::Result<()> {
+        if !first {
+            w.write_all(b",\n")?;
+        }
+        first = false;
+        write!(w, "    {c}")
+    };
+    match kind {
         Kind::Chain => {
-            comps.push(component(
-                "push".into(),
-                "force_source",
-                json!({ "p": "x1" }),
-                &[],
-            ));
-            comps.last_mut().unwrap()["F"] =
-                json!({ "waveform": "sine", "amplitude": "F", "frequency": "f" });
+            let mut push = component("push".into(), "force_source", json!({ "p": "x1" }), &[]);
+            push["F"] = json!({ "waveform": "sine", "amplitude": "F", "frequency": "f" });
+            emit(push)?;
             for i in 1..=n {
                 let here = format!("x{i}");
                 let next = if i == 1 {
@@ -59,41 +83,30 @@ pub fn model(kind: Kind, n: usize) -> String {
                 } else {
                     format!("x{}", i - 1)
                 };
-                comps.push(component(
+                emit(component(
                     format!("m{i}"),
                     "mass",
                     json!({ "p": here }),
                     &[("m", "m")],
-                ));
-                comps.push(component(
+                ))?;
+                emit(component(
                     format!("k{i}"),
                     "spring",
                     json!({ "p": here, "n": next }),
                     &[("k", "k")],
-                ));
-                comps.push(component(
+                ))?;
+                emit(component(
                     format!("c{i}"),
                     "damper",
                     json!({ "p": here, "n": next }),
                     &[("c", "c")],
-                ));
+                ))?;
             }
-            (
-                format!("chain-{n}"),
-                format!("{n} masses in a row, each tied to its neighbour (the first to the wall) by a spring and a damper; a sine force on x1"),
-                json!({ "m": "1 g", "k": "1000 N/m", "c": "0.05 N*s/m", "F": "1 N", "f": "50 Hz" }),
-                "m1.v",
-            )
         }
         Kind::Ladder => {
-            comps.push(component(
-                "source".into(),
-                "voltage_source",
-                json!({ "p": "in" }),
-                &[],
-            ));
-            comps.last_mut().unwrap()["V"] =
-                json!({ "waveform": "sine", "amplitude": "V", "frequency": "f" });
+            let mut source = component("source".into(), "voltage_source", json!({ "p": "in" }), &[]);
+            source["V"] = json!({ "waveform": "sine", "amplitude": "V", "frequency": "f" });
+            emit(source)?;
             for i in 1..=n {
                 let from = if i == 1 {
                     "in".to_string()
@@ -102,49 +115,30 @@ pub fn model(kind: Kind, n: usize) -> String {
                 };
                 let mid = format!("r{i}");
                 let node = format!("n{i}");
-                comps.push(component(
+                emit(component(
                     format!("R{i}"),
                     "resistor",
                     json!({ "p": from, "n": mid }),
                     &[("R", "R")],
-                ));
-                comps.push(component(
+                ))?;
+                emit(component(
                     format!("L{i}"),
                     "inductor",
                     json!({ "p": mid, "n": node }),
                     &[("L", "L")],
-                ));
-                comps.push(component(
+                ))?;
+                emit(component(
                     format!("C{i}"),
                     "capacitor",
                     json!({ "p": node }),
                     &[("C", "C")],
-                ));
+                ))?;
             }
-            (
-                format!("ladder-{n}"),
-                format!("an RLC ladder of {n} sections (series R and L, shunt C) driven by a sine voltage"),
-                json!({ "R": "0.05 ohm", "L": "1 mH", "C": "1 mF", "V": "1 V", "f": "50 Hz" }),
-                "L1.i",
-            )
         }
     };
     let analysis = json!({ "name": "run", "type": "transient", "stop": "0.2 s", "step": "1 ms", "outputs": [first_output] });
-    // One component per line: the file stays readable and diffs stay small at any size.
-    let mut text = String::new();
-    text.push_str("{\n  \"format\": \"bondsim/1\",\n");
-    text.push_str(&format!("  \"name\": {},\n", json!(name)));
-    text.push_str(&format!("  \"description\": {},\n", json!(description)));
-    text.push_str(&format!("  \"parameters\": {},\n", params));
-    text.push_str("  \"components\": [\n");
-    for (i, c) in comps.iter().enumerate() {
-        text.push_str("    ");
-        text.push_str(&c.to_string());
-        text.push_str(if i + 1 < comps.len() { ",\n" } else { "\n" });
-    }
-    text.push_str("  ],\n");
-    text.push_str(&format!("  \"analyses\": [ {} ]\n}}\n", analysis));
-    text
+    writeln!(w, "\n  ],")?;
+    writeln!(w, "  \"analyses\": [ {analysis} ]\n}}")
 }
 
 pub fn run(args: Args) -> ExitCode {
@@ -152,15 +146,23 @@ pub fn run(args: Args) -> ExitCode {
         errln!("error: --n must be between 1 and 10000000, not {}", args.n);
         return ExitCode::from(2);
     }
-    let text = model(args.kind, args.n);
     match &args.out {
         Some(path) => {
-            if let Err(e) = bondsim::output::files::write_atomic(path, text.as_bytes()) {
+            let written = bondsim::output::files::write_atomic_with(path, |w| {
+                write_model(args.kind, args.n, w)
+            });
+            if let Err(e) = written {
                 errln!("error: cannot write {}: {e}", path.display());
                 return ExitCode::from(2);
             }
         }
-        None => out!("{text}"),
+        None => {
+            let stdout = io::stdout();
+            let mut w = io::BufWriter::new(stdout.lock());
+            if let Err(e) = write_model(args.kind, args.n, &mut w).and_then(|_| w.flush()) {
+                return super::out::failed(super::out::Stream::Out, &e);
+            }
+        }
     }
     ExitCode::SUCCESS
 }
