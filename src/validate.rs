@@ -1433,7 +1433,10 @@ impl Validator<'_> {
                 self.push(
                     Diagnostic::error(
                         Code::BadChoice,
-                        format!("{what} is \"{text}\", which is not one of {}", quoted.join(", ")),
+                        format!(
+                            "{what} is \"{text}\", which is not one of {}",
+                            quoted.join(", ")
+                        ),
                     )
                     .at_loc(&src.loc)
                     .help(format!("{}: {}", def.name, def.doc)),

@@ -17,10 +17,20 @@ fn worst_against_reference(src: &str, example: &serde_json::Value) -> Vec<(Strin
     let a = p.model.analyses[0].clone();
     let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
     assert!(o.failure.is_none(), "{:?}", o.failure);
-    let times: Vec<f64> = example["times"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    let times: Vec<f64> = example["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
     let mut out = Vec::new();
     for (name, values) in example["signals"].as_object().unwrap() {
-        let want: Vec<f64> = values.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        let want: Vec<f64> = values
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
         let c = o.columns.iter().position(|c| c == name).unwrap();
         let lo = want.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = want.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -80,7 +90,8 @@ fn the_smoothed_law_is_either_as_good_or_flagged_by_verify() {
         assert!(out.contains("verify (friction law)"), "{out}");
         for s in &bad {
             assert!(
-                err.contains(&format!("warning: `{s}` changes by")) && err.contains("on law \"hybrid\""),
+                err.contains(&format!("warning: `{s}` changes by"))
+                    && err.contains("on law \"hybrid\""),
                 "{name}: {s} is off but not flagged:\n{err}"
             );
         }
@@ -101,8 +112,16 @@ fn a_stuck_brake_holds_exactly_and_its_torque_is_the_load() {
         let load = 0.8 * (2.0 * std::f64::consts::PI * t).sin();
         if row[w].abs() < 1e-9 {
             stuck += 1;
-            assert!((row[tau] - load).abs() < 1e-9, "t = {t}: {} against {load}", row[tau]);
-            assert!(row[tau].abs() <= 0.6 + 1e-9, "t = {t}: holds {} > 0.6 N*m", row[tau]);
+            assert!(
+                (row[tau] - load).abs() < 1e-9,
+                "t = {t}: {} against {load}",
+                row[tau]
+            );
+            assert!(
+                row[tau].abs() <= 0.6 + 1e-9,
+                "t = {t}: holds {} > 0.6 N*m",
+                row[tau]
+            );
         }
     }
     assert!(stuck > 500, "{stuck} stuck samples");
@@ -111,15 +130,22 @@ fn a_stuck_brake_holds_exactly_and_its_torque_is_the_load() {
 }
 
 #[test]
-fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoothed_law_are_errors() {
+fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoothed_law_are_errors()
+{
     let src = std::fs::read_to_string("models/friction/brake.json").unwrap();
     let bad = src.replace("\"Tc\": \"Tc\",", "\"Tc\": \"Tc\", \"law\": \"tanh\", ");
     let file = std::env::temp_dir().join("bondsim-bad-law.json");
     std::fs::write(&file, &bad).unwrap();
     let (code, _, err) = common::bondsim(&["check", file.to_str().unwrap()]);
     assert_eq!(code, 1);
-    assert!(err.contains("error[E210]") && err.contains("\"hybrid\", \"smooth\""), "{err}");
-    let bad = src.replace("\"Tc\": \"Tc\",", "\"Tc\": \"Tc\", \"w_th\": \"1e-4 rad/s\",");
+    assert!(
+        err.contains("error[E210]") && err.contains("\"hybrid\", \"smooth\""),
+        "{err}"
+    );
+    let bad = src.replace(
+        "\"Tc\": \"Tc\",",
+        "\"Tc\": \"Tc\", \"w_th\": \"1e-4 rad/s\",",
+    );
     std::fs::write(&file, &bad).unwrap();
     let (code, _, err) = common::bondsim(&["check", file.to_str().unwrap()]);
     assert_eq!(code, 1);
@@ -134,13 +160,18 @@ fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoot
 /// K*i = Tc + (B + b)*w, i = (V - K*w)/R.
 #[test]
 fn a_motor_below_its_breakaway_torque_stays_at_rest_and_above_it_runs_to_its_closed_form() {
-    let src = std::fs::read_to_string("models/dc-motor.json").unwrap().replace(
-        "\"B\": \"1e-7 N*m*s/rad\" }",
-        "\"B\": \"1e-7 N*m*s/rad\", \"Tc\": \"1 mN*m\" }",
-    );
+    let src = std::fs::read_to_string("models/dc-motor.json")
+        .unwrap()
+        .replace(
+            "\"B\": \"1e-7 N*m*s/rad\" }",
+            "\"B\": \"1e-7 N*m*s/rad\", \"Tc\": \"1 mN*m\" }",
+        );
     let src = src
         .replace("\"stop\": \"0.2 s\"", "\"stop\": \"1 s\"")
-        .replace("[\"motor.w\", \"motor.i\", \"supply.power\"]", "[\"motor.w\", \"motor.i\", \"motor.tau_f\"]");
+        .replace(
+            "[\"motor.w\", \"motor.i\", \"supply.power\"]",
+            "[\"motor.w\", \"motor.i\", \"motor.tau_f\"]",
+        );
     let (k, r, tc, b) = (0.0072, 1.94, 1e-3, 1e-7 + 2e-7);
     for (volts, runs) in [(0.2, false), (0.5, true)] {
         let sets = [("V".to_string(), format!("{volts} V"))];
@@ -155,7 +186,12 @@ fn a_motor_below_its_breakaway_torque_stays_at_rest_and_above_it_runs_to_its_clo
         } else {
             for row in &o.rows {
                 assert!(row[0].abs() < 1e-9, "the rotor moved: w = {}", row[0]);
-                assert!((row[2] - k * row[1]).abs() < 1e-12, "tau_f {} against K*i {}", row[2], k * row[1]);
+                assert!(
+                    (row[2] - k * row[1]).abs() < 1e-12,
+                    "tau_f {} against K*i {}",
+                    row[2],
+                    k * row[1]
+                );
             }
         }
     }

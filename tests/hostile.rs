@@ -374,13 +374,26 @@ fn a_variant_removing_a_component_twice_says_so() {
     let dir = scratch("remove-twice");
     let src = std::fs::read_to_string("models/clipper/ch5.json")
         .unwrap()
-        .replace("\"remove\": [\"springs\"]", "\"remove\": [\"springs\", \"springs\"]");
+        .replace(
+            "\"remove\": [\"springs\"]",
+            "\"remove\": [\"springs\", \"springs\"]",
+        );
     assert!(src.contains("[\"springs\", \"springs\"]"));
     let file = dir.join("m.json");
     std::fs::write(&file, src).unwrap();
-    let (code, _, err) = bondsim(&["run", file.to_str().unwrap(), "--analysis", "steady", "--variant", "no_springs"]);
+    let (code, _, err) = bondsim(&[
+        "run",
+        file.to_str().unwrap(),
+        "--analysis",
+        "steady",
+        "--variant",
+        "no_springs",
+    ]);
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("variant `no_springs` removes `springs` twice"), "{err}");
+    assert!(
+        err.contains("variant `no_springs` removes `springs` twice"),
+        "{err}"
+    );
     assert!(!err.contains("did you mean"), "{err}");
 }
 
@@ -390,30 +403,55 @@ fn a_variant_removing_a_component_twice_says_so() {
 fn an_interrupted_run_stops_cleanly_and_keeps_what_it_computed() {
     let dir = scratch("sigint");
     let model = dir.join("chain.json");
-    let (code, _, err) = bondsim(&["generate", "chain", "--n", "2000", "--out", model.to_str().unwrap()]);
+    let (code, _, err) = bondsim(&[
+        "generate",
+        "chain",
+        "--n",
+        "2000",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     v["analyses"][0]["stop"] = "1000 s".into();
     std::fs::write(&model, v.to_string()).unwrap();
     for signal in ["-INT", "-TERM"] {
         let csv = dir.join("out.csv");
         let _ = std::fs::remove_file(&csv);
         let child = Command::new(env!("CARGO_BIN_EXE_bondsim"))
-            .args(["run", model.to_str().unwrap(), "--csv", csv.to_str().unwrap()])
+            .args([
+                "run",
+                model.to_str().unwrap(),
+                "--csv",
+                csv.to_str().unwrap(),
+            ])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(1500));
-        let killed = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        let killed = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
         assert!(killed.success());
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{signal}: {err}");
-        assert!(err.contains("interrupted at t = ") && err.contains("bondsim: interrupted"), "{err}");
+        assert!(
+            err.contains("interrupted at t = ") && err.contains("bondsim: interrupted"),
+            "{err}"
+        );
         let text = std::fs::read_to_string(&csv).unwrap();
-        assert!(text.ends_with('\n') && text.lines().count() > 2, "{text:.200}");
-        assert!(text.lines().skip(1).all(|l| l.split(',').count() == 2), "a partial row");
+        assert!(
+            text.ends_with('\n') && text.lines().count() > 2,
+            "{text:.200}"
+        );
+        assert!(
+            text.lines().skip(1).all(|l| l.split(',').count() == 2),
+            "a partial row"
+        );
         let leftovers: Vec<_> = std::fs::read_dir(&dir)
             .unwrap()
             .filter_map(|e| e.ok())
@@ -428,16 +466,20 @@ fn an_interrupted_run_stops_cleanly_and_keeps_what_it_computed() {
 #[test]
 fn a_parameter_cycle_is_one_error_not_a_cascade() {
     let dir = scratch("cycle");
-    let src = std::fs::read_to_string("models/msd.json")
-        .unwrap()
-        .replace("\"x0\": \"1 mm\" }", "\"x0\": \"1 mm\", \"a\": \"b\", \"b\": \"2*a\" }");
+    let src = std::fs::read_to_string("models/msd.json").unwrap().replace(
+        "\"x0\": \"1 mm\" }",
+        "\"x0\": \"1 mm\", \"a\": \"b\", \"b\": \"2*a\" }",
+    );
     assert!(src.contains("\"b\": \"2*a\""));
     let file = dir.join("m.json");
     std::fs::write(&file, src).unwrap();
     let (code, _, err) = bondsim(&["check", file.to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
     assert_eq!(err.matches("error[").count(), 1, "{err}");
-    assert!(err.contains("error[E204]: parameters defined in terms of each other: a -> b -> a"), "{err}");
+    assert!(
+        err.contains("error[E204]: parameters defined in terms of each other: a -> b -> a"),
+        "{err}"
+    );
     let (_, _, err) = bondsim(&["run", "models/msd.json", "--set", "k=m*k"]);
     assert_eq!(err.matches("error[").count(), 1, "{err}");
 }
@@ -473,14 +515,17 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
     let dir = scratch("big-sweep");
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("models/msd.json").unwrap()).unwrap();
-    v["analyses"].as_array_mut().unwrap().push(serde_json::json!({
-        "name": "big", "type": "sweep", "analysis": "free",
-        "parameters": {
-            "m": { "from": "1 g", "to": "3000 g", "step": "1 g" },
-            "k": { "from": "1 N/m", "to": "3000 N/m", "step": "1 N/m" },
-            "c": { "from": "0.001 N*s/m", "to": "3 N*s/m", "step": "0.001 N*s/m" }
-        }
-    }));
+    v["analyses"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({
+            "name": "big", "type": "sweep", "analysis": "free",
+            "parameters": {
+                "m": { "from": "1 g", "to": "3000 g", "step": "1 g" },
+                "k": { "from": "1 N/m", "to": "3000 N/m", "step": "1 N/m" },
+                "c": { "from": "0.001 N*s/m", "to": "3 N*s/m", "step": "0.001 N*s/m" }
+            }
+        }));
     let file = dir.join("m.json");
     std::fs::write(&file, v.to_string()).unwrap();
     for cmd in ["check", "run"] {
@@ -491,7 +536,10 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
         };
         let (code, _, err) = bondsim(&args);
         assert_eq!(code, 1, "{err}");
-        assert!(err.contains("error[E401]: sweep `big` has 27000000000 points"), "{err}");
+        assert!(
+            err.contains("error[E401]: sweep `big` has 27000000000 points"),
+            "{err}"
+        );
     }
 }
 
@@ -501,13 +549,26 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
 fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
     let dir = scratch("dense");
     let model = dir.join("chain.json");
-    let (code, _, err) = bondsim(&["generate", "chain", "--n", "1001", "--out", model.to_str().unwrap()]);
+    let (code, _, err) = bondsim(&[
+        "generate",
+        "chain",
+        "--n",
+        "1001",
+        "--out",
+        model.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     let m = model.to_str().unwrap();
-    for args in [vec!["modes", m], vec!["response", m, "--input", "push", "--output", "m1.v"]] {
+    for args in [
+        vec!["modes", m],
+        vec!["response", m, "--input", "push", "--output", "m1.v"],
+    ] {
         let (code, _, err) = bondsim(&args);
         assert_eq!(code, 1, "{err}");
-        assert!(err.contains("the model has 2002 unknowns") && err.contains("take at most 2000"), "{err}");
+        assert!(
+            err.contains("the model has 2002 unknowns") && err.contains("take at most 2000"),
+            "{err}"
+        );
     }
 }
 
@@ -517,11 +578,22 @@ fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
 fn generate_streams_the_same_model_text() {
     let (code, out, err) = bondsim(&["generate", "chain", "--n", "3"]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(out, std::fs::read_to_string("docs/figures/draw/chain-3.json").unwrap());
+    assert_eq!(
+        out,
+        std::fs::read_to_string("docs/figures/draw/chain-3.json").unwrap()
+    );
     let dir = scratch("generate");
     let file = dir.join("ladder.json");
-    let (code, _, err) = bondsim(&["generate", "ladder", "--n", "20000", "--out", file.to_str().unwrap()]);
+    let (code, _, err) = bondsim(&[
+        "generate",
+        "ladder",
+        "--n",
+        "20000",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     assert_eq!(v["components"].as_array().unwrap().len(), 60001);
 }

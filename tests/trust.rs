@@ -356,10 +356,18 @@ fn an_audited_run_at_a_tiny_atol_runs_as_the_plain_one_does() {
     let file = std::env::temp_dir().join("bondsim-tiny-atol.json");
     std::fs::write(&file, v.to_string()).unwrap();
     let f = file.to_str().unwrap();
-    let (code, _, err) = common::bondsim(&["run", f, "--analysis", "steady", "--variant", "springs"]);
+    let (code, _, err) =
+        common::bondsim(&["run", f, "--analysis", "steady", "--variant", "springs"]);
     assert_eq!(code, 0, "{err}");
-    let (code, out, err) =
-        common::bondsim(&["run", f, "--analysis", "steady", "--variant", "springs", "--audit"]);
+    let (code, out, err) = common::bondsim(&[
+        "run",
+        f,
+        "--analysis",
+        "steady",
+        "--variant",
+        "springs",
+        "--audit",
+    ]);
     assert_eq!(code, 0, "{err}");
     let balance = out.lines().find(|l| l.starts_with("supplied")).unwrap();
     let rel: f64 = balance
@@ -394,9 +402,18 @@ fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
         }
         let src = v.to_string();
         let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
-        let a = p.model.analyses.iter().find(|a| a.name == "steady").unwrap();
+        let a = p
+            .model
+            .analyses
+            .iter()
+            .find(|a| a.name == "steady")
+            .unwrap();
         let s = bondsim::analysis::transient::Settings::of(a);
-        assert!((s.rtol / (periodic_rtol / 1000.0) - 1.0).abs() < 1e-12, "{}", s.rtol);
+        assert!(
+            (s.rtol / (periodic_rtol / 1000.0) - 1.0).abs() < 1e-12,
+            "{}",
+            s.rtol
+        );
         for c in reference["cases"].as_array().unwrap() {
             let id = c["id"].as_str().unwrap();
             if !["ch5", "slowJ", "V3"].contains(&id) {
@@ -407,7 +424,10 @@ fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
             let o = study::evaluate(&src, Some(variant), &sets, "steady").unwrap();
             // Within periodic.rtol, or flagged: at periodic.rtol 1e-4 shooting does not
             // converge on the slow set with springs, and settling's answer is 8e-4 off.
-            let flagged = o.warnings.iter().any(|w| w.contains("settling answered with an estimated error"));
+            let flagged = o
+                .warnings
+                .iter()
+                .any(|w| w.contains("settling answered with an estimated error"));
             for m in ["P", "f", "I"] {
                 let want = c["exact"][m].as_f64().unwrap();
                 let rel = (o.measure(m).unwrap() / want - 1.0).abs();
@@ -422,7 +442,10 @@ fn a_periodic_analysis_without_tolerances_delivers_its_periodic_rtol() {
         }
     }
     let (_, out, _) = bondsim(&["run", "models/clipper/ch5.json", "--analysis", "steady"]);
-    assert!(!out.contains("accuracy rule"), "explicit tolerances are kept as given:\n{out}");
+    assert!(
+        !out.contains("accuracy rule"),
+        "explicit tolerances are kept as given:\n{out}"
+    );
 }
 
 /// A run whose local error test keeps failing (here a square-wave input written as an
@@ -439,7 +462,8 @@ fn error_test_failures_piling_up_are_a_warning_that_names_the_unknown() {
     let (code, _, err) = bondsim(&["run", file.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains("warning: IDA's local error test failed in") && err.contains("limited by `v(out)`"),
+        err.contains("warning: IDA's local error test failed in")
+            && err.contains("limited by `v(out)`"),
         "{err}"
     );
     let (_, _, err) = bondsim(&["run", "models/rc.json"]);

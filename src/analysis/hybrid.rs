@@ -26,12 +26,7 @@ pub struct Switches {
 
 /// Modes at a start: from the sign of each relative velocity, an element at exactly zero stuck,
 /// then the stuck ones checked against their limits.
-pub fn start(
-    sys: &mut CompiledDae,
-    t: f64,
-    y: &[f64],
-    yp: &[f64],
-) -> Switches {
+pub fn start(sys: &mut CompiledDae, t: f64, y: &[f64], yp: &[f64]) -> Switches {
     let n = sys.hybrid_count();
     if n == 0 {
         return Switches::default();
@@ -53,13 +48,7 @@ pub fn start(
 /// Decides the modes at an event at `t` (the point `y`, `yp`): `fired` are the elements whose
 /// switching function fell through zero. Stuck elements are checked whether they fired or not,
 /// as a release can overload a neighbour.
-pub fn settle(
-    sys: &mut CompiledDae,
-    t: f64,
-    y: &[f64],
-    yp: &[f64],
-    fired: &[usize],
-) -> Switches {
+pub fn settle(sys: &mut CompiledDae, t: f64, y: &[f64], yp: &[f64], fired: &[usize]) -> Switches {
     let n = sys.hybrid_count();
     let old: Vec<f64> = (0..n).map(|k| sys.hybrid_mode(k)).collect();
     let before = sys.hybrid_values(t, y, yp);
@@ -205,9 +194,7 @@ pub fn missed(
     values
         .into_iter()
         .enumerate()
-        .filter(|&(k, v)| {
-            CompiledDae::switching_function(sys.hybrid_mode(k), v) < -tolerance(k, v)
-        })
+        .filter(|&(k, v)| CompiledDae::switching_function(sys.hybrid_mode(k), v) < -tolerance(k, v))
         .map(|(k, _)| k)
         .collect()
 }

@@ -752,7 +752,11 @@ pub fn run_request(
             // Error-test failures since the last look, charged to the unknown whose local error
             // was the largest (after a failure, the one that forced the step down).
             let fails = ida.stats().error_test_fails;
-            let new_fails = if fails < seen_fails { fails } else { fails - seen_fails };
+            let new_fails = if fails < seen_fails {
+                fails
+            } else {
+                fails - seen_fails
+            };
             seen_fails = fails;
             if new_fails > 0 {
                 if let Some(i) = ida.worst_local_error() {
@@ -833,11 +837,14 @@ pub fn run_request(
                     let stop_reason = if outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS {
                         Some(("too much work", "the run took more steps than any run should (events restarting IDA at a very high rate): check the model's values"))
                     } else if burst > 100 {
-                        Some(("chattering", if last_hybrid.is_some() {
-                            "a friction keeps switching between stuck and sliding at the same instant"
-                        } else {
-                            "a non-smooth function (abs, sign, min, max) keeps switching at the same instant"
-                        }))
+                        Some((
+                            "chattering",
+                            if last_hybrid.is_some() {
+                                "a friction keeps switching between stuck and sliding at the same instant"
+                            } else {
+                                "a non-smooth function (abs, sign, min, max) keeps switching at the same instant"
+                            },
+                        ))
                     } else {
                         None
                     };

@@ -104,7 +104,8 @@ fn write_model(kind: Kind, n: usize, w: &mut dyn Write) -> io::Result<()> {
             }
         }
         Kind::Ladder => {
-            let mut source = component("source".into(), "voltage_source", json!({ "p": "in" }), &[]);
+            let mut source =
+                component("source".into(), "voltage_source", json!({ "p": "in" }), &[]);
             source["V"] = json!({ "waveform": "sine", "amplitude": "V", "frequency": "f" });
             emit(source)?;
             for i in 1..=n {

@@ -311,7 +311,9 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     }
     let variant = args.variant.as_deref();
     let checks = if args.verify && outcome.failure.is_none() {
-        super::verify::verify(p, analysis, &settings, &outcome, ctx.source, variant, ctx.sets)
+        super::verify::verify(
+            p, analysis, &settings, &outcome, ctx.source, variant, ctx.sets,
+        )
     } else {
         Vec::new()
     };

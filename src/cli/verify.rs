@@ -9,8 +9,8 @@
 //! runs compare measures only: their samples start wherever each run's cycle starts.
 
 use bondsim::analysis::transient::{self, Outcome, Settings};
-use bondsim::validate::Analysis;
 use bondsim::analysis::Prepared;
+use bondsim::validate::Analysis;
 
 /// What one comparison found.
 pub struct Check {
@@ -50,7 +50,11 @@ pub fn verify(
         "rtol {:e} and atol {:e}{}",
         tight.rtol,
         tight.atol,
-        if analysis.periodic.is_some() { ", periodic.rtol / 10" } else { "" }
+        if analysis.periodic.is_some() {
+            ", periodic.rtol / 10"
+        } else {
+            ""
+        }
     );
     checks.push(compare(
         "tolerance",
@@ -115,7 +119,11 @@ fn compare(
             let (x, y) = (column(first), column(&second));
             let lo = x.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let range = if hi > lo { hi - lo } else { hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE) };
+            let range = if hi > lo {
+                hi - lo
+            } else {
+                hi.abs().max(lo.abs()).max(f64::MIN_POSITIVE)
+            };
             // Same sample times when both runs completed; the shorter one bounds the comparison.
             let worst = x
                 .iter()
@@ -178,9 +186,16 @@ pub fn text(checks: &[Check], accuracy: f64) -> (String, Vec<String>) {
             }
             for (name, change) in rows {
                 let flag = !(*change <= accuracy);
-                s.push_str(&format!("  {name:<24} {change:>14.2e}{}\n", if flag { "  (!)" } else { "" }));
+                s.push_str(&format!(
+                    "  {name:<24} {change:>14.2e}{}\n",
+                    if flag { "  (!)" } else { "" }
+                ));
                 if flag {
-                    let subject = if what == "output" { format!("`{name}`") } else { format!("measure `{name}`") };
+                    let subject = if what == "output" {
+                        format!("`{name}`")
+                    } else {
+                        format!("measure `{name}`")
+                    };
                     warnings.push(format!(
                         "{subject} changes by {change:.1e} ({heading}) with {} ({}): more than the analysis's accuracy {accuracy:.0e}",
                         c.how, c.what

@@ -729,9 +729,11 @@ pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionName
     }
     // No Coulomb level at all (a coefficient of zero): nothing can stick, and the law is the
     // viscous part alone, with no events.
-    let no_level = crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&limit))
-        == Some(0.0)
-        && crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&level)) == Some(0.0);
+    let no_level =
+        crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&limit))
+            == Some(0.0)
+            && crate::equations::symbolic::as_num(&crate::equations::symbolic::simplify(&level))
+                == Some(0.0);
     if no_level {
         b.equation(
             f,

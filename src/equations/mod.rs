@@ -168,7 +168,9 @@ impl Dae {
                 let [a, b] = &**ab;
                 Expr::bin(*op, self.name_modes(a), self.name_modes(b))
             }
-            Expr::Call(f, args) => Expr::Call(*f, args.iter().map(|a| self.name_modes(a)).collect()),
+            Expr::Call(f, args) => {
+                Expr::Call(*f, args.iter().map(|a| self.name_modes(a)).collect())
+            }
             other => other.clone(),
         }
     }

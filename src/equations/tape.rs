@@ -38,7 +38,9 @@ pub struct ModeTable {
 impl ModeTable {
     fn index_of(&mut self, arg: &Expr) -> usize {
         self.hybrid.resize(self.arguments.len(), None);
-        match (0..self.arguments.len()).find(|&i| self.hybrid[i].is_none() && self.arguments[i] == *arg) {
+        match (0..self.arguments.len())
+            .find(|&i| self.hybrid[i].is_none() && self.arguments[i] == *arg)
+        {
             Some(i) => i,
             None => {
                 self.arguments.push(arg.clone());

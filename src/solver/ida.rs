@@ -500,7 +500,12 @@ impl<S: Dae> Ida<S> {
         scale.resize(n, None);
         let mut scale_group = opts.scale_group.clone();
         scale_group.resize(n, None);
-        let groups = scale_group.iter().flatten().map(|g| *g as usize + 1).max().unwrap_or(0);
+        let groups = scale_group
+            .iter()
+            .flatten()
+            .map(|g| *g as usize + 1)
+            .max()
+            .unwrap_or(0);
         let callback = Box::new(Callback {
             system,
             n,
