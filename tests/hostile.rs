@@ -431,8 +431,9 @@ fn an_interrupted_run_stops_cleanly_and_keeps_what_it_computed() {
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(1500));
-        let killed = Command::new("kill")
-            .args([signal, &child.id().to_string()])
+        // The shell's own `kill`: a minimal Debian has no procps.
+        let killed = Command::new("sh")
+            .args(["-c", &format!("kill {signal} {}", child.id())])
             .status()
             .unwrap();
         assert!(killed.success());
