@@ -10,6 +10,7 @@
 pub mod audit;
 pub mod hybrid;
 pub mod linear;
+mod measures;
 pub mod settle;
 pub mod shooting;
 pub mod study;
