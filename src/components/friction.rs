@@ -36,7 +36,7 @@ pub static KIND: ComponentKind = ComponentKind {
         build_friction(
             b,
             coulomb,
-            FrictionNames { through: "f", across: "v", v_th: "v_th", brk: "Fbrk", v_brk: "v_brk", viscous: "c" },
+            FrictionNames { through_dim: FORCE, through: "f", across: "v", v_th: "v_th", brk: "Fbrk", v_brk: "v_brk", viscous: "c" },
         );
     },
 };

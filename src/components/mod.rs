@@ -701,7 +701,7 @@ pub(crate) fn build_conductive(
 pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionNames) {
     use crate::expr::Func;
     let smooth = crate::equations::symbolic::as_num(&b.param("law")) == Some(1.0);
-    let (v, f) = two_terminal(b, names.through, names.across, THROUGH);
+    let (v, f) = two_terminal(b, names.through, names.across, names.through_dim);
     let mut level = coulomb.clone();
     let mut limit = coulomb.clone();
     if b.has_param(names.brk) {
@@ -764,6 +764,8 @@ pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionName
 
 pub(crate) struct FrictionNames {
     pub through: &'static str,
+    /// Force or torque: the ports' domain is fixed, so the unknown's dimension is too.
+    pub through_dim: DimSpec,
     pub across: &'static str,
     pub v_th: &'static str,
     pub brk: &'static str,

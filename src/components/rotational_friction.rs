@@ -31,7 +31,7 @@ pub static KIND: ComponentKind = ComponentKind {
         build_friction(
             b,
             tc,
-            FrictionNames { through: "tau", across: "w", v_th: "w_th", brk: "Tbrk", v_brk: "w_brk", viscous: "b" },
+            FrictionNames { through_dim: TORQUE, through: "tau", across: "w", v_th: "w_th", brk: "Tbrk", v_brk: "w_brk", viscous: "b" },
         );
     },
 };
