@@ -70,9 +70,9 @@ pub fn settle(sys: &mut CompiledDae, t: f64, y: &[f64], yp: &[f64], fired: &[usi
             // The stuck equations are singular (or the point has no solution): elements that
             // were just tried stuck slide on, reversed.
             let mut freed = false;
-            for k in 0..n {
-                if sys.hybrid_mode(k) == 0.0 && old[k] != 0.0 {
-                    sys.set_hybrid_mode(k, -old[k]);
+            for (k, &was) in old.iter().enumerate() {
+                if sys.hybrid_mode(k) == 0.0 && was != 0.0 {
+                    sys.set_hybrid_mode(k, -was);
                     freed = true;
                 }
             }
@@ -110,7 +110,7 @@ pub fn settle(sys: &mut CompiledDae, t: f64, y: &[f64], yp: &[f64], fired: &[usi
                 let excess = force.abs() - limit;
                 // A static limit of zero (no normal force) holds nothing, not even a zero
                 // force: stuck there, the equations would pin a motion no force decides.
-                let holds_nothing = !(limit > 0.0);
+                let holds_nothing = limit.is_nan() || limit <= 0.0;
                 (excess > 0.0 || holds_nothing || !force.is_finite())
                     .then_some((k, excess / limit.max(f64::MIN_POSITIVE)))
             })
@@ -170,14 +170,10 @@ fn consistent(sys: &mut CompiledDae, t: f64, y: &mut [f64], yp: &mut [f64]) -> b
 /// The sliding direction a force drives: the friction force opposes the motion, so a holding
 /// force > 0 is resisting a push forward. Without a force, the velocity's sign, else forward.
 fn direction(force: f64, velocity: f64) -> f64 {
-    if force > 0.0 {
+    if force > 0.0 || (force == 0.0 && velocity >= 0.0) {
         1.0
-    } else if force < 0.0 {
-        -1.0
-    } else if velocity < 0.0 {
-        -1.0
     } else {
-        1.0
+        -1.0
     }
 }
 

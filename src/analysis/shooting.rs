@@ -77,7 +77,7 @@ pub fn run(
             // set at periodic.rtol 1e-4: estimate 1.1e-4, error 8e-4). Only a small estimate
             // (below half the accuracy asked) is taken on trust.
             let estimate = o.settle.as_ref().and_then(|st| st.estimated_error);
-            if let Some(e) = estimate.filter(|e| !(*e <= 0.5 * per.rtol)) {
+            if let Some(e) = estimate.filter(|e| e.is_nan() || *e > 0.5 * per.rtol) {
                 o.warnings.push(format!(
                     "shooting did not converge, and settling answered with an estimated error of {e:.1e}, which its extrapolation can under-report several times over on a slow transient: tighten `periodic.rtol` (the accuracy rule tightens the solver with it) or check with --verify"
                 ));
@@ -541,7 +541,7 @@ fn shoot(
             .zip(&scale)
             .map(|(&i, sc)| ((last.end[i] - x[i]) / sc).abs())
             .fold(0.0, f64::max);
-        if !(drift <= 10.0 * per.rtol) {
+        if drift.is_nan() || drift > 10.0 * per.rtol {
             return Err(format!(
                 "the cycle found drifts by {drift:.1e} of the states' sizes over the {periods} revolutions reported: a slow motion was taken for a conserved quantity"
             ));

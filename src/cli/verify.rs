@@ -185,7 +185,7 @@ pub fn text(checks: &[Check], accuracy: f64) -> (String, Vec<String>) {
                 s.push_str(&format!("  {:<24} {heading:>14}\n", what));
             }
             for (name, change) in rows {
-                let flag = !(*change <= accuracy);
+                let flag = change.is_nan() || *change > accuracy;
                 s.push_str(&format!(
                     "  {name:<24} {change:>14.2e}{}\n",
                     if flag { "  (!)" } else { "" }
