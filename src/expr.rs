@@ -196,6 +196,43 @@ pub enum Expr {
     /// `[a, b]` for `a op b`.
     Bin(BinOp, Box<[Expr; 2]>),
     Call(Func, ThinVec<Expr>),
+    /// A subtree that several places share: the derivatives build these (see [`Shared`]).
+    Shared(Shared),
+}
+
+/// A subtree held by several parents at once, so that a derivative refers to its operands
+/// instead of copying them: `d/dx sin(sin(...sin(x)))` is a product of `cos` of every inner
+/// level, and with copies it was quadratic in the depth, its own derivative cubic (a 1000-deep
+/// transformer ratio took 7 GB). Passes that may meet one work once per shared subtree, keyed
+/// by [`Shared::key`] (an address, never iterated, so no order reaches the output); a pass
+/// that does not know about them sees through them, which is right but unshared.
+///
+/// Invariants kept by its only builders, in `equations::symbolic`: it never holds a number,
+/// another `Shared` or a leaf, and what it holds is simplified.
+#[derive(Clone, Debug)]
+pub struct Shared(std::sync::Arc<Expr>);
+
+impl Shared {
+    pub fn new(e: Expr) -> Shared {
+        Shared(std::sync::Arc::new(e))
+    }
+    /// Identifies the subtree while it is alive (its address).
+    pub fn key(&self) -> usize {
+        std::sync::Arc::as_ptr(&self.0) as usize
+    }
+}
+
+impl std::ops::Deref for Shared {
+    type Target = Expr;
+    fn deref(&self) -> &Expr {
+        &self.0
+    }
+}
+
+impl PartialEq for Shared {
+    fn eq(&self, other: &Shared) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0) || *self.0 == *other.0
+    }
 }
 
 // The size the walks were measured with; a variant that grows the enum should be a decision.
@@ -232,6 +269,7 @@ impl Expr {
                 b.visit_names(f);
             }
             Expr::Call(_, args) => args.iter().for_each(|a| a.visit_names(f)),
+            Expr::Shared(s) => s.visit_names(f),
             Expr::Num { .. } | Expr::Var(_) | Expr::Der(_) | Expr::Time => {}
         }
     }
@@ -248,6 +286,7 @@ impl Expr {
                 a.is_time_varying() || b.is_time_varying()
             }
             Expr::Call(_, args) => args.iter().any(Expr::is_time_varying),
+            Expr::Shared(s) => s.is_time_varying(),
         }
     }
 
@@ -263,6 +302,7 @@ impl Expr {
             Expr::Call(func, args) => {
                 Expr::Call(*func, args.iter().map(|a| a.substitute(f)).collect())
             }
+            Expr::Shared(s) => s.substitute(f),
             other => other.clone(),
         }
     }
@@ -294,6 +334,7 @@ impl Expr {
                 };
                 func.apply(a, b)
             }
+            Expr::Shared(s) => s.eval(lookup)?,
         })
     }
 
@@ -302,6 +343,7 @@ impl Expr {
             Expr::Bin(op, ..) => op.precedence(),
             Expr::Neg(_) => 3,
             Expr::Num { value, .. } if *value < 0.0 => 3,
+            Expr::Shared(s) => s.precedence(),
             _ => 5,
         }
     }
@@ -330,24 +372,34 @@ impl fmt::Display for Expr {
                     BinOp::Pow => (a.precedence() <= p, b.precedence() < p),
                     _ => (a.precedence() < p, b.precedence() <= p),
                 };
-                let wrap = |e: &Expr, paren: bool| {
+                // Written straight to `f`, never through a string per operand: that copied
+                // each subtree's text once a level, quadratic in the depth.
+                let operand = |f: &mut fmt::Formatter<'_>, e: &Expr, paren: bool| {
                     if paren {
-                        format!("({e})")
+                        write!(f, "({e})")
                     } else {
-                        e.to_string()
+                        write!(f, "{e}")
                     }
                 };
-                let sep = if p == 1 {
-                    format!(" {} ", op.symbol())
+                operand(f, a, left_paren)?;
+                if p == 1 {
+                    write!(f, " {} ", op.symbol())?;
                 } else {
-                    op.symbol().to_string()
-                };
-                write!(f, "{}{}{}", wrap(a, left_paren), sep, wrap(b, right_paren))
+                    f.write_str(op.symbol())?;
+                }
+                operand(f, b, right_paren)
             }
             Expr::Call(func, args) => {
-                let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
-                write!(f, "{}({})", func.name(), args.join(", "))
+                write!(f, "{}(", func.name())?;
+                for (i, a) in args.iter().enumerate() {
+                    if i > 0 {
+                        f.write_str(", ")?;
+                    }
+                    write!(f, "{a}")?;
+                }
+                f.write_str(")")
             }
+            Expr::Shared(s) => s.fmt(f),
         }
     }
 }
@@ -904,6 +956,7 @@ pub fn infer_dim(
             dim_of_name(e).unwrap_or(Free)
         }
         Expr::Neg(a) => infer_dim(a, dim_of_name)?,
+        Expr::Shared(s) => infer_dim(s, dim_of_name)?,
         Expr::Bin(op, ab) => {
             let [a, b] = &**ab;
             let da = infer_dim(a, dim_of_name)?;

@@ -598,3 +598,38 @@ fn generate_streams_the_same_model_text() {
         serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     assert_eq!(v["components"].as_array().unwrap().len(), 60001);
 }
+
+/// A transformer whose ratio follows the rotor angle through 1000 nested `sin(`: its index
+/// reduction differentiates the ratio, and the Jacobian differentiates that again. Copied, the
+/// derivatives grew with the depth squared and cubed (27 s and 7 GB to `check`); shared, they
+/// grow with the depth, and `check` and a short `run` fit in 1.5 GB of address space (the
+/// work thread's stack and the allocator's reservations included).
+#[test]
+fn a_deeply_nested_ratio_of_a_state_compiles_in_bounded_memory() {
+    let dir = scratch("deep-ratio");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/clipper-analog.json").unwrap())
+            .unwrap();
+    let depth = 999;
+    let ratio = format!("r*{}tx.x1{}", "sin(".repeat(depth), ")".repeat(depth));
+    for c in m["components"].as_array_mut().unwrap() {
+        if c["name"] == "tx" {
+            c["n"] = ratio.clone().into();
+        }
+    }
+    m["analyses"][0]["stop"] = "1 ms".into();
+    let f = write(&dir, "deep.json", &m.to_string());
+    for command in ["check", "run"] {
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg(format!("ulimit -v 1500000 && exec \"$0\" {command} \"$1\"",))
+            .arg(env!("CARGO_BIN_EXE_bondsim"))
+            .arg(&f)
+            .env("RAYON_NUM_THREADS", "1")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{command}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

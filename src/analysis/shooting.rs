@@ -113,6 +113,7 @@ fn mentions_time(e: &Expr) -> bool {
         Expr::Neg(a) => mentions_time(a),
         Expr::Bin(_, ab) => ab.iter().any(mentions_time),
         Expr::Call(_, args) => args.iter().any(mentions_time),
+        Expr::Shared(s) => mentions_time(s),
         _ => false,
     }
 }

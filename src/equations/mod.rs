@@ -151,6 +151,16 @@ impl Dae {
         .to_string()
     }
 
+    /// [`Dae::show`] for an expression inside a sentence: one too long to read there (a
+    /// derivative of a deeply nested value, written out) is described by its size instead.
+    pub fn show_short(&self, e: &Expr) -> String {
+        const OPERATIONS: usize = 60;
+        if sym::written_size_up_to(e, OPERATIONS + 1) > OPERATIONS {
+            return format!("an expression of more than {OPERATIONS} operations");
+        }
+        self.show(e)
+    }
+
     /// `mode(k)` as `<friction>.mode`, the name people know it by.
     fn name_modes(&self, e: &Expr) -> Expr {
         match e {
@@ -171,6 +181,8 @@ impl Dae {
             Expr::Call(f, args) => {
                 Expr::Call(*f, args.iter().map(|a| self.name_modes(a)).collect())
             }
+            // Shown, a shared subtree is written out where it is used.
+            Expr::Shared(s) => self.name_modes(s),
             other => other.clone(),
         }
     }
@@ -225,6 +237,7 @@ fn round_numbers(e: &Expr) -> Expr {
             Expr::bin(*op, round_numbers(a), round_numbers(b))
         }
         Expr::Call(f, args) => Expr::Call(*f, args.iter().map(round_numbers).collect()),
+        Expr::Shared(s) => round_numbers(s),
         other => other.clone(),
     }
 }

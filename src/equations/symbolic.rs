@@ -11,7 +11,9 @@
 // Guards such as `if x == 0.0` read as the algebra they state (and match -0.0 too).
 #![allow(clippy::redundant_guards)]
 
-use crate::expr::{BinOp, Expr, Func};
+use crate::expr::{BinOp, Expr, Func, Shared};
+use rustc_hash::{FxHashMap, FxHashSet};
+use std::borrow::Cow;
 
 pub fn num(v: f64) -> Expr {
     Expr::num(v)
@@ -171,11 +173,14 @@ pub fn is_simplified(e: &Expr) -> bool {
             };
             !folds && args.iter().all(is_simplified)
         }
+        // What a shared subtree holds is simplified (its builders' invariant), and the
+        // constructors take it as it is.
         _ => true,
     }
 }
 
-/// Rebuilds a tree bottom-up with the simplifying constructors.
+/// Rebuilds a tree bottom-up with the simplifying constructors. A shared subtree is kept as it
+/// is: it is simplified already.
 pub fn simplify(e: &Expr) -> Expr {
     match e {
         Expr::Num { value, .. } => num(*value),
@@ -189,34 +194,55 @@ pub fn simplify(e: &Expr) -> Expr {
     }
 }
 
-/// Replaces every `Var(k)` by `f(k)`, simplifying as it goes.
+/// Replaces every `Var(k)` by `f(k)`, simplifying as it goes; each shared subtree is mapped
+/// once, and the results share it again.
 pub fn map_vars(e: &Expr, f: &mut impl FnMut(usize) -> Expr) -> Expr {
-    match e {
-        Expr::Var(k) => f(*k),
-        Expr::Neg(a) => neg(map_vars(a, f)),
-        Expr::Bin(op, ab) => {
-            let [a, b] = &**ab;
-            let a = map_vars(a, f);
-            bin(*op, a, map_vars(b, f))
+    fn go(e: &Expr, f: &mut impl FnMut(usize) -> Expr, done: &mut FxHashMap<usize, Expr>) -> Expr {
+        match e {
+            Expr::Var(k) => f(*k),
+            Expr::Neg(a) => neg(go(a, f, done)),
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                let a = go(a, f, done);
+                bin(*op, a, go(b, f, done))
+            }
+            Expr::Call(func, args) => call(*func, args.iter().map(|a| go(a, f, done)).collect()),
+            Expr::Shared(s) => {
+                if let Some(m) = done.get(&s.key()) {
+                    return m.clone();
+                }
+                let m = shared(go(s, f, done));
+                done.insert(s.key(), m.clone());
+                m
+            }
+            other => other.clone(),
         }
-        Expr::Call(func, args) => call(*func, args.iter().map(|a| map_vars(a, f)).collect()),
-        other => other.clone(),
     }
+    go(e, f, &mut FxHashMap::default())
 }
 
-/// Calls `f` on every variable index in the tree (with repeats).
+/// Calls `f` on every variable index in the tree, with repeats, but once for each shared
+/// subtree however many times it is met.
 pub fn visit_vars(e: &Expr, f: &mut impl FnMut(usize)) {
-    match e {
-        Expr::Var(k) => f(*k),
-        Expr::Neg(a) => visit_vars(a, f),
-        Expr::Bin(_, ab) => {
-            let [a, b] = &**ab;
-            visit_vars(a, f);
-            visit_vars(b, f);
+    fn go(e: &Expr, f: &mut impl FnMut(usize), seen: &mut FxHashSet<usize>) {
+        match e {
+            Expr::Var(k) => f(*k),
+            Expr::Neg(a) => go(a, f, seen),
+            Expr::Bin(_, ab) => {
+                let [a, b] = &**ab;
+                go(a, f, seen);
+                go(b, f, seen);
+            }
+            Expr::Call(_, args) => args.iter().for_each(|a| go(a, f, seen)),
+            Expr::Shared(s) => {
+                if seen.insert(s.key()) {
+                    go(s, f, seen)
+                }
+            }
+            _ => {}
         }
-        Expr::Call(_, args) => args.iter().for_each(|a| visit_vars(a, f)),
-        _ => {}
     }
+    go(e, f, &mut FxHashSet::default())
 }
 
 /// The sorted, distinct variables of a tree.
@@ -228,6 +254,104 @@ pub fn vars_of(e: &Expr) -> Vec<usize> {
     v
 }
 
+/// Subtrees from this many nodes are shared when a derivative would copy them; smaller ones
+/// are copied, which costs less than the sharing (a network's residuals are all smaller, and
+/// their derivatives are exactly what they were before sharing existed).
+const SHARE_FROM: usize = 16;
+
+/// `e` held as a shared subtree, unless it is a number or a leaf (which are copied) or shared
+/// already.
+fn shared(e: Expr) -> Expr {
+    match e {
+        Expr::Neg(_) | Expr::Bin(..) | Expr::Call(..) => Expr::Shared(Shared::new(e)),
+        other => other,
+    }
+}
+
+/// The number of nodes of `e` up to `cap`, a shared subtree counting as one.
+fn size_up_to(e: &Expr, cap: usize) -> usize {
+    fn go(e: &Expr, cap: usize, n: &mut usize) {
+        *n += 1;
+        if *n >= cap {
+            return;
+        }
+        match e {
+            Expr::Neg(a) => go(a, cap, n),
+            Expr::Bin(_, ab) => ab.iter().for_each(|x| go(x, cap, n)),
+            Expr::Call(_, args) => args.iter().for_each(|x| go(x, cap, n)),
+            _ => {}
+        }
+    }
+    let mut n = 0;
+    go(e, cap, &mut n);
+    n.min(cap)
+}
+
+/// The number of nodes of `e` written out (each shared subtree where it is used), up to `cap`.
+pub fn written_size_up_to(e: &Expr, cap: usize) -> usize {
+    fn go(e: &Expr, cap: usize, n: &mut usize) {
+        *n += 1;
+        if *n >= cap {
+            return;
+        }
+        match e {
+            Expr::Neg(a) => go(a, cap, n),
+            Expr::Bin(_, ab) => ab.iter().for_each(|x| go(x, cap, n)),
+            Expr::Call(_, args) => args.iter().for_each(|x| go(x, cap, n)),
+            Expr::Shared(s) => go(s, cap, n),
+            _ => {}
+        }
+    }
+    let mut n = 0;
+    go(e, cap, &mut n);
+    n.min(cap)
+}
+
+/// `e` with every subtree of [`SHARE_FROM`] nodes or more held as a shared one, so that a
+/// derivative copies at most that many nodes of it anywhere. Borrowed when `e` is smaller.
+fn shared_form(e: &Expr) -> Cow<'_, Expr> {
+    /// The rebuilt tree and its size with shared subtrees counting one.
+    fn go(e: &Expr) -> (Expr, usize) {
+        let operand = |x: &Expr| {
+            let (x, n) = go(x);
+            if n >= SHARE_FROM {
+                (shared(x), 1)
+            } else {
+                (x, n)
+            }
+        };
+        match e {
+            Expr::Neg(a) => {
+                let (a, n) = operand(a);
+                (Expr::Neg(Box::new(a)), n + 1)
+            }
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                let ((a, na), (b, nb)) = (operand(a), operand(b));
+                (Expr::bin(*op, a, b), na + nb + 1)
+            }
+            Expr::Call(f, args) => {
+                let mut n = 1;
+                let args = args
+                    .iter()
+                    .map(|x| {
+                        let (x, m) = operand(x);
+                        n += m;
+                        x
+                    })
+                    .collect();
+                (Expr::Call(*f, args), n)
+            }
+            other => (other.clone(), 1),
+        }
+    }
+    if size_up_to(e, SHARE_FROM) < SHARE_FROM {
+        Cow::Borrowed(e)
+    } else {
+        Cow::Owned(go(e).0)
+    }
+}
+
 /// What a partial derivative is taken with respect to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Wrt {
@@ -235,7 +359,6 @@ pub enum Wrt {
     Time,
 }
 
-/// The partial derivative of `e` with respect to one variable or to explicit time.
 /// `mul(d, e.clone())` (`mul(e.clone(), d)` when `d_first` is false), copying `e` only when the
 /// product does not fold to a number: differentiating a network's long sums for one unknown
 /// multiplies most operands by a zero derivative, and copying them made that quadratic in depth.
@@ -249,15 +372,59 @@ fn mul_copying(d: Expr, e: &Expr, d_first: bool) -> Expr {
     }
 }
 
+/// The partial derivative of `e` with respect to one variable or to explicit time.
 pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
+    Derivatives::of(e).wrt(wrt)
+}
+
+/// The partial derivatives of one expression. Its subtrees are shared once, here, so that
+/// each derivative refers to them instead of copying: the derivatives' size and the time to
+/// take them are linear in the size of `e` (with each shared subtree counted once), and so
+/// are those of the derivatives' derivatives. Within one derivative each shared subtree is
+/// differentiated once.
+pub struct Derivatives<'e> {
+    form: Cow<'e, Expr>,
+}
+
+impl<'e> Derivatives<'e> {
+    pub fn of(e: &'e Expr) -> Derivatives<'e> {
+        Derivatives {
+            form: shared_form(e),
+        }
+    }
+
+    pub fn wrt(&self, wrt: Wrt) -> Expr {
+        differentiate(&self.form, wrt, &mut FxHashMap::default())
+    }
+
+    /// The variables the expression mentions, sorted and distinct.
+    pub fn vars(&self) -> Vec<usize> {
+        vars_of(&self.form)
+    }
+}
+
+fn differentiate(e: &Expr, wrt: Wrt, done: &mut FxHashMap<usize, Expr>) -> Expr {
     match e {
+        Expr::Shared(s) => {
+            if let Some(d) = done.get(&s.key()) {
+                return d.clone();
+            }
+            let d = differentiate(s, wrt, done);
+            let d = if size_up_to(&d, SHARE_FROM) >= SHARE_FROM {
+                shared(d)
+            } else {
+                d
+            };
+            done.insert(s.key(), d.clone());
+            d
+        }
         Expr::Num { .. } | Expr::Name(_) | Expr::Ref(_) | Expr::Der(_) => num(0.0),
         Expr::Var(k) => num(if wrt == Wrt::Var(*k) { 1.0 } else { 0.0 }),
         Expr::Time => num(if wrt == Wrt::Time { 1.0 } else { 0.0 }),
-        Expr::Neg(a) => neg(diff(a, wrt)),
+        Expr::Neg(a) => neg(differentiate(a, wrt, done)),
         Expr::Bin(op, ab) => {
             let [a, b] = &**ab;
-            let (da, db) = (diff(a, wrt), diff(b, wrt));
+            let (da, db) = (differentiate(a, wrt, done), differentiate(b, wrt, done));
             match op {
                 BinOp::Add => add(da, db),
                 BinOp::Sub => sub(da, db),
@@ -295,8 +462,8 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
             }
         }
         Expr::Call(f, args) => {
-            let da = diff(args.first().unwrap_or(&num(0.0)), wrt);
-            let db = args.get(1).map(|b| diff(b, wrt));
+            let da = differentiate(args.first().unwrap_or(&num(0.0)), wrt, done);
+            let db = args.get(1).map(|b| differentiate(b, wrt, done));
             // A derivative that vanishes, found before the argument is copied into `cos(a)` and
             // the like: nested calls copied every argument only to multiply it by zero, cubic in
             // the nesting depth. The values are what the constructors below fold to when `a` is
@@ -351,9 +518,10 @@ pub fn diff(e: &Expr, wrt: Wrt) -> Expr {
 /// The total time derivative `sum_k de/dx_k * der(x_k) + de/dt`; `der_var(k)` gives (creating it
 /// when needed) the variable that stands for the derivative of variable k.
 pub fn time_derivative(e: &Expr, der_var: &mut impl FnMut(usize) -> usize) -> Expr {
-    let mut total = diff(e, Wrt::Time);
-    for k in vars_of(e) {
-        let partial = diff(e, Wrt::Var(k));
+    let d = Derivatives::of(e);
+    let mut total = d.wrt(Wrt::Time);
+    for k in d.vars() {
+        let partial = d.wrt(Wrt::Var(k));
         if as_num(&partial) != Some(0.0) {
             total = add(total, mul(partial, Expr::Var(der_var(k))));
         }
@@ -552,5 +720,99 @@ mod tests {
                 proptest::prop_assert_eq!(is_simplified(&e), same, "{:?}", e);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod sharing {
+    use super::*;
+    use crate::equations::tape::{Slot, Tape};
+
+    /// Distinct nodes: each shared subtree counted once.
+    fn dag_size(e: &Expr, seen: &mut FxHashSet<usize>) -> usize {
+        1 + match e {
+            Expr::Neg(a) => dag_size(a, seen),
+            Expr::Bin(_, ab) => dag_size(&ab[0], seen) + dag_size(&ab[1], seen),
+            Expr::Call(_, args) => args.iter().map(|a| dag_size(a, seen)).sum(),
+            Expr::Shared(s) if seen.insert(s.key()) => dag_size(s, seen),
+            _ => 0,
+        }
+    }
+
+    fn size(e: &Expr) -> usize {
+        dag_size(e, &mut FxHashSet::default())
+    }
+
+    /// `sin(sin(...sin(x0)...)) * x1`, `depth` calls deep.
+    fn nested(depth: usize) -> Expr {
+        let mut e = Expr::Var(0);
+        for _ in 0..depth {
+            e = call(Func::Sin, vec![e]);
+        }
+        mul(e, Expr::Var(1))
+    }
+
+    /// The first and second derivatives of a value nested 10^4 deep, as a 7 GB transformer
+    /// ratio of 1000 levels once needed: their size grows linearly with the depth (copies made
+    /// it quadratic and cubic), and the tape that evaluates them agrees with the chain rule.
+    #[test]
+    fn derivatives_of_deep_nesting_are_linear_in_the_depth_and_right() {
+        std::thread::Builder::new()
+            .stack_size(256 << 20)
+            .spawn(|| {
+                let sizes = |depth: usize| {
+                    let e = nested(depth);
+                    let d1 = diff(&e, Wrt::Var(0));
+                    let d2 = diff(&d1, Wrt::Var(0));
+                    (size(&d1), size(&d2), d1, d2)
+                };
+                let (a1, a2, ..) = sizes(1_000);
+                let (b1, b2, d1, d2) = sizes(10_000);
+                // Ten times the depth, ten times the size (up to where the sharing starts).
+                assert!(b1 <= 11 * a1 && b2 <= 11 * a2, "{a1} {b1} {a2} {b2}");
+                assert!(b1 < 20 * 10_000 && b2 < 200 * 10_000, "{b1} {b2}");
+
+                // d/dx f^n(x) = prod cos(f^k(x)), and the second derivative by the product rule
+                // on that, summed level by level (s_k = sin^k(x), p = prod cos(s_k)).
+                let (x, y) = (0.7f64, 1.3f64);
+                let (mut s, mut p, mut dp) = (x, 1.0f64, 0.0f64);
+                for _ in 0..10_000 {
+                    // (p*cos(s))' = p'*cos(s) - p*sin(s)*s', and s' = p.
+                    dp = dp * s.cos() - p * s.sin() * p;
+                    p *= s.cos();
+                    s = s.sin();
+                }
+                let slot = |k: usize| Slot::Y(k);
+                let mut tape = Tape::compile([&d1, &d2], &slot).unwrap();
+                assert!(tape.op_count() < 40 * 10_000, "{}", tape.op_count());
+                let mut out = [0.0; 2];
+                tape.eval(0.0, &[x, y], &[0.0, 0.0], &mut out);
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1e-300);
+                assert!(close(out[0], p * y), "{} {}", out[0], p * y);
+                assert!(close(out[1], dp * y), "{} {}", out[1], dp * y);
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+    }
+
+    /// Small expressions are differentiated exactly as before sharing existed: nothing shared.
+    #[test]
+    fn small_expressions_share_nothing() {
+        let e = mul(call(Func::Sin, vec![Expr::Var(0)]), Expr::Var(1));
+        let d = diff(&e, Wrt::Var(0));
+        let mut any = false;
+        fn find(e: &Expr, any: &mut bool) {
+            match e {
+                Expr::Shared(_) => *any = true,
+                Expr::Neg(a) => find(a, any),
+                Expr::Bin(_, ab) => ab.iter().for_each(|x| find(x, any)),
+                Expr::Call(_, args) => args.iter().for_each(|x| find(x, any)),
+                _ => {}
+            }
+        }
+        find(&d, &mut any);
+        assert!(!any);
+        assert_eq!(d.to_string(), "cos(x0)*x1");
     }
 }

@@ -7,9 +7,11 @@
 //! writes one value per compiled expression and never panics on any input values (non-finite
 //! results are the caller's to check).
 
+#[cfg(doc)]
+use crate::expr::Shared;
 use crate::expr::{BinOp, Expr, Func};
 // Fx hashing places operations in the table of recent ones; no hash order reaches the tape.
-use rustc_hash::FxHasher;
+use rustc_hash::{FxHashMap, FxHashSet, FxHasher};
 use std::hash::{Hash, Hasher};
 
 /// Where a DAE variable's value lives at evaluation time.
@@ -255,6 +257,9 @@ struct Compiler<'a> {
     yp_reg: Vec<u32>,
     slot: &'a dyn Fn(usize) -> Slot,
     modes: Option<&'a mut ModeTable>,
+    /// The register of each shared subtree compiled so far (by [`Shared::key`]): compiled once
+    /// however many expressions refer to it.
+    shared: FxHashMap<usize, u32>,
 }
 
 /// The common subexpressions worth finding are near each other: a network's equations share
@@ -470,6 +475,14 @@ impl Compiler<'_> {
                 };
                 self.push(Inst::Call(*f, a, b))
             }
+            Expr::Shared(s) => match self.shared.get(&s.key()) {
+                Some(&r) => r,
+                None => {
+                    let r = self.expr(s)?;
+                    self.shared.insert(s.key(), r);
+                    r
+                }
+            },
             Expr::Name(n) | Expr::Ref(n) => return Err(format!("unresolved name `{n}`")),
             Expr::Der(k) => return Err(format!("unresolved derivative of unknown {k}")),
         })
@@ -488,7 +501,13 @@ fn compile_order(
     assigning_modes: bool,
 ) -> Vec<usize> {
     /// One walk: the smallest `y`/`y'` index read, and whether a non-smooth function appears.
-    fn scan(e: &Expr, slot: &dyn Fn(usize) -> Slot, first: &mut usize, non_smooth: &mut bool) {
+    fn scan(
+        e: &Expr,
+        slot: &dyn Fn(usize) -> Slot,
+        first: &mut usize,
+        non_smooth: &mut bool,
+        seen: &mut FxHashSet<usize>,
+    ) {
         match e {
             Expr::Var(k) => {
                 if let Slot::Y(i) | Slot::Yp(i) = slot(*k) {
@@ -500,13 +519,19 @@ fn compile_order(
                     f,
                     Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max | Func::Mode
                 );
-                args.iter().for_each(|a| scan(a, slot, first, non_smooth));
+                args.iter()
+                    .for_each(|a| scan(a, slot, first, non_smooth, seen));
             }
-            Expr::Neg(a) => scan(a, slot, first, non_smooth),
+            Expr::Neg(a) => scan(a, slot, first, non_smooth, seen),
             Expr::Bin(_, ab) => {
                 let [a, b] = &**ab;
-                scan(a, slot, first, non_smooth);
-                scan(b, slot, first, non_smooth);
+                scan(a, slot, first, non_smooth, seen);
+                scan(b, slot, first, non_smooth, seen);
+            }
+            Expr::Shared(s) => {
+                if seen.insert(s.key()) {
+                    scan(s, slot, first, non_smooth, seen)
+                }
             }
             _ => {}
         }
@@ -516,7 +541,13 @@ fn compile_order(
         .iter()
         .map(|e| {
             let mut first = usize::MAX;
-            scan(e, slot, &mut first, &mut any_non_smooth);
+            scan(
+                e,
+                slot,
+                &mut first,
+                &mut any_non_smooth,
+                &mut FxHashSet::default(),
+            );
             first
         })
         .collect();
@@ -560,6 +591,7 @@ impl Tape {
             yp_reg: Vec::new(),
             slot,
             modes,
+            shared: FxHashMap::default(),
         };
         let exprs: Vec<&Expr> = exprs.collect();
         let mut outputs = vec![0; exprs.len()];

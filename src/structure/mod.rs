@@ -188,8 +188,9 @@ impl Reduced {
                 dyp: Some(Partial::Const(1.0)),
             });
             let mut cols: BTreeMap<usize, (Option<Expr>, Option<Expr>)> = BTreeMap::new();
-            for k in sym::vars_of(&f) {
-                let d = sym::neg(sym::diff(&f, Wrt::Var(k)));
+            let partials = sym::Derivatives::of(&f);
+            for k in partials.vars() {
+                let d = sym::neg(partials.wrt(Wrt::Var(k)));
                 if sym::as_num(&d) == Some(0.0) {
                     continue;
                 }
@@ -652,8 +653,9 @@ pub fn reduce_timed(
                 }
             }
             None => {
-                for k in sym::vars_of(r) {
-                    let d = sym::diff(r, Wrt::Var(k));
+                let partials = sym::Derivatives::of(r);
+                for k in partials.vars() {
+                    let d = partials.wrt(Wrt::Var(k));
                     if sym::as_num(&d) != Some(0.0) {
                         push(k, Partial::new(d));
                     }
@@ -858,6 +860,7 @@ fn expr_size(e: &Expr) -> usize {
             1 + expr_size(a) + expr_size(b)
         }
         Expr::Call(_, args) => 1 + args.iter().map(expr_size).sum::<usize>(),
+        // Substituted, a shared subtree stays shared: it does not grow the residual.
         _ => 1,
     }
 }
@@ -1278,12 +1281,17 @@ fn select_dummies(
         magnitude: f64,
         coefs: Vec<(usize, Expr)>,
     }
+    let partials: Vec<sym::Derivatives> = rows
+        .iter()
+        .map(|&r| sym::Derivatives::of(&residual[r]))
+        .collect();
     let mut scored: Vec<Scored> = cand
         .iter()
         .map(|&v| {
             let coefs: Vec<(usize, Expr)> = rows
                 .iter()
-                .map(|&r| (r, sym::diff(&residual[r], Wrt::Var(v))))
+                .zip(&partials)
+                .map(|(&r, p)| (r, p.wrt(Wrt::Var(v))))
                 .filter(|(_, d)| sym::as_num(d) != Some(0.0))
                 .collect();
             let constant = !coefs.is_empty() && coefs.iter().all(|(_, d)| sym::as_num(d).is_some());
@@ -1353,7 +1361,7 @@ fn select_dummies(
             .coefs
             .iter()
             .find(|(row, _)| *row == r)
-            .map(|(_, d)| dae.show(d))
+            .map(|(_, d)| dae.show_short(d))
             .unwrap_or_default();
         let others: Vec<String> = scored
             .iter()
@@ -1364,7 +1372,7 @@ fn select_dummies(
                     .coefs
                     .iter()
                     .find(|(row, _)| *row == r)
-                    .map(|(_, d)| dae.show(d))
+                    .map(|(_, d)| dae.show_short(d))
                     .unwrap_or_default();
                 format!("{} (coefficient {d})", name(o.var))
             })
