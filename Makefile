@@ -35,3 +35,45 @@ figures: build
 docs: build
 	./target/release/bondsim docs components > docs/components.md
 	./target/release/bondsim docs errors > docs/errors.md
+
+# Fuzzing (issue 15; docs/robustness.md, "Fuzzing"): each target of fuzz/ for FUZZ_RUNS
+# executions, one job at a time, with libFuzzer's limits: 2 GB of memory, 10 s an input. A crash,
+# a timeout or an out-of-memory fails the run, and its reproducer is in fuzz/artifacts/<target>/.
+# Needs the nightly toolchain and cargo-fuzz (installed when missing). Builds in FUZZ_TARGET_DIR.
+FUZZ_RUNS ?= 1000000
+FUZZ_TARGETS ?= check_text expr compile_model
+FUZZ_TARGET_DIR ?= $(CURDIR)/target/fuzz
+# The targets are safe Rust over bondsim's safe API, but for the solver's FFI: no sanitizer by
+# default (libFuzzer's own limits still hold). FUZZ_SANITIZER=address for ASan.
+FUZZ_SANITIZER ?= none
+FUZZ_FLAGS ?=
+FUZZ = CARGO_TARGET_DIR=$(FUZZ_TARGET_DIR) $(CARGO) +nightly fuzz
+
+.PHONY: fuzz fuzz-smoke fuzz-deps fuzz-seed
+
+fuzz-deps: deps
+	@$(CARGO) +nightly --version >/dev/null 2>&1 || { echo "fuzz: needs the nightly toolchain: rustup toolchain install nightly" >&2; exit 1; }
+	@$(CARGO) +nightly fuzz --version >/dev/null 2>&1 || { echo "fuzz: cargo-fuzz is missing; installing it (cargo install cargo-fuzz --locked)"; $(CARGO) install cargo-fuzz --locked; }
+
+fuzz-seed:
+	@fuzz/seed.sh
+
+# max_len per target: whole model files for check_text; generator choices for compile_model;
+# one value (and the 8 bytes of the point) for expr.
+fuzz_max_len_check_text = 16384
+fuzz_max_len_compile_model = 4096
+fuzz_max_len_expr = 512
+
+fuzz: fuzz-deps fuzz-seed
+	@set -e; for t in $(FUZZ_TARGETS); do \
+		echo "fuzz: $$t, $(FUZZ_RUNS) executions"; \
+		$(FUZZ) run --fuzz-dir fuzz -s $(FUZZ_SANITIZER) $$t $(CURDIR)/fuzz/corpus/$$t -- \
+			-runs=$(FUZZ_RUNS) -rss_limit_mb=2048 -malloc_limit_mb=2048 -timeout=10 \
+			-max_len=$(fuzz_max_len_$$t) -print_final_stats=1 $(FUZZ_FLAGS) \
+			|| { echo "fuzz: $$t failed: reproducer in fuzz/artifacts/$$t/" >&2; exit 1; }; \
+	done
+
+# A quick pass (a few thousand executions a target), e.g. before a commit.
+FUZZ_SMOKE_RUNS ?= 5000
+fuzz-smoke:
+	@$(MAKE) --no-print-directory fuzz FUZZ_RUNS=$(FUZZ_SMOKE_RUNS)

@@ -234,11 +234,7 @@ pub fn visit_vars(e: &Expr, f: &mut impl FnMut(usize)) {
                 go(b, f, seen);
             }
             Expr::Call(_, args) => args.iter().for_each(|a| go(a, f, seen)),
-            Expr::Shared(s) => {
-                if seen.insert(s.key()) {
-                    go(s, f, seen)
-                }
-            }
+            Expr::Shared(s) if seen.insert(s.key()) => go(s, f, seen),
             _ => {}
         }
     }

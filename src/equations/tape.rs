@@ -528,11 +528,7 @@ fn compile_order(
                 scan(a, slot, first, non_smooth, seen);
                 scan(b, slot, first, non_smooth, seen);
             }
-            Expr::Shared(s) => {
-                if seen.insert(s.key()) {
-                    scan(s, slot, first, non_smooth, seen)
-                }
-            }
+            Expr::Shared(s) if seen.insert(s.key()) => scan(s, slot, first, non_smooth, seen),
             _ => {}
         }
     }
