@@ -65,13 +65,14 @@ fuzz_max_len_compile_model = 4096
 fuzz_max_len_expr = 512
 
 fuzz: fuzz-deps fuzz-seed
-	@set -e; for t in $(FUZZ_TARGETS); do \
-		echo "fuzz: $$t, $(FUZZ_RUNS) executions"; \
-		$(FUZZ) run --fuzz-dir fuzz -s $(FUZZ_SANITIZER) $$t $(CURDIR)/fuzz/corpus/$$t -- \
-			-runs=$(FUZZ_RUNS) -rss_limit_mb=2048 -malloc_limit_mb=2048 -timeout=10 \
-			-max_len=$(fuzz_max_len_$$t) -print_final_stats=1 $(FUZZ_FLAGS) \
-			|| { echo "fuzz: $$t failed: reproducer in fuzz/artifacts/$$t/" >&2; exit 1; }; \
-	done
+	@for t in $(FUZZ_TARGETS); do $(MAKE) --no-print-directory fuzz-run-$$t || exit 1; done
+
+fuzz-run-%:
+	@echo "fuzz: $*, $(FUZZ_RUNS) executions"
+	@$(FUZZ) run --fuzz-dir fuzz -s $(FUZZ_SANITIZER) $* $(CURDIR)/fuzz/corpus/$* -- \
+		-runs=$(FUZZ_RUNS) -rss_limit_mb=2048 -malloc_limit_mb=2048 -timeout=10 \
+		-max_len=$(fuzz_max_len_$*) -print_final_stats=1 $(FUZZ_FLAGS) \
+		|| { echo "fuzz: $* failed: the reproducer is in fuzz/artifacts/$*/" >&2; exit 1; }
 
 # A quick pass (a few thousand executions a target), e.g. before a commit.
 FUZZ_SMOKE_RUNS ?= 5000

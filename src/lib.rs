@@ -45,12 +45,13 @@ pub fn check_source(source: &str) -> Checked {
         };
     };
     let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
-    let base = validate::validate(&model, None, &mut report);
-    if let Some(b) = &base {
-        let net = network::Network::build(b);
-        network::check(b, &net, &declared, &mut report);
-        check_structure(b, &mut report);
-    }
+    let mut notes = Vec::new();
+    let base = validate::validate(&model, None, &mut report).and_then(|b| {
+        notes = validate::default_notes(&b);
+        let net = network::Network::build(&b);
+        network::check(&b, &net, &declared, &mut report);
+        check_structure(b, &mut report)
+    });
     let mut variants = Vec::new();
     for v in &model.variants {
         let Some(vm) = validate::apply_variant(&model, &v.name.value, &mut report) else {
@@ -59,14 +60,11 @@ pub fn check_source(source: &str) -> Checked {
         if let Some(c) = validate::validate(&vm, Some(&v.name.value), &mut report) {
             let net = network::Network::build(&c);
             network::check(&c, &net, &declared, &mut report);
-            check_structure(&c, &mut report);
-            variants.push(c);
+            variants.extend(check_structure(c, &mut report));
         }
     }
-    if let Some(b) = &base {
-        for n in validate::default_notes(b) {
-            report.push(n);
-        }
+    for n in notes {
+        report.push(n);
     }
     // Errors first, then warnings, then notes; within each, in the order found (file order).
     report.items.sort_by_key(|d| d.severity);
@@ -78,21 +76,25 @@ pub fn check_source(source: &str) -> Checked {
 }
 
 /// Compiles the model's equations when the earlier stages found no error, adding the structural
-/// errors and start-value warnings to the report.
-fn check_structure(m: &validate::Checked, report: &mut Report) {
+/// errors and start-value warnings to the report. The model is handed to the compiler and taken
+/// back, not copied: at 10^5 masses the copy was 210 MB of the check's 1.39 GB. None when the
+/// structure has errors (the model is then not summarised).
+fn check_structure(m: validate::Checked, report: &mut Report) -> Option<validate::Checked> {
     if report.has_errors() {
-        return;
+        return Some(m);
     }
-    match analysis::prepare(m.clone()) {
+    match analysis::prepare(m) {
         Ok(p) => {
             for w in p.start_point().warnings {
                 report.push(w);
             }
+            Some(p.model)
         }
         Err(diags) => {
             for d in diags {
                 report.push(d);
             }
+            None
         }
     }
 }
