@@ -20,6 +20,7 @@ pub mod output;
 pub mod schema;
 pub mod solver;
 pub mod structure;
+pub mod threads;
 pub mod units;
 pub mod validate;
 pub mod waveform;

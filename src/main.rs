@@ -25,13 +25,9 @@ fn main() -> std::process::ExitCode {
     // Expression trees are built and walked recursively, and a node with 10^5 branches sums
     // them in a tree 10^5 deep: more than the main thread's 8 MB of stack. The work runs on a
     // thread whose stack such trees fit (reserved address space; only what is used is touched),
-    // and so do the worker threads of sweeps.
-    const STACK: usize = 256 << 20;
-    let _ = rayon::ThreadPoolBuilder::new()
-        .stack_size(STACK)
-        .build_global();
+    // and so do the worker threads of sweeps (built by the CLI once it knows `--threads`).
     match std::thread::Builder::new()
-        .stack_size(STACK)
+        .stack_size(bondsim_cli::STACK)
         .spawn(bondsim_cli::run)
     {
         // A panic was reported by the hook; 101 is Rust's exit code for one.

@@ -67,7 +67,7 @@ fn one_and_two_vector_threads_agree() {
         .unwrap();
     assert_eq!(
         p.reduced.y_vars.len(),
-        bondsim::solver::THREADED_VECTORS_FROM
+        bondsim::threads::THREADED_VECTORS_FROM
     );
     let a = &p.model.analyses[0];
     let outputs = vec![
@@ -172,4 +172,98 @@ fn timings_name_every_stage_and_the_threads() {
             "chain {n}:\n{err}"
         );
     }
+}
+
+/// One setting for all parallelism: `--threads`, else BONDSIM_THREADS, RAYON_NUM_THREADS,
+/// OMP_NUM_THREADS. A sweep runs its points on that many threads; a solve large enough for two
+/// vector threads runs on one when the budget is one, and says so; a value that is not a
+/// count is an error (exit 2) naming where it came from.
+#[test]
+fn the_thread_setting_is_honoured_and_checked() {
+    let run = |args: &[&str], env: &[(&str, &str)]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_bondsim"));
+        c.args(args);
+        for var in ["BONDSIM_THREADS", "RAYON_NUM_THREADS", "OMP_NUM_THREADS"] {
+            c.env_remove(var);
+        }
+        c.envs(env.iter().copied());
+        let o = c.output().unwrap();
+        (
+            o.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&o.stderr).to_string() + &String::from_utf8_lossy(&o.stdout),
+        )
+    };
+    let sweep = [
+        "run",
+        "models/clipper/ch5.json",
+        "--analysis",
+        "sweep_resonance",
+    ];
+    let cases: [(&[&str], &[(&str, &str)], &str); 4] = [
+        (
+            &["--threads", "1"],
+            &[("BONDSIM_THREADS", "2")],
+            "on 1 thread\n",
+        ),
+        (&[], &[("BONDSIM_THREADS", "2")], "on 2 threads\n"),
+        (&[], &[("RAYON_NUM_THREADS", "1")], "on 1 thread\n"),
+        (&[], &[("OMP_NUM_THREADS", "1")], "on 1 thread\n"),
+    ];
+    for (flags, env, expected) in cases {
+        let args: Vec<&str> = sweep.iter().chain(flags).copied().collect();
+        let (code, out) = run(&args, env);
+        assert_eq!(code, 0, "{out}");
+        assert!(out.contains(expected), "{flags:?} {env:?}: {out}");
+    }
+    for (flags, env, message) in [
+        (
+            &["--threads", "0"][..],
+            &[][..],
+            "invalid value '0' for '--threads <N>'",
+        ),
+        (
+            &[],
+            &[("BONDSIM_THREADS", "two")],
+            "error: BONDSIM_THREADS=\"two\" is not a number of threads",
+        ),
+        (
+            &[],
+            &[("RAYON_NUM_THREADS", "-1")],
+            "error: RAYON_NUM_THREADS=\"-1\" is not a number of threads",
+        ),
+    ] {
+        let args: Vec<&str> = ["check", "models/clipper.json"]
+            .iter()
+            .chain(flags)
+            .copied()
+            .collect();
+        let (code, out) = run(&args, env);
+        assert_eq!(code, 2, "{out}");
+        assert!(out.contains(message), "{out}");
+    }
+    // 12 002 unknowns: large enough for two vector threads, but the budget is one.
+    let dir = std::env::temp_dir().join(format!("bondsim-threads-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("chain.json");
+    let (code, source, err) = bondsim(&["generate", "chain", "--n", "6000"]);
+    assert_eq!(code, 0, "{err}");
+    let mut m: serde_json::Value = serde_json::from_str(&source).unwrap();
+    m["analyses"][0]["stop"] = "2 ms".into();
+    std::fs::write(&model, m.to_string()).unwrap();
+    let (code, out) = run(
+        &[
+            "run",
+            model.to_str().unwrap(),
+            "--timings",
+            "--threads",
+            "1",
+        ],
+        &[],
+    );
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("integrate (IDA, vector operations on 1 thread: the thread budget is 1)"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -38,8 +38,8 @@ pub struct Settings {
     pub error_test_all: bool,
     /// Some(true): faer's sparse LU; Some(false): SUNDIALS' dense LU; None: by size.
     pub sparse: Option<bool>,
-    /// Threads for IDA's vector operations (1 or 2); None: by size and the machine's cores
-    /// ([`crate::solver::vector_threads_for`]).
+    /// Threads for IDA's vector operations (1 or 2); None: by size, the thread budget and
+    /// the machine's load ([`crate::threads::vector_threads_for`]).
     pub vector_threads: Option<usize>,
 }
 
@@ -476,10 +476,11 @@ pub fn run_request(
     opts.max_step = s.max_step;
     opts.suppress_algebraic = !s.error_test_all;
     opts.sparse = s.sparse.unwrap_or(n > SPARSE_FROM);
-    opts.vector_threads = s
-        .vector_threads
-        .unwrap_or_else(|| crate::solver::vector_threads_for(n));
-    let vector_threads = opts.vector_threads;
+    let vector_threads = match s.vector_threads {
+        Some(t) => crate::threads::VectorThreads::Asked(t),
+        None => crate::threads::vector_threads_for(n),
+    };
+    opts.vector_threads = vector_threads.threads();
     // Angles wind up to thousands of radians; their error is measured against one radian.
     // Integrals grow without bound; their error is relative.
     opts.scale = r
@@ -994,11 +995,8 @@ pub fn run_request(
     if !last_revolution_scale.is_empty() {
         outcome.state_scale = last_revolution_scale;
     }
-    let label = if vector_threads > 1 {
-        "integrate (IDA, vector operations on 2 threads) and sample"
-    } else {
-        "integrate (IDA) and sample"
-    };
-    outcome.timings.push((label, clock.elapsed()));
+    outcome
+        .timings
+        .push((vector_threads.integrate_label(), clock.elapsed()));
     Ok(outcome)
 }

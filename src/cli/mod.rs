@@ -72,9 +72,16 @@ mod verify;
     about = "Electro-mechanical networks as analog circuits: check, compile and simulate JSON models"
 )]
 struct Cli {
+    /// Threads for all of bondsim's parallel work: a sweep's points, or a large solve's vector
+    /// operations (default: BONDSIM_THREADS, RAYON_NUM_THREADS, OMP_NUM_THREADS, or the cores)
+    #[arg(long, global = true, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
     #[command(subcommand)]
     command: Command,
 }
+
+/// The stack of the work thread and of the sweep workers (see `main.rs`).
+pub const STACK: usize = 256 << 20;
 
 #[derive(Subcommand)]
 enum Command {
@@ -129,9 +136,22 @@ pub fn run() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    // SIGINT/SIGTERM: a run (the one command whose loops look) stops at its next landing, keeps and writes what it computed (files
-    // are written whole, to a temporary name then renamed) and exits 130. A second signal quits
-    // at once, which can leave a `.NAME.PID.N.tmp` file but never a half-written result.
+    match bondsim::threads::configure(cli.threads.map(usize::from)) {
+        Ok(budget) => {
+            let _ = rayon::ThreadPoolBuilder::new()
+                .num_threads(budget.threads)
+                .stack_size(STACK)
+                .build_global();
+        }
+        Err(e) => {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    // SIGINT/SIGTERM: a run (the one command whose loops look) stops at its next landing,
+    // keeps and writes what it computed (files are written whole, to a temporary name then
+    // renamed) and exits 130. A second signal quits at once, which can leave a
+    // `.NAME.PID.N.tmp` file but never a half-written result.
     let _ = ctrlc::set_handler(|| {
         if bondsim::interrupt::requested() || !bondsim::interrupt::deferred() {
             std::process::exit(130);

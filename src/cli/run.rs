@@ -1128,13 +1128,16 @@ fn sweep_text(
         .sum();
     let _ = writeln!(
         out,
-        "{}: sweep `{}`: {} points, {} runs in {:.2} s on {} threads",
+        "{}: sweep `{}`: {} points, {} runs in {:.2} s on {}",
         p.model.name,
         a.name,
         rows.len(),
         runs,
         wall.as_secs_f64(),
-        rayon::current_num_threads()
+        match rayon::current_num_threads() {
+            1 => "1 thread".to_string(),
+            n => format!("{n} threads"),
+        }
     );
     let pnames: Vec<String> = rows
         .first()

@@ -91,21 +91,6 @@ pub struct Options {
     pub vector_threads: usize,
 }
 
-/// From this many unknowns on, IDA's vector operations run on two threads when the machine
-/// has them: measured on the chain, 6000 unknowns break even, 20 000 integrate 14 % faster and
-/// 200 000 about 25 % (benches/README.md).
-pub const THREADED_VECTORS_FROM: usize = 10_000;
-
-/// The threads [`Options::vector_threads`] should get for `n` unknowns on this machine.
-pub fn vector_threads_for(n: usize) -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    if n >= THREADED_VECTORS_FROM {
-        cores.min(2)
-    } else {
-        1
-    }
-}
-
 impl Options {
     pub fn new(n: usize, rtol: f64, atol: f64) -> Options {
         Options {
