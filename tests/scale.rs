@@ -199,7 +199,8 @@ fn the_thread_setting_is_honoured_and_checked() {
         "--analysis",
         "sweep_resonance",
     ];
-    let cases: [(&[&str], &[(&str, &str)], &str); 4] = [
+    type Case<'a> = (&'a [&'a str], &'a [(&'a str, &'a str)], &'a str);
+    let cases: [Case; 4] = [
         (
             &["--threads", "1"],
             &[("BONDSIM_THREADS", "2")],
