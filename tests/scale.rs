@@ -131,7 +131,8 @@ fn generated_models_are_valid_and_run() {
 }
 
 /// `run --timings` names every stage and every pass of the structure stage, each with a time,
-/// and says when IDA's vectors run on two threads (from 10^4 unknowns on, on two cores).
+/// and says when IDA's vectors run on two threads (from 10^4 unknowns on, on two cores, when
+/// the thread setting allows two: by default only on an idle machine, so asked for here).
 #[test]
 fn timings_name_every_stage_and_the_threads() {
     let dir = std::env::temp_dir().join(format!("bondsim-timings-{}", std::process::id()));
@@ -140,7 +141,7 @@ fn timings_name_every_stage_and_the_threads() {
         let file = dir.join(format!("chain{n}.json"));
         let f = file.to_str().unwrap();
         assert_eq!(bondsim(&["generate", "chain", "--n", n, "--out", f]).0, 0);
-        let (code, _, err) = bondsim(&["run", f, "--timings"]);
+        let (code, _, err) = bondsim(&["run", f, "--timings", "--threads", "2"]);
         assert_eq!(code, 0, "{err}");
         let stages = [
             "read (JSON, spans)",
@@ -267,4 +268,45 @@ fn the_thread_setting_is_honoured_and_checked() {
         "{out}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A gear train of K inertias joined by transformers whose ratios follow their angles (index 2,
+/// rigid): each torque was eliminated in terms of the next, and the resolved chains grew with
+/// the train (3000 gears: 53 s and 1.7 GB to compile, then a dense residual). Replacements
+/// longer than the substitution limit are now kept as unknowns: the reduced system stays
+/// sparse (its Jacobian grows in proportion to K) and the train turns as a rigid body would.
+#[test]
+fn a_gear_train_compiles_sparse_and_turns_rigidly() {
+    let entries = |k: usize| {
+        let (code, source, err) = bondsim(&["generate", "gears", "--n", &k.to_string()]);
+        assert_eq!(code, 0, "{err}");
+        let c = bondsim::compile_source(&source, None, &[]);
+        assert!(!c.report.has_errors(), "{:?}", c.report.items);
+        c.prepared.unwrap()
+    };
+    let small = entries(300).reduced.jacobian.len();
+    let p = entries(3000);
+    let large = p.reduced.jacobian.len();
+    assert!(
+        large <= 11 * small,
+        "{small} entries at 300 gears, {large} at 3000"
+    );
+
+    // Rigid: w(r1) = w(r3) = ..., w(r2) = n*w(r1) with n = 1.1 while the angles stay near 0
+    // (1e-5 rad over 10 ms). J_eff = J*(K/2 + K/2*n^2), and the damper on r_K (even) acts as
+    // b*n^2: w1(t) = T/(b n^2) * (1 - exp(-t*b*n^2/J_eff)).
+    let a = &p.model.analyses[0];
+    let s = Settings::of(a);
+    let o = transient::run(&p, &s, &["J1.w".to_string()], &[], &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{:?}", o.failure);
+    let (j, torque, b, n, k) = (1e-6, 1e-3, 1e-3, 1.1f64, 3000.0);
+    let j_eff = j * (k / 2.0) * (1.0 + n * n);
+    let b_eff = b * n * n;
+    let t = *o.times.last().unwrap();
+    let expected = torque / b_eff * (1.0 - (-t * b_eff / j_eff).exp());
+    let got = o.rows.last().unwrap()[0];
+    assert!(
+        ((got - expected) / expected).abs() < 1e-4,
+        "w1 = {got}, rigid body {expected}"
+    );
 }

@@ -1,4 +1,4 @@
-//! `bondsim generate chain|ladder --n N [--out FILE]`: models for scaling, written as ordinary
+//! `bondsim generate chain|ladder|gears --n N [--out FILE]`: models for scaling, written as ordinary
 //! model files so that anyone can reproduce a benchmark.
 
 use serde_json::{json, Map, Value};
@@ -14,6 +14,11 @@ pub enum Kind {
     /// An RLC ladder of N sections (series R and L, shunt C), driven by a 1 V, 50 Hz source, with
     /// the chain's values in the impedance analogy (R = c, L = m, C = 1/k), for SPICE peers.
     Ladder,
+    /// N inertias in a row, each geared to the next by a transformer whose ratio follows its
+    /// own input angle (1 + 0.1*cos(angle), its inverse on the next gear, so that each pair
+    /// multiplies to 1): a rigid train, index 2, with a 1 mN*m torque on the first inertia and
+    /// a damper on the last (J = 1e-6 kg*m^2, b = 1e-3 N*m*s/rad, 10 ms).
+    Gears,
 }
 
 #[derive(clap::Args)]
@@ -55,6 +60,12 @@ fn write_model(kind: Kind, n: usize, w: &mut dyn Write) -> io::Result<()> {
             format!("an RLC ladder of {n} sections (series R and L, shunt C) driven by a sine voltage"),
             json!({ "R": "0.05 ohm", "L": "1 mH", "C": "1 mF", "V": "1 V", "f": "50 Hz" }),
             "L1.i",
+        ),
+        Kind::Gears => (
+            format!("gears-{n}"),
+            format!("{n} inertias geared in a row by transformers whose ratios follow their angles, a torque on the first and a damper on the last"),
+            json!({ "J": "1e-6 kg*m^2", "T": "1 mN*m", "b": "1e-3 N*m*s/rad", "e": 0.1 }),
+            "J1.w",
         ),
     };
     // One component per line: the file stays readable and diffs stay small at any size.
@@ -136,8 +147,49 @@ fn write_model(kind: Kind, n: usize, w: &mut dyn Write) -> io::Result<()> {
                 ))?;
             }
         }
+        Kind::Gears => {
+            emit(component(
+                "drive".into(),
+                "torque_source",
+                json!({ "p": "r1" }),
+                &[("T", "T")],
+            ))?;
+            for i in 1..=n {
+                let here = format!("r{i}");
+                emit(component(
+                    format!("J{i}"),
+                    "inertia",
+                    json!({ "p": here }),
+                    &[("J", "J")],
+                ))?;
+                if i < n {
+                    // Odd gears follow their own angle; even ones invert the previous ratio.
+                    let ratio = if i % 2 == 1 {
+                        format!("1 + e*cos(g{i}.x1)")
+                    } else {
+                        format!("1/(1 + e*cos(g{}.x1))", i - 1)
+                    };
+                    emit(component(
+                        format!("g{i}"),
+                        "transformer",
+                        json!({ "p1": here, "n1": "ground", "p2": format!("r{}", i + 1), "n2": "ground" }),
+                        &[("n", &ratio)],
+                    ))?;
+                }
+            }
+            emit(component(
+                "load".into(),
+                "rotational_damper",
+                json!({ "p": format!("r{n}") }),
+                &[("b", "b")],
+            ))?;
+        }
     };
-    let analysis = json!({ "name": "run", "type": "transient", "stop": "0.2 s", "step": "1 ms", "outputs": [first_output] });
+    let (stop, step) = match kind {
+        Kind::Gears => ("10 ms", "1 ms"),
+        _ => ("0.2 s", "1 ms"),
+    };
+    let analysis = json!({ "name": "run", "type": "transient", "stop": stop, "step": step, "outputs": [first_output] });
     writeln!(w, "\n  ],")?;
     writeln!(w, "  \"analyses\": [ {analysis} ]\n}}")
 }

@@ -102,7 +102,8 @@ enum Command {
     /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
     /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
     Draw(draw::Args),
-    /// Write a generated model for scaling studies: a mass-spring-damper chain or an RLC ladder.
+    /// Write a generated model for scaling studies: a mass-spring-damper chain, an RLC ladder or
+    /// a gear train of angle-modulated transformers.
     Generate(generate::Args),
     /// Print the JSON Schema of the model format, for editors.
     Schema,

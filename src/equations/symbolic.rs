@@ -546,6 +546,8 @@ pub fn linear_form_into(e: &Expr, terms: &mut Vec<(usize, f64)>) -> Option<f64> 
                 true
             }
             Expr::Neg(a) => go(a, -scale, terms, c0),
+            // Read through: a replacement shared into several residuals is linear in each.
+            Expr::Shared(s) => go(s, scale, terms, c0),
             Expr::Bin(BinOp::Add, ab) => {
                 let [a, b] = &**ab;
                 go(a, scale, terms, c0) && go(b, scale, terms, c0)

@@ -879,6 +879,8 @@ fn eliminate_explicit(
     removed: &mut Vec<usize>,
 ) -> Vec<bool> {
     let mut is_removed = vec![false; dae.equations.len()];
+    // The equation that defines each variable replaced here (usize::MAX: none).
+    let mut defined_by = vec![usize::MAX; alias.len()];
     for &e in removed.iter() {
         is_removed[e] = true;
     }
@@ -966,21 +968,83 @@ fn eliminate_explicit(
         alias[x] = Some(replacement);
         has_alias[x] = true;
         is_removed[e] = true;
+        defined_by[x] = e;
         removed.push(e);
     }
-    // Every replacement in terms of the remaining variables only.
-    for k in 0..alias.len() {
-        let Some(a) = &alias[k] else { continue };
-        // A resolved replacement is already in the constructors' form: simplifying would
-        // rebuild it unchanged.
-        if is_resolved(a, alias) {
-            continue;
+    let kept = resolve_all(alias, &defined_by);
+    if !kept.is_empty() {
+        for &x in &kept {
+            has_alias[x] = false;
+            is_removed[defined_by[x]] = false;
         }
-        let a = a.clone();
-        alias[k] = Some(sym::simplify(&resolve(&a, alias, 0)));
+        removed.retain(|&e| is_removed[e]);
     }
     removed.sort_unstable();
     has_alias
+}
+
+/// Every replacement in terms of the remaining variables only, each resolved once, after the
+/// replacements it mentions: depth first, on an explicit stack. They form a DAG (a replacement
+/// mentions only variables not replaced when it was made; one seen again while open is left
+/// as it is). A replacement whose resolved form would be longer than [`SUBSTITUTION_LIMIT`]
+/// written out is undone: its variable stays an unknown with the equation that defined it
+/// (`defined_by`), and the variables it returns are those. A gear train's torques, each in
+/// terms of the next, resolved to chains as long as the train (quadratic: 2000 inertias took
+/// 2.1 s and 850 MB), and as one dense residual they made the Jacobian quadratic too; cut
+/// into pieces of the limit's length the system stays sparse.
+fn resolve_all(alias: &mut [Option<Expr>], defined_by: &[usize]) -> Vec<usize> {
+    let mut kept = Vec::new();
+    const NEW: u8 = 0;
+    const OPEN: u8 = 1;
+    const RESOLVED: u8 = 2;
+    let mut state = vec![NEW; alias.len()];
+    let mut stack = Vec::new();
+    for root in 0..alias.len() {
+        if alias[root].is_none() || state[root] == RESOLVED {
+            continue;
+        }
+        stack.push(root);
+        while let Some(&k) = stack.last() {
+            state[k] = OPEN;
+            let Some(a) = &alias[k] else {
+                stack.pop();
+                continue;
+            };
+            let (mut next, mut replaced) = (None, false);
+            sym::visit_vars(a, &mut |j| {
+                if alias[j].is_some() {
+                    replaced = true;
+                    if state[j] == NEW && next.is_none() {
+                        next = Some(j);
+                    }
+                }
+            });
+            if let Some(j) = next {
+                stack.push(j);
+                continue;
+            }
+            stack.pop();
+            state[k] = RESOLVED;
+            // One that mentions no replaced variable is final as it is (in the constructors'
+            // form already).
+            if !replaced {
+                continue;
+            }
+            let a = alias[k].take().unwrap_or_else(|| sym::num(0.0));
+            let r = sym::simplify(&sym::map_vars(&a, &mut |j| match (&alias[j], state[j]) {
+                (Some(b), RESOLVED) => b.clone(),
+                _ => Expr::Var(j),
+            }));
+            let undo = defined_by[k] != usize::MAX
+                && sym::written_size_up_to(&r, SUBSTITUTION_LIMIT + 1) > SUBSTITUTION_LIMIT;
+            if undo {
+                kept.push(k);
+            } else {
+                alias[k] = Some(r);
+            }
+        }
+    }
+    kept
 }
 
 /// Structural regularity: every equation can be matched to a distinct variable, a variable and
@@ -1281,19 +1345,24 @@ fn select_dummies(
         magnitude: f64,
         coefs: Vec<(usize, Expr)>,
     }
-    let partials: Vec<sym::Derivatives> = rows
-        .iter()
-        .map(|&r| sym::Derivatives::of(&residual[r]))
-        .collect();
+    // Each row differentiated for the candidates it mentions only: for every candidate and
+    // every row it was quadratic in the set's size (a gear train of 1000 inertias: 0.9 s).
+    let position: BTreeMap<usize, usize> = cand.iter().enumerate().map(|(i, &v)| (v, i)).collect();
+    let mut coefs_of: Vec<Vec<(usize, Expr)>> = vec![Vec::new(); cand.len()];
+    for &r in rows {
+        let partials = sym::Derivatives::of(&residual[r]);
+        for v in partials.vars() {
+            let Some(&i) = position.get(&v) else { continue };
+            let d = partials.wrt(Wrt::Var(v));
+            if sym::as_num(&d) != Some(0.0) {
+                coefs_of[i].push((r, d));
+            }
+        }
+    }
     let mut scored: Vec<Scored> = cand
         .iter()
-        .map(|&v| {
-            let coefs: Vec<(usize, Expr)> = rows
-                .iter()
-                .zip(&partials)
-                .map(|(&r, p)| (r, p.wrt(Wrt::Var(v))))
-                .filter(|(_, d)| sym::as_num(d) != Some(0.0))
-                .collect();
+        .zip(coefs_of)
+        .map(|(&v, coefs)| {
             let constant = !coefs.is_empty() && coefs.iter().all(|(_, d)| sym::as_num(d).is_some());
             let magnitude = coefs
                 .iter()
@@ -1351,6 +1420,17 @@ fn select_dummies(
         return None;
     }
     let name = |v: usize| dae.variables[v].name.clone();
+    let mut is_chosen = vec![false; scored.len()];
+    for &c in &chosen {
+        is_chosen[c] = true;
+    }
+    // The columns each row has an entry in, in the order of `scored`.
+    let mut cols_of_row: Vec<Vec<usize>> = vec![Vec::new(); rows.len()];
+    for (c, rs) in col_rows.iter().enumerate() {
+        for &i in rs {
+            cols_of_row[i as usize].push(c);
+        }
+    }
     let mut out = Vec::new();
     for &c in &chosen {
         let s = &scored[c];
@@ -1363,11 +1443,13 @@ fn select_dummies(
             .find(|(row, _)| *row == r)
             .map(|(_, d)| dae.show_short(d))
             .unwrap_or_default();
-        let others: Vec<String> = scored
+        let others: Vec<String> = row_pos
+            .get(&r)
+            .map_or(&[][..], |&i| &cols_of_row[i][..])
             .iter()
-            .enumerate()
-            .filter(|(i, o)| !chosen.contains(i) && o.coefs.iter().any(|(row, _)| *row == r))
-            .map(|(_, o)| {
+            .filter(|&&o| !is_chosen[o])
+            .map(|&o| {
+                let o = &scored[o];
                 let d = o
                     .coefs
                     .iter()
