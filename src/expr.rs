@@ -367,9 +367,14 @@ impl fmt::Display for Expr {
             Expr::Bin(op, ab) => {
                 let [a, b] = &**ab;
                 let p = op.precedence();
-                // `^` is right-associative; the others are left-associative.
+                // `^` is right-associative; the others are left-associative. A sign on the right
+                // of `*` or `/` is wrapped: the parser reads `x/-2/y` as `x/(-(2/y))`.
                 let (left_paren, right_paren) = match op {
                     BinOp::Pow => (a.precedence() <= p, b.precedence() < p),
+                    BinOp::Mul | BinOp::Div => (
+                        a.precedence() < p,
+                        b.precedence() <= p || b.precedence() == 3,
+                    ),
                     _ => (a.precedence() < p, b.precedence() <= p),
                 };
                 // Written straight to `f`, never through a string per operand: that copied
@@ -1195,6 +1200,11 @@ mod tests {
             "(a^b)^c",
             "abs(yoke.fx)*mu",
             "-a^2",
+            // Found by the fuzzer: printed as `x/-2/y` and `a*-b/c`, which read back as
+            // `x/(-(2/y))` and `a*(-(b/c))`.
+            "x/(-2)/y",
+            "a*(-b)/c",
+            "a/(-b)*c",
         ] {
             let e = parse(s).unwrap();
             let printed = e.to_string();

@@ -527,3 +527,35 @@ fn the_energy_audit_balances_for_every_model() {
         );
     }
 }
+
+/// In the mobility analogy a force or torque source imposes a through value and a velocity or
+/// speed source an across value, whatever the bond graph calls them (Se, Sf). The network
+/// checks had them the other way round (found by the fuzzer): two forces on one mass were
+/// refused as a loop of across sources, and velocity sources in series as a force with nowhere
+/// to go, while the real conflicts slipped through to the structure stage.
+#[test]
+fn mechanical_sources_are_through_or_across_as_the_mobility_analogy_says() {
+    // 1 N - 2 N on 1 kg for 1 ms: v = -1 mm/s.
+    let p = prepare("tests/data/sources/two-force-sources-on-a-mass.json");
+    let o = run(&p, &["body.v"], 1e-9, 1e-12);
+    let v = *column(&o, "body.v").last().unwrap();
+    assert!((v + 1e-3).abs() < 1e-9, "{v}");
+    // The body moves at the sum of the two: 1.5 m/s.
+    let p = prepare("tests/data/sources/velocity-sources-in-series.json");
+    let o = run(&p, &["body.v"], 1e-9, 1e-12);
+    assert!(column(&o, "body.v").iter().all(|v| (v - 1.5).abs() < 1e-9));
+    // The real conflicts are named by the network checks.
+    for (file, code, culprits) in [
+        ("two-velocity-sources-in-parallel", "E304", "`v1`, `v2`"),
+        ("force-sources-in-series", "E305", "`f1`"),
+    ] {
+        let path = format!("tests/data/sources/{file}.json");
+        let source = std::fs::read_to_string(&path).unwrap();
+        let checked = bondsim::check_source(&source);
+        let text = checked.report.render(&path, &source);
+        assert!(
+            text.starts_with(&format!("error[{code}]")) && text.contains(culprits),
+            "{file}: {text}"
+        );
+    }
+}

@@ -399,12 +399,16 @@ impl ComponentKind {
     pub fn is_source(&self) -> bool {
         matches!(self.analogy.bond_graph, "Se" | "Sf")
     }
-    /// Across sources fix a potential difference (voltage, velocity, speed sources).
+    /// Across sources fix a potential difference in the network: the voltage, velocity and
+    /// speed sources, the mobility analogy's voltage sources. Not the bond graph's `Se`: a force
+    /// is an effort there but a through value here (two force sources on a mass were refused
+    /// as a loop).
     pub fn is_across_source(&self) -> bool {
-        self.analogy.bond_graph == "Se"
+        self.is_source() && self.analogy.mobility.starts_with("voltage source")
     }
+    /// Through sources impose a flow through the network: current, force and torque sources.
     pub fn is_through_source(&self) -> bool {
-        self.analogy.bond_graph == "Sf"
+        self.is_source() && self.analogy.mobility.starts_with("current source")
     }
 }
 
