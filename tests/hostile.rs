@@ -633,3 +633,18 @@ fn a_deeply_nested_ratio_of_a_state_compiles_in_bounded_memory() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Found by the fuzzer: a free shaft between a spring and an inertia, behind a friction that
+/// carries no force (no Coulomb level, no viscous part), passed the structural check, and
+/// index reduction then differentiated its equations without end, each derivative larger than
+/// the last: `check` hung. Now one error names the equation and the likely cause.
+#[test]
+fn index_reduction_that_would_not_end_is_an_error() {
+    let (code, _, err) = bondsim(&["check", "tests/data/index-without-end.json"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.starts_with("error[E501]: index reduction would differentiate `rf1: friction force"),
+        "{err}"
+    );
+    assert_eq!(err.matches("error[").count(), 1, "{err}");
+}

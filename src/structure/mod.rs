@@ -380,6 +380,8 @@ pub fn reduce_timed(
     let n0 = dae.equations.len();
     let mut eq_der: Vec<Option<usize>> = vec![None; n0];
     let mut eq_parent: Vec<Option<usize>> = vec![None; n0];
+    // How many times each equation is a derivative of an original one.
+    let mut eq_order: Vec<u32> = vec![0; n0];
     let mut assign: Vec<u32> = vec![graph::NONE; dae.variables.len()];
     let mut differentiated = Vec::new();
     let originals = active.clone();
@@ -423,6 +425,10 @@ pub fn reduce_timed(
                     highest.resize(dae.variables.len(), true);
                     d
                 };
+                let order = eq_order[l] + 1;
+                if order > MAX_DIFFERENTIATIONS {
+                    return Err(vec![too_many_differentiations(&dae, l, order)]);
+                }
                 let d = sym::time_derivative(&residual[l], &mut new_var);
                 let origin = EqOrigin::Differentiated(l);
                 dae.equations.push(Equation {
@@ -436,6 +442,7 @@ pub fn reduce_timed(
                 residual.push(d);
                 eq_der.push(None);
                 eq_parent.push(Some(l));
+                eq_order.push(order);
                 eq_der[l] = Some(id);
                 differentiated.push(id);
                 active.push(id);
@@ -755,6 +762,29 @@ pub fn reduce_timed(
 /// Appends the variables of `e`, sorted and each once, as the next list of `inc`.
 fn push_vars(inc: &mut graph::Compressed, e: &Expr) {
     inc.push_sorted_with(|out| sym::visit_vars(e, &mut |k| out.push(k as u32)));
+}
+
+/// The most times index reduction differentiates one equation. A lumped network's constraints
+/// need at most three (positions, then velocities, then accelerations); the fuzzer found a
+/// model (a free shaft between a spring and an inertia, behind a friction with no force) that
+/// passed the structural check and whose equations were differentiated without end, each
+/// derivative larger than the last: it hung `bondsim check`.
+const MAX_DIFFERENTIATIONS: u32 = 6;
+
+fn too_many_differentiations(dae: &Dae, l: usize, order: u32) -> Diagnostic {
+    let mut root = l;
+    while let EqOrigin::Differentiated(parent) = dae.equations[root].origin {
+        root = parent;
+    }
+    Diagnostic::error(
+        Code::StructurallySingular,
+        format!(
+            "index reduction would differentiate `{}` {order} times: a network needs at most {MAX_DIFFERENTIATIONS}",
+            dae.describe_origin(&dae.equations[root].origin)
+        ),
+    )
+    .with_note("part of the network is not determined: a node whose speed only appears as a difference, or elements that carry no force between parts that need one")
+    .help("look for a node that nothing ties to the ground or to a mass (W301, W302 and the other warnings point there)")
 }
 
 fn internal(msg: String) -> Diagnostic {
