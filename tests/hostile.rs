@@ -640,11 +640,36 @@ fn a_deeply_nested_ratio_of_a_state_compiles_in_bounded_memory() {
 /// the last: `check` hung. Now one error names the equation and the likely cause.
 #[test]
 fn index_reduction_that_would_not_end_is_an_error() {
-    let (code, _, err) = bondsim(&["check", "tests/data/index-without-end.json"]);
+    for (file, culprit) in [
+        ("index-without-end", "rf1: friction force"),
+        // Three transformers in a loop, one with a time-varying ratio.
+        ("index-without-end-transformers", "tf5: ratio"),
+    ] {
+        let (code, _, err) = bondsim(&["check", &format!("tests/data/{file}.json")]);
+        assert_eq!(code, 1, "{err}");
+        assert!(
+            err.starts_with(&format!(
+                "error[E501]: index reduction would differentiate `{culprit}"
+            )),
+            "{err}"
+        );
+        assert_eq!(err.matches("error[").count(), 1, "{err}");
+    }
+}
+
+/// Found by the fuzzer: an RC network with two open ends, where two capacitors in series carry
+/// a current held at zero at both ends. Structurally it determines its unknowns; numerically its
+/// block is singular, and IDA spent a million steps failing at the first. Now `check` says which
+/// equations cannot determine which unknowns.
+#[test]
+fn a_numerically_singular_block_is_an_error_before_the_solver_tries() {
+    let (code, _, err) = bondsim(&["check", "tests/data/open-ends-singular.json"]);
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.starts_with("error[E501]: index reduction would differentiate `rf1: friction force"),
+        err.starts_with(
+            "error[E501]: the equations `node n0: through values sum to zero`, `node n3: through values sum to zero` cannot determine"
+        ),
         "{err}"
     );
-    assert_eq!(err.matches("error[").count(), 1, "{err}");
+    assert!(err.contains("constant and linearly dependent"), "{err}");
 }

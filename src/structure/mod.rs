@@ -741,6 +741,11 @@ pub fn reduce_timed(
         );
     }
     let blocks = Blocks { rows, cols };
+    if let Some(d) =
+        singular_constant_block(&blocks, &jacobian, &differential, &equations, &y_vars, &dae)
+    {
+        return Err(vec![d]);
+    }
     lap("· BLT");
 
     Ok(Reduced {
@@ -757,6 +762,138 @@ pub fn reduce_timed(
         jacobian,
         blocks,
     })
+}
+
+/// Blocks up to this size whose coefficients are all constant are checked for rank: dense
+/// elimination, at most 64^3/3 operations a block.
+const RANK_CHECKED_UP_TO: usize = 64;
+
+/// A block whose coefficients (for the unknowns it solves: `y'` of a differential column, `y`
+/// of an algebraic one) are all constant and linearly dependent: structurally it determines its
+/// unknowns, numerically it cannot, and IDA fails at its first step after a million tries (the
+/// fuzzer's RC network with two open ends: two capacitors in series whose current is zero at
+/// both ends). Row-scaled elimination with partial pivoting; a pivot under 1e-10 of its row's
+/// largest coefficient is a zero.
+fn singular_constant_block(
+    blocks: &Blocks,
+    jacobian: &[JacEntry],
+    differential: &[bool],
+    equations: &[usize],
+    y_vars: &[usize],
+    dae: &Dae,
+) -> Option<Diagnostic> {
+    let n = differential.len();
+    let mut row_start = vec![0usize; n + 1];
+    for j in jacobian {
+        row_start[j.row as usize + 1] += 1;
+    }
+    for r in 0..n {
+        row_start[r + 1] += row_start[r];
+    }
+    let mut at = vec![usize::MAX; n];
+    for b in 0..blocks.len() {
+        let (rows, cols) = (blocks.rows.of(b), blocks.cols.of(b));
+        let m = cols.len();
+        if m == 0 || m > RANK_CHECKED_UP_TO || rows.len() != m {
+            continue;
+        }
+        for (i, &c) in cols.iter().enumerate() {
+            at[c as usize] = i;
+        }
+        let mut a = vec![0.0f64; m * m];
+        let mut constant = true;
+        'rows: for (i, &r) in rows.iter().enumerate() {
+            for j in &jacobian[row_start[r as usize]..row_start[r as usize + 1]] {
+                let col = j.col as usize;
+                let Some(&k) = at.get(col).filter(|&&k| k != usize::MAX) else {
+                    continue;
+                };
+                let part = if differential[col] { &j.dyp } else { &j.dy };
+                match part {
+                    Some(Partial::Const(v)) => a[i * m + k] += v,
+                    Some(Partial::Expr(_)) => {
+                        constant = false;
+                        break 'rows;
+                    }
+                    None => {}
+                }
+            }
+        }
+        for &c in cols {
+            at[c as usize] = usize::MAX;
+        }
+        if !constant || full_rank(&mut a, m) {
+            continue;
+        }
+        let name = |c: u32| {
+            let v = &dae.variables[y_vars[c as usize]].name;
+            if differential[c as usize] {
+                format!("der({v})")
+            } else {
+                v.clone()
+            }
+        };
+        let unknowns: Vec<String> = cols.iter().map(|&c| format!("`{}`", name(c))).collect();
+        let origins: Vec<String> = rows
+            .iter()
+            .map(|&r| {
+                format!(
+                    "`{}`",
+                    dae.describe_origin(&dae.equations[equations[r as usize]].origin)
+                )
+            })
+            .collect();
+        return Some(
+            Diagnostic::error(
+                Code::StructurallySingular,
+                format!(
+                    "the equations {} cannot determine {}: their coefficients are constant and linearly dependent",
+                    origins.join(", "),
+                    unknowns.join(", ")
+                ),
+            )
+            .with_note("the network fixes only a combination of these unknowns: typically storage elements in series whose current (force) is held at zero, or sources that fix the same value twice")
+            .help("look for open ends (W302) and elements in series with nothing to carry their through value"),
+        );
+    }
+    None
+}
+
+/// Whether the m x m matrix `a` (row-major, overwritten) has full rank.
+fn full_rank(a: &mut [f64], m: usize) -> bool {
+    for i in 0..m {
+        let scale = a[i * m..(i + 1) * m]
+            .iter()
+            .fold(0.0f64, |s, x| s.max(x.abs()));
+        // A zero row, or one with a NaN or an infinity, has no rank to speak of.
+        if scale == 0.0 || !scale.is_finite() {
+            return false;
+        }
+        a[i * m..(i + 1) * m].iter_mut().for_each(|x| *x /= scale);
+    }
+    for k in 0..m {
+        let p = (k..m)
+            .max_by(|&x, &y| a[x * m + k].abs().total_cmp(&a[y * m + k].abs()))
+            .unwrap_or(k);
+        let pivot = a[p * m + k].abs();
+        if pivot <= 1e-10 || pivot.is_nan() {
+            return false;
+        }
+        if p != k {
+            for c in 0..m {
+                a.swap(k * m + c, p * m + c);
+            }
+        }
+        for r in k + 1..m {
+            let f = a[r * m + k] / a[k * m + k];
+            if f != 0.0 {
+                for c in k..m {
+                    a[r * m + c] -= f * a[k * m + c];
+                }
+            }
+        }
+    }
+    true
 }
 
 /// Appends the variables of `e`, sorted and each once, as the next list of `inc`.
