@@ -544,10 +544,11 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
     }
 }
 
-/// The dense linear analyses refuse a model too large for them, naming its size and the
-/// alternative, before allocating (10^4 masses asked for a 3.2 GB block and aborted).
+/// `modes` (dense) refuses a model too large for it, naming its size and the alternatives,
+/// before allocating (10^4 masses asked for a 3.2 GB block and aborted); `response` solves the
+/// same model sparse, one LU a frequency.
 #[test]
-fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
+fn modes_refuses_a_model_beyond_its_dense_limit_and_response_goes_sparse() {
     let dir = scratch("dense");
     let model = dir.join("chain.json");
     let (code, _, err) = bondsim(&[
@@ -560,17 +561,22 @@ fn modes_and_response_refuse_a_model_beyond_their_dense_limit() {
     ]);
     assert_eq!(code, 0, "{err}");
     let m = model.to_str().unwrap();
-    for args in [
-        vec!["modes", m],
-        vec!["response", m, "--input", "push", "--output", "m1.v"],
-    ] {
-        let (code, _, err) = bondsim(&args);
-        assert_eq!(code, 1, "{err}");
-        assert!(
-            err.contains("the model has 2002 unknowns") && err.contains("take at most 2000"),
-            "{err}"
-        );
-    }
+    let (code, _, err) = bondsim(&["modes", m]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("the model has 2002 unknowns")
+            && err.contains("take at most 2000")
+            && err.contains("`bondsim response`, sparse"),
+        "{err}"
+    );
+    let (code, out, err) = bondsim(&[
+        "response", m, "--input", "push", "--output", "m1.v", "--points", "20",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("(20 points)") && out.contains("largest magnitude"),
+        "{out}"
+    );
 }
 
 /// `generate` streams its model (10^7 masses: 2.5 GB written with 5 MB resident, measured for

@@ -112,6 +112,65 @@ fn frequency_responses_match_the_transfer_functions() {
     }
     // Asking for a response to something that is not a source is an error, not a panic.
     assert!(linear::frequency_response(&p, &op, "spring", "body.v", &hz).is_err());
+    // The sparse solver (the real 2n form, used from 200 unknowns) on the same closed forms.
+    for (p, source, output) in [
+        (file("models/rlc.json"), "source", "C1.v"),
+        (prepared(src), "push", "body.v"),
+    ] {
+        let op = linear::start_point(&p).unwrap();
+        let dense = linear::frequency_response_with(&p, &op, source, output, &hz, Some(false));
+        let sparse = linear::frequency_response_with(&p, &op, source, output, &hz, Some(true));
+        for (d, s) in dense.unwrap().iter().zip(&sparse.unwrap()) {
+            let err = faer::c64::new(d.re - s.re, d.im - s.im).norm() / d.magnitude;
+            assert!(err < 1e-12, "{output} at {} Hz: {err:e}", d.hz);
+        }
+    }
+}
+
+/// Beyond 200 unknowns a frequency response is solved sparse, one LU a frequency of the real
+/// form of twice the size; on a chain of 300 masses (600 unknowns) it agrees with the dense
+/// complex solve to 1e-9 at every frequency, resonances included (relative to the response, or
+/// to 1e-6 of the drive where the far end is attenuated below that). Beyond the dense limit
+/// (2000 unknowns), where `modes` refuses, a response of 10^4 masses takes 2 s (benches).
+#[test]
+fn sparse_and_dense_frequency_responses_agree_on_a_long_chain() {
+    let (code, source, err) = {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bondsim"))
+            .args(["generate", "chain", "--n", "300"])
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8(o.stdout).unwrap(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    assert_eq!(code, Some(0), "{err}");
+    let p = prepared(&source);
+    assert!(p.reduced.y_vars.len() >= linear::SPARSE_RESPONSE_FROM);
+    let op = linear::start_point(&p).unwrap();
+    // The driven mass over three decades; the far end below the chain's cutoff (2*sqrt(k/m),
+    // 318 Hz: above it the wave is evanescent and the far end's response underflows).
+    for (output, top) in [("m1.v", 1000.0), ("m300.v", 250.0)] {
+        let hz: Vec<f64> = (0..50)
+            .map(|k| top * 10f64.powf(-3.0 * k as f64 / 49.0))
+            .collect();
+        let dense =
+            linear::frequency_response_with(&p, &op, "push", output, &hz, Some(false)).unwrap();
+        let sparse = linear::frequency_response(&p, &op, "push", output, &hz).unwrap();
+        for (d, s) in dense.iter().zip(&sparse) {
+            // Relative where the response is not tiny; a far end attenuated to 1e-13 of the
+            // drive is known to both only to rounding of the whole solution (about 1e-16 of it).
+            let err = faer::c64::new(d.re - s.re, d.im - s.im).norm() / d.magnitude.max(1e-6);
+            assert!(
+                err < 1e-9,
+                "{output} at {} Hz: {err:e} ({} against {})",
+                d.hz,
+                s.magnitude,
+                d.magnitude
+            );
+        }
+    }
 }
 
 /// Every shipped model linearizes: one mode per state, all finite, and a frequency response

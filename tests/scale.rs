@@ -310,3 +310,36 @@ fn a_gear_train_compiles_sparse_and_turns_rigidly() {
         "w1 = {got}, rigid body {expected}"
     );
 }
+
+/// From 400 unknowns the consistent-point projection factors sparse (dense, 2*10^4 unknowns
+/// asked for 6.4 GB of buffers): on a chain of 300 masses (600 unknowns), from the same
+/// inconsistent point, the sparse and the dense projection reach the same consistent point.
+#[test]
+fn sparse_and_dense_projections_agree() {
+    let (code, source, err) = bondsim(&["generate", "chain", "--n", "300"]);
+    assert_eq!(code, 0, "{err}");
+    let p = bondsim::compile_source(&source, None, &[])
+        .prepared
+        .unwrap();
+    let start = p.start_point();
+    let n = start.y.len();
+    assert!(n >= bondsim::solver::system::SPARSE_PROJECTION_FROM);
+    // States off their rest values, so that the algebraic part has something to solve.
+    let y0: Vec<f64> = (0..n).map(|i| 1e-3 * ((i as f64) * 0.37).sin()).collect();
+    let yp0 = vec![0.0; n];
+    let project = |sparse: bool| {
+        let mut sys = bondsim::solver::system::CompiledDae::new(&p.reduced, &[]).unwrap();
+        sys.set_sparse_projection(Some(sparse));
+        let (mut y, mut yp) = (y0.clone(), yp0.clone());
+        sys.init_modes(0.0, &y, &yp);
+        let norm = sys.project(0.0, &mut y, &mut yp).expect("projection");
+        assert!(norm < 1e-9, "residual {norm:e}");
+        (y, yp)
+    };
+    let (ys, yps) = project(true);
+    let (yd, ypd) = project(false);
+    let scale = ys.iter().chain(&yps).fold(0.0f64, |m, x| m.max(x.abs()));
+    for (a, b) in ys.iter().chain(&yps).zip(yd.iter().chain(&ypd)) {
+        assert!((a - b).abs() <= 1e-10 * scale, "{a} against {b}");
+    }
+}

@@ -4,10 +4,11 @@
 //! Contract: the operating point is a consistent point (the model's start point, or where a
 //! transient ended). Linearizing `F(t, y, y') = 0` gives `F_y dy + F_y' dy' = 0`; modes are the
 //! eigenvalues of the states' block once the algebraic unknowns are solved for (faer's
-//! eigensolver on the states alone; see [`modes`]). A frequency response solves `(F_y + jw F_y') Y = e`
-//! for a unit change of a source's value, by complex dense LU (faer), one solve per frequency:
-//! no time simulation. Dense: meant for models of up to a few hundred unknowns. This module
-//! does not print.
+//! eigensolver on the states alone, dense: up to [`DENSE_LIMIT`] unknowns; see [`modes`]). A
+//! frequency response solves `(F_y + jw F_y') Y = e` for a unit change of a source's value, one
+//! solve per frequency, no time simulation: complex dense LU below [`SPARSE_RESPONSE_FROM`]
+//! unknowns, above it one sparse LU a frequency of the equivalent real system of twice the size
+//! (faer), near linear in a network's size. This module does not print.
 
 use super::Prepared;
 use crate::equations::tape::{Slot, Tape};
@@ -26,7 +27,6 @@ pub struct OperatingPoint {
 /// The start point of the model (its components' start values, the rest at rest), made
 /// consistent.
 pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
-    dense_size_allowed(p)?;
     let mut sys = CompiledDae::new(&p.reduced, &[])?;
     let s = p.start_point();
     let (mut y, mut yp) = (s.y, s.yp);
@@ -47,7 +47,6 @@ pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
 /// Where the analysis `name` (a transient) ends: at periodic steady state when it has a
 /// `periodic` spec, else at its stop time; made consistent there.
 pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
-    dense_size_allowed(p)?;
     let a = p
         .model
         .analyses
@@ -104,16 +103,21 @@ pub struct Mode {
     pub shape: Vec<(String, f64, f64)>,
 }
 
-/// The most unknowns the dense linear analyses take: their matrices are n*n (32 MB at 2000)
-/// and their work n^3 per point. Beyond it they refuse, naming the size, instead of asking for
-/// gigabytes (10^4 masses wanted one 3.2 GB block and aborted).
+/// The most unknowns `modes` takes: its matrices are dense, n*n (32 MB at 2000), and its work
+/// n^3. Beyond it, it refuses, naming the size, instead of asking for gigabytes (10^4 masses
+/// wanted one 3.2 GB block and aborted). Frequency responses go sparse instead
+/// ([`SPARSE_RESPONSE_FROM`]).
 pub const DENSE_LIMIT: usize = 2000;
+
+/// From this many unknowns a frequency response solves each frequency with one sparse LU (of
+/// the real 2n x 2n form of `F_y + jw F_y'`), below it with a dense complex one.
+pub const SPARSE_RESPONSE_FROM: usize = 200;
 
 fn dense_size_allowed(p: &Prepared) -> Result<(), String> {
     let n = p.reduced.y_vars.len();
     if n > DENSE_LIMIT {
         return Err(format!(
-            "the model has {n} unknowns after index reduction; modes and frequency responses use dense {n} x {n} matrices ({:.0} MB each, work growing as n^3) and take at most {DENSE_LIMIT}: study a smaller part of the network, or its time response with `bondsim run`",
+            "the model has {n} unknowns after index reduction; modes use dense {n} x {n} matrices ({:.0} MB each, work growing as n^3) and take at most {DENSE_LIMIT}: study a smaller part of the network, its frequency response (`bondsim response`, sparse), or its time response with `bondsim run`",
             (n * n * 8) as f64 / 1e6
         ));
     }
@@ -218,6 +222,18 @@ pub fn frequency_response(
     output: &str,
     hz: &[f64],
 ) -> Result<Vec<ResponsePoint>, String> {
+    frequency_response_with(p, op, source, output, hz, None)
+}
+
+/// [`frequency_response`], `sparse` choosing the solver (None: by size; the tests compare).
+pub fn frequency_response_with(
+    p: &Prepared,
+    op: &OperatingPoint,
+    source: &str,
+    output: &str,
+    hz: &[f64],
+    sparse: Option<bool>,
+) -> Result<Vec<ResponsePoint>, String> {
     let (ci, c) = p
         .model
         .component(source)
@@ -232,7 +248,8 @@ pub fn frequency_response(
         .iter()
         .position(|&e| matches!(r.dae.equations[e].origin, EqOrigin::Component { comp, .. } if comp == ci))
         .ok_or_else(|| format!("`{source}`'s equation was eliminated; it cannot be driven"))?;
-    let (n, dy, dyp) = dense_parts(p, op)?;
+    let n = r.y_vars.len();
+    let sparse = sparse.unwrap_or(n >= SPARSE_RESPONSE_FROM);
     // The output as a linear combination of y and y' entries, from its gradient.
     let e = p.expr_of(output)?;
     let mut grad = Vec::new();
@@ -245,23 +262,19 @@ pub fn frequency_response(
         tape.eval(op.t, &op.y, &op.yp, &mut v);
         grad.push((slot, v[0]));
     }
+    let solutions = if sparse {
+        sparse_solutions(p, op, row, hz)?
+    } else {
+        dense_solutions(p, op, row, hz)?
+    };
     let mut out = Vec::new();
-    for &f in hz {
+    for (&f, x) in hz.iter().zip(&solutions) {
         let w = 2.0 * std::f64::consts::PI * f;
-        let a = faer::Mat::<c64>::from_fn(n, n, |i, j| c64::new(dy[j * n + i], w * dyp[j * n + i]));
-        let mut rhs = faer::Mat::<c64>::from_fn(n, 1, |i, _| {
-            if i == row {
-                c64::new(1.0, 0.0)
-            } else {
-                c64::new(0.0, 0.0)
-            }
-        });
-        a.partial_piv_lu().solve_in_place(&mut rhs);
         let mut h = c64::new(0.0, 0.0);
         for (slot, g) in &grad {
             match slot {
-                Slot::Y(i) => h += rhs[(*i, 0)] * *g,
-                Slot::Yp(i) => h += rhs[(*i, 0)] * c64::new(0.0, w) * *g,
+                Slot::Y(i) => h += x[*i] * *g,
+                Slot::Yp(i) => h += x[*i] * c64::new(0.0, w) * *g,
                 Slot::Const(_) => {}
             }
         }
@@ -272,6 +285,88 @@ pub fn frequency_response(
             magnitude: h.norm(),
             phase_deg: h.arg().to_degrees(),
         });
+    }
+    Ok(out)
+}
+
+/// `(F_y + jw F_y') x = e_row` at each frequency, by dense complex LU.
+fn dense_solutions(
+    p: &Prepared,
+    op: &OperatingPoint,
+    row: usize,
+    hz: &[f64],
+) -> Result<Vec<Vec<c64>>, String> {
+    let (n, dy, dyp) = dense_parts(p, op)?;
+    Ok(hz
+        .iter()
+        .map(|&f| {
+            let w = 2.0 * std::f64::consts::PI * f;
+            let a =
+                faer::Mat::<c64>::from_fn(n, n, |i, j| c64::new(dy[j * n + i], w * dyp[j * n + i]));
+            let mut rhs = faer::Mat::<c64>::from_fn(n, 1, |i, _| {
+                c64::new(if i == row { 1.0 } else { 0.0 }, 0.0)
+            });
+            a.partial_piv_lu().solve_in_place(&mut rhs);
+            (0..n).map(|i| rhs[(i, 0)]).collect()
+        })
+        .collect())
+}
+
+/// The same by one sparse LU a frequency of the real form `[[A, -wB], [wB, A]] [xr; xi] =
+/// [e; 0]` (A = F_y, B = F_y'): the pattern, and so its fill-reducing ordering, is the same at
+/// every frequency, and the network's few entries a column stay few.
+fn sparse_solutions(
+    p: &Prepared,
+    op: &OperatingPoint,
+    row: usize,
+    hz: &[f64],
+) -> Result<Vec<Vec<c64>>, String> {
+    let r = &p.reduced;
+    let n = r.y_vars.len();
+    let mut sys = CompiledDae::new(r, &[])?;
+    sys.init_modes(op.t, &op.y, &op.yp);
+    let entries = sys.jacobian_entries(op.t, &op.y, &op.yp);
+    // Per column of the 2n form, its entries: (row, which value) with the value's kind
+    // 0: a, 1: -w*b, 2: +w*b; columns 0..n take [A; wB], columns n..2n take [-wB; A].
+    let mut columns: Vec<Vec<(usize, u8, usize)>> = vec![Vec::new(); 2 * n];
+    for (k, &(i, j, _, _)) in entries.iter().enumerate() {
+        columns[j].push((i, 0, k));
+        columns[j].push((n + i, 2, k));
+        columns[n + j].push((i, 1, k));
+        columns[n + j].push((n + i, 0, k));
+    }
+    let mut col_ptr = vec![0usize];
+    let mut row_idx = Vec::new();
+    let mut source = Vec::new();
+    for c in &mut columns {
+        c.sort_unstable_by_key(|e| e.0);
+        for &(i, kind, k) in c.iter() {
+            row_idx.push(i);
+            source.push((kind, k));
+        }
+        col_ptr.push(row_idx.len());
+    }
+    let mut lu = crate::solver::sparse::SparseLu::new(2 * n, col_ptr, row_idx)?;
+    let mut values = vec![0.0; source.len()];
+    let mut out = Vec::with_capacity(hz.len());
+    for &f in hz {
+        let w = 2.0 * std::f64::consts::PI * f;
+        for (v, &(kind, k)) in values.iter_mut().zip(&source) {
+            let (_, _, a, b) = entries[k];
+            *v = match kind {
+                0 => a,
+                1 => -w * b,
+                _ => w * b,
+            };
+        }
+        lu.factor(&values)
+            .map_err(|e| format!("the linearized model is singular at {f} Hz: {e}"))?;
+        let mut x = vec![0.0; 2 * n];
+        x[row] = 1.0;
+        if !lu.solve(&mut x) {
+            return Err(format!("the linearized model is singular at {f} Hz"));
+        }
+        out.push((0..n).map(|i| c64::new(x[i], x[n + i])).collect());
     }
     Ok(out)
 }

@@ -93,6 +93,27 @@ impl SparseLu {
     pub fn nnz(&self) -> usize {
         self.row_idx.len()
     }
+    pub fn size(&self) -> usize {
+        self.n
+    }
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+    pub fn invalidate(&mut self) {
+        self.factored = false;
+    }
+    /// The smallest and largest |pivot| of the last factorization ((inf, 0) when none).
+    pub fn pivot_range(&self) -> (f64, f64) {
+        if !self.factored {
+            return (f64::INFINITY, 0.0);
+        }
+        self.inverse_pivots
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &ip| {
+                let u = 1.0 / ip.abs();
+                (lo.min(u), hi.max(u))
+            })
+    }
 
     /// Refactors with new values (in the pattern's CSC order).
     pub fn factor(&mut self, values: &[f64]) -> Result<(), String> {

@@ -42,7 +42,15 @@ pub struct CompiledDae {
     /// First non-finite residual: (time, row).
     pub nonfinite: Option<(f64, usize)>,
     projection: ProjectionBuffers,
+    /// The projection's factorization: None by size ([`SPARSE_PROJECTION_FROM`]), or as set.
+    sparse_projection: Option<bool>,
 }
+
+/// From this many unknowns the consistent-point projection factors its matrix with faer's
+/// sparse LU on the Jacobian's pattern. Dense, a network of 2*10^4 unknowns asked for 6.4 GB of
+/// buffers and 10^12 operations a factorization (a large model with a stick-slip friction,
+/// or any linear analysis beyond a few hundred unknowns).
+pub const SPARSE_PROJECTION_FROM: usize = 400;
 
 /// One nonzero of the Jacobian, 16 bytes: its place and the positions of `dF/dy` and `dF/dy'`
 /// in `jac_values`.
@@ -169,6 +177,7 @@ impl CompiledDae {
             events,
             nonfinite: None,
             projection: ProjectionBuffers::default(),
+            sparse_projection: None,
         })
     }
 
@@ -334,6 +343,28 @@ impl CompiledDae {
         self.jacobian_parts(t, y, yp, dy, dyp)
     }
 
+    /// `dF/dy` and `dF/dy'` at a point, one (row, column, dy, dy') per nonzero of the pattern,
+    /// in (row, column) order (sparse linear analysis).
+    pub fn jacobian_entries(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        yp: &[f64],
+    ) -> Vec<(usize, usize, f64, f64)> {
+        self.eval_jacobian_tape(t, y, yp);
+        self.layout
+            .iter()
+            .map(|e| {
+                (
+                    e.row as usize,
+                    e.col as usize,
+                    self.jac_values[e.dy as usize],
+                    self.jac_values[e.dyp as usize],
+                )
+            })
+            .collect()
+    }
+
     /// Fills `dy` and `dyp` (dense, column-major n*n) with the two parts of the Jacobian.
     fn jacobian_parts(&mut self, t: f64, y: &[f64], yp: &[f64], dy: &mut [f64], dyp: &mut [f64]) {
         self.eval_jacobian_tape(t, y, yp);
@@ -352,10 +383,10 @@ impl CompiledDae {
     /// chord iteration stops contracting. Returns the final residual norm, or None when the
     /// iteration failed.
     pub fn project(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
-        self.projection.resize(self.n);
+        self.resize_projection();
         // The factorization of the previous sample usually still converges (a chord iteration);
         // when it does not, start again from the same point with Newton proper.
-        if self.projection.lu.factored {
+        if self.projection.factored() {
             let (y0, yp0) = (y.to_vec(), yp.to_vec());
             if let Some(norm) = self.newton(t, y, yp, false) {
                 return Some(norm);
@@ -370,16 +401,35 @@ impl CompiledDae {
     /// the point (a pivot below 1e-10 of the largest): a stuck friction whose holding force
     /// the network does not determine (a guard at the Scotch-yoke's dead centre).
     pub fn project_regular(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
-        self.projection.resize(self.n);
-        self.projection.lu.factored = false;
+        self.resize_projection();
+        self.projection.invalidate();
         let norm = self.newton(t, y, yp, true)?;
-        let d = &self.projection.lu;
-        let n = d.perm.len();
-        let (lo, hi) = (0..n).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
-            let u = d.lu[(i, i)].abs();
-            (lo.min(u), hi.max(u))
-        });
-        (n == 0 || lo > 1e-10 * hi).then_some(norm)
+        let (lo, hi) = match &self.projection.sparse {
+            Some(s) => s.pivot_range(),
+            None => {
+                let d = &self.projection.lu;
+                (0..d.perm.len()).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+                    let u = d.lu[(i, i)].abs();
+                    (lo.min(u), hi.max(u))
+                })
+            }
+        };
+        (self.n == 0 || lo > 1e-10 * hi).then_some(norm)
+    }
+
+    /// Chooses the projection's factorization: Some(true) sparse, Some(false) dense, None by
+    /// size (the tests compare the two).
+    pub fn set_sparse_projection(&mut self, sparse: Option<bool>) {
+        self.sparse_projection = sparse;
+        self.projection = ProjectionBuffers::default();
+    }
+
+    fn resize_projection(&mut self) {
+        let sparse = self
+            .sparse_projection
+            .unwrap_or(self.n >= SPARSE_PROJECTION_FROM);
+        let pattern = sparse.then_some((&self.csc_col_ptr[..], &self.csc_row_idx[..]));
+        self.projection.resize(self.n, pattern);
     }
 
     /// Newton on the consistent-point equations; `refactor`: a fresh Jacobian at every
@@ -408,25 +458,53 @@ impl CompiledDae {
                 break;
             }
             last_norm = norm;
-            if refactor || !p.lu.factored {
-                self.jacobian_parts(t, y, yp, &mut p.dy, &mut p.dyp);
-                let (dy, dyp, differential) = (&p.dy, &p.dyp, &self.differential);
-                p.lu.factor(|i, j| {
-                    if differential[j] {
-                        dyp[j * n + i]
-                    } else {
-                        dy[j * n + i]
+            if refactor || !p.factored() {
+                if let Some(lu) = p.sparse.as_mut() {
+                    self.eval_jacobian_tape(t, y, yp);
+                    for (e, &at) in self.layout.iter().zip(&self.csc_position) {
+                        let part = if self.differential[e.col as usize] {
+                            e.dyp
+                        } else {
+                            e.dy
+                        };
+                        p.values[at as usize] = self.jac_values[part as usize];
                     }
-                });
+                    if lu.factor(&p.values).is_err() {
+                        break;
+                    }
+                } else {
+                    self.jacobian_parts(t, y, yp, &mut p.dy, &mut p.dyp);
+                    let (dy, dyp, differential) = (&p.dy, &p.dyp, &self.differential);
+                    p.lu.factor(|i, j| {
+                        if differential[j] {
+                            dyp[j * n + i]
+                        } else {
+                            dy[j * n + i]
+                        }
+                    });
+                }
             }
             for i in 0..n {
-                p.rhs[(i, 0)] = -p.r[i];
+                p.delta[i] = -p.r[i];
             }
-            p.lu.solve(&mut p.rhs);
+            if let Some(lu) = p.sparse.as_mut() {
+                if !lu.solve(&mut p.delta) {
+                    p.invalidate();
+                    break;
+                }
+            } else {
+                for i in 0..n {
+                    p.rhs[(i, 0)] = p.delta[i];
+                }
+                p.lu.solve(&mut p.rhs);
+                for i in 0..n {
+                    p.delta[i] = p.rhs[(i, 0)];
+                }
+            }
             let mut step = 0.0f64;
             let mut finite = true;
             for j in 0..n {
-                let d = p.rhs[(j, 0)];
+                let d = p.delta[j];
                 finite &= d.is_finite();
                 let z = if self.differential[j] {
                     &mut yp[j]
@@ -437,7 +515,7 @@ impl CompiledDae {
                 *z += d;
             }
             if !finite {
-                p.lu.factored = false;
+                p.invalidate();
                 break;
             }
             last_step = step;
@@ -458,7 +536,11 @@ impl CompiledDae {
 
 struct ProjectionBuffers {
     lu: DenseLu,
+    /// Instead of `lu` from [`SPARSE_PROJECTION_FROM`] unknowns, with its values in CSC order.
+    sparse: Option<super::sparse::SparseLu>,
+    values: Vec<f64>,
     rhs: faer::Mat<f64>,
+    delta: Vec<f64>,
     r: Vec<f64>,
     dy: Vec<f64>,
     dyp: Vec<f64>,
@@ -468,7 +550,10 @@ impl Default for ProjectionBuffers {
     fn default() -> Self {
         ProjectionBuffers {
             lu: DenseLu::new(0),
+            sparse: None,
+            values: Vec::new(),
             rhs: faer::Mat::zeros(0, 1),
+            delta: Vec::new(),
             r: Vec::new(),
             dy: Vec::new(),
             dyp: Vec::new(),
@@ -477,17 +562,42 @@ impl Default for ProjectionBuffers {
 }
 
 impl ProjectionBuffers {
-    fn perm_len(&self) -> usize {
-        self.lu.perm.len()
+    fn factored(&self) -> bool {
+        match &self.sparse {
+            Some(s) => s.is_factored(),
+            None => self.lu.factored,
+        }
     }
-    fn resize(&mut self, n: usize) {
-        if self.perm_len() != n {
-            self.lu = DenseLu::new(n);
-            self.rhs = faer::Mat::zeros(n, 1);
+    fn invalidate(&mut self) {
+        self.lu.factored = false;
+        if let Some(s) = self.sparse.as_mut() {
+            s.invalidate();
+        }
+    }
+    /// Buffers for `n` unknowns: dense, or sparse on `pattern` (CSC column pointers and rows).
+    fn resize(&mut self, n: usize, pattern: Option<(&[usize], &[usize])>) {
+        match pattern {
+            Some((col_ptr, row_idx)) => {
+                if self.sparse.as_ref().is_none_or(|s| s.size() != n) {
+                    // An ordering that fails leaves the dense path, which reports singularity
+                    // in the usual way.
+                    self.sparse =
+                        super::sparse::SparseLu::new(n, col_ptr.to_vec(), row_idx.to_vec()).ok();
+                    self.values = vec![0.0; row_idx.len()];
+                }
+            }
+            None => self.sparse = None,
+        }
+        if self.sparse.is_none() {
+            if self.lu.perm.len() != n {
+                self.lu = DenseLu::new(n);
+                self.rhs = faer::Mat::zeros(n, 1);
+            }
+            self.dy.resize(n * n, 0.0);
+            self.dyp.resize(n * n, 0.0);
         }
         self.r.resize(n, 0.0);
-        self.dy.resize(n * n, 0.0);
-        self.dyp.resize(n * n, 0.0);
+        self.delta.resize(n, 0.0);
     }
 }
 
