@@ -145,6 +145,52 @@ pub fn errors_md() -> String {
     for c in crate::diagnostics::Code::ALL {
         let _ = writeln!(out, "| {} | {} |", c.id(), c.title());
     }
+    out.push_str("\n## Limits\n\nEach ends in its own error before any work is done; `docs/robustness.md` has the measurements behind them.\n\n| limit | value | beyond it |\n| --- | --- | --- |\n");
+    for (limit, value, beyond) in [
+        (
+            "model file".to_string(),
+            "512 MiB, read with a cap".to_string(),
+            "E003",
+        ),
+        (
+            "nesting of one value (parentheses, signs, calls, `^`)".into(),
+            crate::expr::MAX_DEPTH.to_string(),
+            "E112",
+        ),
+        (
+            "size of one value".into(),
+            format!(
+                "{} tokens, {} bytes",
+                crate::expr::MAX_TOKENS,
+                crate::expr::MAX_TEXT
+            ),
+            "E113",
+        ),
+        ("values of one swept range".into(), "10000".into(), "E401"),
+        (
+            "points of a sweep (the product of its ranges)".into(),
+            crate::validate::MAX_SWEEP_POINTS.to_string(),
+            "E401",
+        ),
+        (
+            "differentiations of one equation by the index reduction".into(),
+            crate::structure::MAX_DIFFERENTIATIONS.to_string(),
+            "E501",
+        ),
+        (
+            "unknowns for `modes` (dense)".into(),
+            crate::analysis::linear::DENSE_LIMIT.to_string(),
+            "exit 1, naming the size and the alternatives",
+        ),
+        ("`generate --n`".into(), "1 to 10000000".into(), "exit 2"),
+        (
+            "output names (analyses, measures, variants)".into(),
+            "letters, digits, `_`, `-`".into(),
+            "E201",
+        ),
+    ] {
+        let _ = writeln!(out, "| {limit} | {value} | {beyond} |");
+    }
     out.push_str("\n## Exit codes\n\n| code | meaning |\n| --- | --- |\n");
     for (code, meaning) in [
         ("0", "done (warnings may have been printed)"),

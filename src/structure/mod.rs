@@ -31,9 +31,8 @@ use crate::expr::Expr;
 use crate::validate::Checked;
 use graph::Adjacency;
 use pantelides::{pantelides_augment, select_dummies};
-use singular::{
-    check_structure, singular_constant_block, too_many_differentiations, MAX_DIFFERENTIATIONS,
-};
+use singular::{check_structure, singular_constant_block, too_many_differentiations};
+pub use singular::{MAX_DIFFERENTIATIONS, RANK_CHECKED_UP_TO};
 use std::collections::BTreeMap;
 use substitution::{eliminate_aliases, eliminate_explicit};
 

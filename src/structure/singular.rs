@@ -8,7 +8,7 @@ use super::*;
 
 /// Blocks up to this size whose coefficients are all constant are checked for rank: dense
 /// elimination, at most 64^3/3 operations a block.
-const RANK_CHECKED_UP_TO: usize = 64;
+pub const RANK_CHECKED_UP_TO: usize = 64;
 
 /// A block whose coefficients (for the unknowns it solves: `y'` of a differential column, `y`
 /// of an algebraic one) are all constant and linearly dependent: structurally it determines its
@@ -143,7 +143,7 @@ fn full_rank(a: &mut [f64], m: usize) -> bool {
 /// model (a free shaft between a spring and an inertia, behind a friction with no force) that
 /// passed the structural check and whose equations were differentiated without end, each
 /// derivative larger than the last: it hung `bondsim check`.
-pub(super) const MAX_DIFFERENTIATIONS: u32 = 6;
+pub const MAX_DIFFERENTIATIONS: u32 = 6;
 
 pub(super) fn too_many_differentiations(dae: &Dae, l: usize, order: u32) -> Diagnostic {
     let mut root = l;
