@@ -266,40 +266,31 @@ fn shared(e: Expr) -> Expr {
 
 /// The number of nodes of `e` up to `cap`, a shared subtree counting as one.
 fn size_up_to(e: &Expr, cap: usize) -> usize {
-    fn go(e: &Expr, cap: usize, n: &mut usize) {
-        *n += 1;
-        if *n >= cap {
-            return;
-        }
-        match e {
-            Expr::Neg(a) => go(a, cap, n),
-            Expr::Bin(_, ab) => ab.iter().for_each(|x| go(x, cap, n)),
-            Expr::Call(_, args) => args.iter().for_each(|x| go(x, cap, n)),
-            _ => {}
-        }
-    }
-    let mut n = 0;
-    go(e, cap, &mut n);
-    n.min(cap)
+    count_up_to(e, cap, false)
 }
 
 /// The number of nodes of `e` written out (each shared subtree where it is used), up to `cap`.
 pub fn written_size_up_to(e: &Expr, cap: usize) -> usize {
-    fn go(e: &Expr, cap: usize, n: &mut usize) {
+    count_up_to(e, cap, true)
+}
+
+/// Nodes of `e` up to `cap`, into shared subtrees when `through_shared` (else each is one).
+fn count_up_to(e: &Expr, cap: usize, through_shared: bool) -> usize {
+    fn go(e: &Expr, cap: usize, through: bool, n: &mut usize) {
         *n += 1;
         if *n >= cap {
             return;
         }
         match e {
-            Expr::Neg(a) => go(a, cap, n),
-            Expr::Bin(_, ab) => ab.iter().for_each(|x| go(x, cap, n)),
-            Expr::Call(_, args) => args.iter().for_each(|x| go(x, cap, n)),
-            Expr::Shared(s) => go(s, cap, n),
+            Expr::Neg(a) => go(a, cap, through, n),
+            Expr::Bin(_, ab) => ab.iter().for_each(|x| go(x, cap, through, n)),
+            Expr::Call(_, args) => args.iter().for_each(|x| go(x, cap, through, n)),
+            Expr::Shared(s) if through => go(s, cap, through, n),
             _ => {}
         }
     }
     let mut n = 0;
-    go(e, cap, &mut n);
+    go(e, cap, through_shared, &mut n);
     n.min(cap)
 }
 
