@@ -14,8 +14,8 @@ pub const RANK_CHECKED_UP_TO: usize = 64;
 /// of an algebraic one) are all constant and linearly dependent: structurally it determines its
 /// unknowns, numerically it cannot, and IDA fails at its first step after a million tries (the
 /// fuzzer's RC network with two open ends: two capacitors in series whose current is zero at
-/// both ends). Row-scaled elimination with partial pivoting; a pivot under 1e-10 of its row's
-/// largest coefficient is a zero.
+/// both ends). Elimination with partial pivoting after scaling rows, then columns, to a
+/// largest entry of 1; a pivot under 1e-10 is a zero.
 pub(super) fn singular_constant_block(
     blocks: &Blocks,
     jacobian: &[JacEntry],
@@ -112,6 +112,15 @@ fn full_rank(a: &mut [f64], m: usize) -> bool {
             return false;
         }
         a[i * m..(i + 1) * m].iter_mut().for_each(|x| *x /= scale);
+    }
+    // Then the columns: SI coefficients span many decades (a 1 pF capacitor's column is 1e-12
+    // where a resistor's is 1e-3), and exact dependence survives any scaling.
+    for j in 0..m {
+        let scale = (0..m).fold(0.0f64, |s, i| s.max(a[i * m + j].abs()));
+        if scale == 0.0 {
+            return false;
+        }
+        (0..m).for_each(|i| a[i * m + j] /= scale);
     }
     for k in 0..m {
         let p = (k..m)
@@ -380,4 +389,24 @@ pub(super) fn singular_diagnostic(
     } else {
         "a part of the network is left free: connect it to a reference through an element that fixes its value, or remove it"
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::full_rank;
+
+    /// A 1 pF column beside a resistor's is regular (scaled by rows alone it looked singular);
+    /// two capacitors in series with no current, the fuzzer's block, are not.
+    #[test]
+    fn rank_is_judged_after_scaling_rows_and_columns() {
+        assert!(full_rank(&mut [1e-12, 1.0, 0.0, 1e-3], 2));
+        assert!(full_rank(&mut [1e-12, 0.0, 0.0, 1e3], 2));
+        assert!(!full_rank(&mut [1e-6, -1e-6, -1e-6, 1e-6], 2));
+        assert!(!full_rank(
+            &mut [1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 5.0],
+            3
+        ));
+        assert!(!full_rank(&mut [0.0, 0.0, 1.0, 1.0], 2));
+        assert!(!full_rank(&mut [f64::NAN, 1.0, 1.0, 1.0], 2));
+    }
 }
