@@ -105,9 +105,17 @@ impl Adjacency for Compressed {
 
 /// A maximum matching of rows to columns: `rows.of(r)` lists the columns row r may take.
 /// Returns `row_of_col` and `col_of_row`, [`NONE`] where unmatched.
+///
+/// A greedy assignment, then Hopcroft and Karp's phases: a breadth-first layering from the
+/// unmatched rows up to the first free column, then vertex-disjoint augmenting paths along the
+/// layers (depth first, explicit stack). O(E sqrt(V)): one depth-first search per unmatched row
+/// was O(V E) where the greedy pass leaves long alternating paths (a ladder of 10^4 ideal
+/// transformers: 1.1 s, quadratic).
 pub fn max_matching<A: Adjacency + ?Sized>(rows: &A, ncols: usize) -> (Vec<u32>, Vec<u32>) {
+    const FAR: u32 = u32::MAX;
+    let nrows = rows.nodes();
     let mut row_of_col = vec![NONE; ncols];
-    let mut col_of_row = vec![NONE; rows.nodes()];
+    let mut col_of_row = vec![NONE; nrows];
     // Cheap assignment first: most rows of a network match greedily.
     for (r, col) in col_of_row.iter_mut().enumerate() {
         if let Some(&c) = rows.of(r).iter().find(|&&c| row_of_col[c as usize] == NONE) {
@@ -115,17 +123,101 @@ pub fn max_matching<A: Adjacency + ?Sized>(rows: &A, ncols: usize) -> (Vec<u32>,
             *col = c;
         }
     }
-    let mut visited = vec![NONE; ncols];
-    for r in 0..rows.nodes() {
-        if col_of_row[r] == NONE {
-            augment(
-                r,
-                rows,
-                &mut row_of_col,
-                &mut col_of_row,
-                &mut visited,
-                r as u32,
-            );
+    let mut layer = vec![FAR; nrows];
+    let mut queue: Vec<u32> = Vec::new();
+    let mut position = vec![0usize; nrows];
+    let mut stack: Vec<usize> = Vec::new();
+    let mut via: Vec<u32> = Vec::new();
+    loop {
+        // Layers: free rows at 0, then the rows matched to their columns, and so on, up to the
+        // first layer that reaches a free column.
+        layer.fill(FAR);
+        queue.clear();
+        for r in 0..nrows {
+            if col_of_row[r] == NONE {
+                layer[r] = 0;
+                queue.push(r as u32);
+            }
+        }
+        let mut reach = FAR;
+        let mut head = 0;
+        while head < queue.len() {
+            let r = queue[head] as usize;
+            head += 1;
+            if layer[r] >= reach {
+                continue;
+            }
+            for &c in rows.of(r) {
+                match some(row_of_col[c as usize]) {
+                    None => reach = reach.min(layer[r] + 1),
+                    Some(r2) if layer[r2] == FAR => {
+                        layer[r2] = layer[r] + 1;
+                        queue.push(r2 as u32);
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+        if reach == FAR {
+            break;
+        }
+        // Disjoint augmenting paths along the layers; a row that leads nowhere is closed.
+        position.fill(0);
+        let mut augmented = false;
+        for root in 0..nrows {
+            if col_of_row[root] != NONE || layer[root] != 0 {
+                continue;
+            }
+            stack.clear();
+            via.clear();
+            stack.push(root);
+            while let Some(&r) = stack.last() {
+                let cols = rows.of(r);
+                let mut step = None;
+                while position[r] < cols.len() {
+                    let c = cols[position[r]];
+                    position[r] += 1;
+                    match some(row_of_col[c as usize]) {
+                        None if layer[r] + 1 == reach => {
+                            step = Some((c, None));
+                            break;
+                        }
+                        Some(r2) if layer[r2] == layer[r] + 1 => {
+                            step = Some((c, Some(r2)));
+                            break;
+                        }
+                        _ => {}
+                    }
+                }
+                match step {
+                    Some((c, None)) => {
+                        // Flip the path: each row on the stack takes the column after it.
+                        via.push(c);
+                        for (l, &c) in via.iter().enumerate() {
+                            let row = stack[l];
+                            row_of_col[c as usize] = row as u32;
+                            col_of_row[row] = c;
+                        }
+                        for &row in &stack {
+                            layer[row] = FAR;
+                        }
+                        augmented = true;
+                        break;
+                    }
+                    Some((c, Some(r2))) => {
+                        via.push(c);
+                        stack.push(r2);
+                    }
+                    None => {
+                        layer[r] = FAR;
+                        stack.pop();
+                        via.pop();
+                    }
+                }
+            }
+        }
+        if !augmented {
+            break;
         }
     }
     (row_of_col, col_of_row)
@@ -257,6 +349,47 @@ mod tests {
         // Deficient: two rows, one column.
         let (_, c) = max_matching(&vec![vec![0u32], vec![0]], 1);
         assert_eq!(c.iter().filter(|&&x| x != NONE).count(), 1);
+    }
+
+    /// Hopcroft-Karp finds matchings as large as one augmenting search per row (the method it
+    /// replaced), and valid ones, on random bipartite graphs of every density.
+    #[test]
+    fn matchings_are_maximum_and_valid_on_random_graphs() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        for case in 0..400 {
+            let (nr, nc) = (1 + next(40) as usize, 1 + next(40) as usize);
+            let degree = 1 + (case % 4) as u64;
+            let rows: Vec<Vec<u32>> = (0..nr)
+                .map(|_| {
+                    let mut cols: Vec<u32> = (0..next(degree + 1))
+                        .map(|_| next(nc as u64) as u32)
+                        .collect();
+                    cols.sort_unstable();
+                    cols.dedup();
+                    cols
+                })
+                .collect();
+            let (row_of_col, col_of_row) = max_matching(&rows, nc);
+            for (r, &c) in col_of_row.iter().enumerate() {
+                if c != NONE {
+                    assert!(rows[r].contains(&c));
+                    assert_eq!(row_of_col[c as usize], r as u32);
+                }
+            }
+            let size = col_of_row.iter().filter(|&&c| c != NONE).count();
+            let (mut roc, mut cor) = (vec![NONE; nc], vec![NONE; nr]);
+            let mut visited = vec![NONE; nc];
+            let reference = (0..nr)
+                .filter(|&r| augment(r, &rows, &mut roc, &mut cor, &mut visited, r as u32))
+                .count();
+            assert_eq!(size, reference, "case {case}: {rows:?}");
+        }
     }
 
     #[test]
