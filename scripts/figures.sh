@@ -17,10 +17,11 @@ done
 for v in springs no_springs; do
   "$BONDSIM" run models/clipper/oned.json --analysis staircase --variant $v --out "$OUT/oned/$v" > "$OUT/oned/staircase-$v.txt"
 done
-# The drawings of docs/analogies.md: three views of a mass-spring-damper and of the clipper,
+# The drawings of docs/analogies.md: three views of a mass-spring-damper, the clipper and the
+# Duffing oscillator (a user-defined spring),
 # the circuit of the RLC, and the chain's spring-and-damper pairs.
 mkdir -p "$OUT/draw"
-for m in msd clipper; do
+for m in msd clipper duffing; do
   for v in circuit mechanical bondgraph; do
     "$BONDSIM" draw models/$m.json --view $v --svg "$OUT/draw/$m-$v.svg" 2>/dev/null
   done

@@ -72,6 +72,10 @@ codes! {
     BadAnalysis = "E401", "an analysis setting that is invalid";
     StructurallySingular = "E501", "equations that over- or under-determine part of the network";
     SolverFailed = "E502", "the solver could not continue the run";
+    BadDefinition = "E601", "a definition (`definitions`) whose ports, units or equations cannot be used";
+    UnbalancedDefinition = "E602", "a definition with more or fewer equations than unknowns";
+    DefinitionCycle = "E603", "definitions that contain each other";
+    ImportFailed = "E604", "an imported library file that cannot be read";
     CapacitorBetweenMovingNodes = "W301", "a capacitor between two moving mechanical nodes";
     DanglingNode = "W302", "a node that only one port touches";
     UnusedNode = "W303", "a node declared in `nodes` that no port uses";
@@ -79,11 +83,39 @@ codes! {
     DefaultUsed = "N001", "a default that changes results was used";
 }
 
-/// Where a diagnostic points: a JSON path and the byte range in the file.
+/// Where a diagnostic points: a JSON path and the byte range in the file; `file` is set for a
+/// place in another file than the model's (an imported library).
 #[derive(Clone, Debug, PartialEq, Eq, Default)]
 pub struct Location {
     pub path: String,
     pub span: Range<usize>,
+    pub file: Option<std::sync::Arc<SourceFile>>,
+}
+
+impl Location {
+    pub fn new(path: impl Into<String>, span: Range<usize>) -> Location {
+        Location {
+            path: path.into(),
+            span,
+            file: None,
+        }
+    }
+}
+
+/// A file other than the model that diagnostics may point into: its name as the user wrote
+/// it (relative to the model) and its text.
+#[derive(PartialEq, Eq)]
+pub struct SourceFile {
+    pub name: String,
+    pub text: String,
+}
+
+// The name only: a location's debug text (which keys the cache of user kinds) should not hold
+// the whole library.
+impl std::fmt::Debug for SourceFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SourceFile({:?}, {} bytes)", self.name, self.text.len())
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -120,10 +152,7 @@ impl Diagnostic {
         }
     }
     pub fn at(mut self, path: impl Into<String>, span: Range<usize>) -> Diagnostic {
-        self.location = Some(Location {
-            path: path.into(),
-            span,
-        });
+        self.location = Some(Location::new(path, span));
         self
     }
     pub fn at_loc(mut self, loc: &Location) -> Diagnostic {
@@ -168,6 +197,10 @@ impl Diagnostic {
             // A value given on the command line: there is no line of the file to show.
             let _ = writeln!(out, " --> the command line ({})", e(&loc.path));
         } else if let Some(loc) = &self.location {
+            let (file, source) = match &loc.file {
+                Some(f) => (f.name.as_str(), f.text.as_str()),
+                None => (file, source),
+            };
             let (line, col) = line_col(source, loc.span.start);
             let path = if loc.path.is_empty() {
                 String::new()
@@ -215,6 +248,13 @@ impl Diagnostic {
             "message": self.message,
         });
         if let Some(loc) = &self.location {
+            let source = match &loc.file {
+                Some(f) => {
+                    v["file"] = f.name.clone().into();
+                    f.text.as_str()
+                }
+                None => source,
+            };
             let (line, col) = line_col(source, loc.span.start);
             v["path"] = loc.path.clone().into();
             v["line"] = line.into();

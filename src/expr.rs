@@ -461,6 +461,28 @@ pub struct ExprError {
 
 /// Parses a value string into an expression.
 pub fn parse(text: &str) -> Result<Expr, ExprError> {
+    parse_recording(text, false).map(|(e, _)| e)
+}
+
+/// `text` with every name and dotted reference that `f` maps replaced by `f`'s text, the rest
+/// (numbers, units, functions, spacing) as written. Units are never taken for names: `2 m` keeps
+/// its metre whatever `f` says about `m`. A definition's parameters and parts are scoped this way.
+pub fn rename(text: &str, mut f: impl FnMut(&str) -> Option<String>) -> Result<String, ExprError> {
+    let (_, spans) = parse_recording(text, true)?;
+    let mut out = String::with_capacity(text.len());
+    let mut at = 0;
+    for r in spans {
+        if let Some(new) = f(&text[r.clone()]) {
+            out.push_str(&text[at..r.start]);
+            out.push_str(&new);
+            at = r.end;
+        }
+    }
+    out.push_str(&text[at..]);
+    Ok(out)
+}
+
+fn parse_recording(text: &str, record: bool) -> Result<(Expr, Vec<Range<usize>>), ExprError> {
     if text.len() > MAX_TEXT {
         return Err(ExprError {
             message: format!(
@@ -478,6 +500,7 @@ pub fn parse(text: &str) -> Result<Expr, ExprError> {
         pos: 0,
         text_len: text.len(),
         depth: 0,
+        name_spans: record.then(Vec::new),
     };
     if p.tokens.is_empty() {
         return Err(ExprError {
@@ -502,7 +525,7 @@ pub fn parse(text: &str) -> Result<Expr, ExprError> {
             help,
         });
     }
-    Ok(e)
+    Ok((e, p.name_spans.unwrap_or_default()))
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -643,6 +666,8 @@ struct Parser {
     text_len: usize,
     /// Levels of nesting open at `pos` (see [`MAX_DEPTH`]).
     depth: usize,
+    /// When set, the span of every name and reference read (for [`rename`]).
+    name_spans: Option<Vec<Range<usize>>>,
 }
 
 impl Parser {
@@ -822,6 +847,9 @@ impl Parser {
                         });
                     }
                     return Ok(Expr::Call(func, args.into()));
+                }
+                if let Some(spans) = &mut self.name_spans {
+                    spans.push(tok.span.clone());
                 }
                 if name.contains('.') {
                     Ok(Expr::reference(name))

@@ -9,6 +9,7 @@
 
 pub mod analysis;
 pub mod components;
+pub mod definitions;
 pub mod diagnostics;
 pub mod docs;
 pub mod equations;
@@ -27,6 +28,32 @@ pub mod waveform;
 
 use diagnostics::Report;
 
+/// A model's text and the folder it was read from (where its `import`s are found; the current
+/// folder when None).
+#[derive(Clone, Copy, Debug)]
+pub struct ModelText<'a> {
+    pub text: &'a str,
+    pub dir: Option<&'a std::path::Path>,
+}
+
+impl<'a, T: AsRef<str> + ?Sized> From<&'a T> for ModelText<'a> {
+    fn from(text: &'a T) -> ModelText<'a> {
+        ModelText {
+            text: text.as_ref(),
+            dir: None,
+        }
+    }
+}
+
+/// Reads a model and the definitions of the libraries it imports.
+pub fn read_model(source: ModelText, report: &mut Report) -> Option<model::Model> {
+    let mut m = model::read(source.text, report)?;
+    if !m.imports.is_empty() {
+        definitions::import(&mut m, source.dir, report);
+    }
+    Some(m)
+}
+
 /// What checking one model file found: all diagnostics, the base model and each variant when valid.
 pub struct Checked {
     pub report: Report,
@@ -36,9 +63,9 @@ pub struct Checked {
 
 /// Reads, validates and checks the network of the base model and of every variant, collecting
 /// every diagnostic. Never panics.
-pub fn check_source(source: &str) -> Checked {
+pub fn check_source<'a>(source: impl Into<ModelText<'a>>) -> Checked {
     let mut report = Report::default();
-    let Some(model) = model::read(source, &mut report) else {
+    let Some(model) = read_model(source.into(), &mut report) else {
         return Checked {
             report,
             base: None,
@@ -110,7 +137,12 @@ pub struct Compiled {
 
 /// Reads a model, applies a variant and parameter overrides (`--set NAME=VALUE`, after the
 /// variant's own settings), validates, checks the network and compiles the equations.
-pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, String)]) -> Compiled {
+pub fn compile_source<'a>(
+    source: impl Into<ModelText<'a>>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+) -> Compiled {
+    let source = source.into();
     let mut report = Report::default();
     let mut timings: Vec<(&'static str, std::time::Duration)> = Vec::new();
     let mut clock = std::time::Instant::now();
@@ -124,7 +156,7 @@ pub fn compile_source(source: &str, variant: Option<&str>, sets: &[(String, Stri
         prepared: None,
         timings: Vec::new(),
     };
-    let Some(model) = model::read(source, &mut report) else {
+    let Some(model) = read_model(source, &mut report) else {
         return done(report);
     };
     lap("read (JSON, spans)", &mut timings);

@@ -64,6 +64,9 @@ pub struct ComponentDecl {
     pub loc: Location,
     /// Parameters given with a value that could not be read (already reported): not "missing".
     pub unreadable: Vec<String>,
+    /// Set for a part of a subsystem once flattened: the instance path and definition it came
+    /// from (`t1` of `tank`), for messages. Its name is then dotted (`t1.l`).
+    pub origin: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -134,6 +137,63 @@ pub struct Model {
     pub analyses: Vec<AnalysisDecl>,
     /// `layout.order`: drawing hints, nodes in the order `bondsim draw` should walk them.
     pub layout_order: Vec<Spanned<String>>,
+    /// `definitions`: user-defined component kinds and subsystems, by name, in file order
+    /// (imported ones after the file's own, once `definitions::import` has read them).
+    pub definitions: Vec<DefinitionDecl>,
+    /// `import`: library files whose `definitions` this model uses, relative to the model.
+    pub imports: Vec<Spanned<String>>,
+    /// Settings of a part's parameter (`t1.L`, `t1.l.L`, `R1.R`) from a variant's `set` or
+    /// `--set`, applied when the model is flattened.
+    pub overrides: Vec<Param>,
+    /// Parts of subsystem instances a variant removes (`cutter.springs`), applied when the
+    /// model is flattened.
+    pub removals: Vec<Spanned<String>>,
+}
+
+/// A user definition as written: a component kind given by its equations, a subsystem given by
+/// its parts, or both.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DefinitionDecl {
+    pub name: Spanned<String>,
+    pub description: Option<Spanned<String>>,
+    pub ports: Vec<DefPortDecl>,
+    pub parameters: Vec<DefQuantityDecl>,
+    pub variables: Vec<DefQuantityDecl>,
+    pub equations: Vec<Spanned<String>>,
+    pub events: Vec<EventDecl>,
+    pub nodes: Vec<NodeDecl>,
+    pub components: Vec<ComponentDecl>,
+    /// Teaching metadata: `bond_graph`, `mobility`, `impedance` (each optional).
+    pub analogy: Vec<(Spanned<String>, Spanned<String>)>,
+    pub loc: Location,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct DefPortDecl {
+    pub name: Spanned<String>,
+    pub domain: Spanned<String>,
+    pub optional: bool,
+    pub description: Option<Spanned<String>>,
+}
+
+/// A definition's parameter or variable: `{ "unit": "N/m", "default": 0 }` (parameters) or
+/// `{ "unit": "m", "start": 0 }` (variables).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DefQuantityDecl {
+    pub name: Spanned<String>,
+    pub unit: Option<Spanned<String>>,
+    /// `default` of a parameter, `start` of a variable.
+    pub value: Option<Spanned<ValueSrc>>,
+    pub description: Option<Spanned<String>>,
+    pub loc: Location,
+}
+
+/// `{ "when": "x < 0", "reinit": { "v": "-e*pre(v)" } }`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EventDecl {
+    pub when: Spanned<String>,
+    pub reinit: Vec<(Spanned<String>, Spanned<String>)>,
+    pub loc: Location,
 }
 
 /// The top-level keys, for messages and the schema.
@@ -147,7 +207,23 @@ pub const TOP_KEYS: &[&str] = &[
     "variants",
     "analyses",
     "layout",
+    "definitions",
+    "import",
 ];
+pub const DEFINITION_KEYS: &[&str] = &[
+    "description",
+    "ports",
+    "parameters",
+    "variables",
+    "equations",
+    "events",
+    "nodes",
+    "components",
+    "bond_graph",
+    "mobility",
+    "impedance",
+];
+pub const LIBRARY_KEYS: &[&str] = &["format", "description", "definitions", "import"];
 pub const LAYOUT_KEYS: &[&str] = &["order"];
 pub const COMPONENT_KEYS: &[&str] = &["name", "type", "ports", "description"];
 pub const VARIANT_KEYS: &[&str] = &["remove", "add", "set", "description"];
@@ -243,12 +319,85 @@ pub fn read(source: &str, report: &mut Report) -> Option<Model> {
         );
         return None;
     };
-    let mut r = Reader { report };
+    let mut r = Reader { report, file: None };
     Some(r.model(&root))
+}
+
+/// Reads a library file (`import`): its `definitions` and its own `import`s, every location
+/// pointing into `file`. Shape errors go to `report`.
+pub fn read_library(
+    file: std::sync::Arc<crate::diagnostics::SourceFile>,
+    report: &mut Report,
+) -> (Vec<DefinitionDecl>, Vec<Spanned<String>>) {
+    let options = jsonc_parser::ParseOptions {
+        allow_comments: true,
+        allow_loose_object_property_names: false,
+        allow_trailing_commas: false,
+        allow_missing_commas: false,
+        allow_single_quoted_strings: false,
+        allow_hexadecimal_numbers: false,
+        allow_unary_plus_numbers: false,
+        allow_bare_decimal_point_numbers: false,
+        allow_non_finite_numbers: false,
+        allow_extended_string_escapes: false,
+    };
+    let text = file.text.clone();
+    let mut r = Reader {
+        report,
+        file: Some(file),
+    };
+    let parsed = match jsonc_parser::parse_to_ast(&text, &Default::default(), &options) {
+        Ok(p) => p,
+        Err(e) => {
+            let range = e.range();
+            let start = range.start.min(text.len());
+            let d = Diagnostic::error(Code::JsonSyntax, format!("invalid JSON: {}", e.kind()))
+                .at_loc(&r.loc("", start..range.end.max(start)));
+            r.err(d);
+            return (Vec::new(), Vec::new());
+        }
+    };
+    let Some(root) = parsed.value else {
+        let d = Diagnostic::error(Code::JsonSyntax, "the library file is empty")
+            .at_loc(&r.loc("", 0..0));
+        r.err(d);
+        return (Vec::new(), Vec::new());
+    };
+    let mut defs = Vec::new();
+    let mut imports = Vec::new();
+    if let Some(o) = r.object(&root, "") {
+        for p in r.props(o, "") {
+            let key = p.name.as_str();
+            match key {
+                "format" => {
+                    if let Some(f) = r.string(&p.value, key) {
+                        if f.value != FORMAT {
+                            let d = Diagnostic::error(
+                                Code::BadFormatVersion,
+                                format!("unsupported format `{}`", f.value),
+                            )
+                            .at_loc(&f.loc)
+                            .help(format!("this version of bondsim reads \"{FORMAT}\""));
+                            r.err(d);
+                        }
+                    }
+                }
+                "description" => {
+                    let _ = r.string(&p.value, key);
+                }
+                "definitions" => defs = r.definitions(&p.value, key),
+                "import" => imports = r.string_list(&p.value, key, "an array of file names"),
+                _ => r.unknown_key(p, "", LIBRARY_KEYS, "library file"),
+            }
+        }
+    }
+    (defs, imports)
 }
 
 struct Reader<'r> {
     report: &'r mut Report,
+    /// Set when reading an imported library: every location points into it.
+    file: Option<std::sync::Arc<crate::diagnostics::SourceFile>>,
 }
 
 fn range(v: &Value) -> Range<usize> {
@@ -281,6 +430,14 @@ fn join(path: &str, key: &str) -> String {
 }
 
 impl Reader<'_> {
+    fn loc(&self, path: impl Into<String>, span: Range<usize>) -> Location {
+        Location {
+            path: path.into(),
+            span,
+            file: self.file.clone(),
+        }
+    }
+
     fn err(&mut self, d: Diagnostic) {
         self.report.push(d);
     }
@@ -291,7 +448,7 @@ impl Reader<'_> {
                 Code::WrongType,
                 format!("`{path}` should be {expected}, found {}", type_name(v)),
             )
-            .at(path, range(v)),
+            .at_loc(&self.loc(path, range(v))),
         );
     }
 
@@ -316,7 +473,7 @@ impl Reader<'_> {
                         Code::DuplicateKey,
                         format!("`{}` appears twice", join(path, name)),
                     )
-                    .at(join(path, name), key_range(p))
+                    .at_loc(&self.loc(join(path, name), key_range(p)))
                     .help("JSON objects keep only one value per key: remove or rename one of them"),
                 );
             } else {
@@ -334,7 +491,7 @@ impl Reader<'_> {
             format!("the {what} `{path}`")
         };
         let mut d = Diagnostic::error(Code::UnknownKey, format!("unknown key `{name}` in {place}"))
-            .at(join(path, name), key_range(p));
+            .at_loc(&self.loc(join(path, name), key_range(p)));
         d = match did_you_mean(name, known.iter().copied()) {
             Some(s) => d.help(format!("{s} ({what} keys: {})", list(known))),
             None => d.help(format!("{what} keys: {}", list(known))),
@@ -346,10 +503,7 @@ impl Reader<'_> {
         match v {
             Value::StringLit(s) => Some(Spanned {
                 value: s.value.to_string(),
-                loc: Location {
-                    path: path.into(),
-                    span: range(v),
-                },
+                loc: self.loc(path, range(v)),
             }),
             other => {
                 self.wrong_type(other, path, "a string");
@@ -359,10 +513,7 @@ impl Reader<'_> {
     }
 
     fn value_src(&mut self, v: &Value, path: &str) -> Option<Spanned<ValueSrc>> {
-        let loc = Location {
-            path: path.into(),
-            span: range(v),
-        };
+        let loc = self.loc(path, range(v));
         let value = match v {
             Value::NumberLit(n) => match n.value.parse::<f64>() {
                 Ok(x) if x.is_finite() => ValueSrc::Number(x),
@@ -372,7 +523,7 @@ impl Reader<'_> {
                             Code::NotFinite,
                             format!("`{}` is too large to be a number", n.value),
                         )
-                        .at(path, range(v))
+                        .at_loc(&self.loc(path, range(v)))
                         .help("values are double-precision numbers: at most about 1.8e308"),
                     );
                     return None;
@@ -423,10 +574,7 @@ impl Reader<'_> {
                 _ => {
                     let name = Spanned {
                         value: key.to_string(),
-                        loc: Location {
-                            path: kpath.clone(),
-                            span: key_range(p),
-                        },
+                        loc: self.loc(kpath.clone(), key_range(p)),
                     };
                     if let Some(v) = self.value_src(&p.value, &kpath) {
                         fields.push((name, v));
@@ -446,7 +594,7 @@ impl Reader<'_> {
                         Code::MissingKey,
                         format!("the waveform object `{path}` has no `waveform` key"),
                     )
-                    .at(path, o.range.start..o.range.end)
+                    .at_loc(&self.loc(path, o.range.start..o.range.end))
                     .help(format!(
                         "name its shape: \"waveform\": one of {}",
                         list(crate::waveform::NAMES)
@@ -469,36 +617,8 @@ impl Reader<'_> {
                 "name" => m.name = self.string(&p.value, key),
                 "description" => m.description = self.string(&p.value, key),
                 "parameters" => m.parameters = self.params_object(&p.value, key),
-                "nodes" => {
-                    if let Some(no) = self.object(&p.value, key) {
-                        for q in self.props(no, key) {
-                            let path = join(key, q.name.as_str());
-                            let name = Spanned {
-                                value: q.name.as_str().to_string(),
-                                loc: Location {
-                                    path: path.clone(),
-                                    span: key_range(q),
-                                },
-                            };
-                            if let Some(domain) = self.string(&q.value, &path) {
-                                m.nodes.push(NodeDecl { name, domain });
-                            }
-                        }
-                    }
-                }
-                "components" => match &p.value {
-                    Value::Array(a) => {
-                        // Reserved at once: a component declaration is large, and growing the
-                        // list by doubling copied 10^5 of them over and over.
-                        m.components.reserve_exact(a.elements.len());
-                        for (i, c) in a.elements.iter().enumerate() {
-                            if let Some(c) = self.component(c, &format!("components[{i}]")) {
-                                m.components.push(c);
-                            }
-                        }
-                    }
-                    other => self.wrong_type(other, key, "an array of components"),
-                },
+                "nodes" => m.nodes = self.nodes_object(&p.value, key),
+                "components" => m.components = self.components_array(&p.value, key),
                 "variants" => {
                     if let Some(vo) = self.object(&p.value, key) {
                         for q in self.props(vo, key) {
@@ -538,13 +658,15 @@ impl Reader<'_> {
                         }
                     }
                 }
+                "definitions" => m.definitions = self.definitions(&p.value, key),
+                "import" => m.imports = self.string_list(&p.value, key, "an array of file names"),
                 _ => self.unknown_key(p, "", TOP_KEYS, "model"),
             }
         }
         match &m.format {
             None => self.err(
                 Diagnostic::error(Code::MissingKey, "the model has no `format` key")
-                    .at("", o.range.start..o.range.start + 1)
+                    .at_loc(&self.loc("", o.range.start..o.range.start + 1))
                     .help(format!("add \"format\": \"{FORMAT}\" as the first key")),
             ),
             Some(f) if f.value != FORMAT => self.err(
@@ -561,11 +683,277 @@ impl Reader<'_> {
         {
             self.err(
                 Diagnostic::error(Code::MissingKey, "the model has no `components`")
-                    .at("", o.range.start..o.range.start + 1)
+                    .at_loc(&self.loc("", o.range.start..o.range.start + 1))
                     .help("add \"components\": [ { \"name\": ..., \"type\": ..., \"ports\": { ... } } ]"),
             );
         }
         m
+    }
+
+    fn string_list(&mut self, v: &Value, path: &str, expected: &str) -> Vec<Spanned<String>> {
+        let mut out = Vec::new();
+        match v {
+            Value::Array(a) => {
+                for (i, e) in a.elements.iter().enumerate() {
+                    if let Some(s) = self.string(e, &format!("{path}[{i}]")) {
+                        out.push(s);
+                    }
+                }
+            }
+            other => self.wrong_type(other, path, expected),
+        }
+        out
+    }
+
+    fn key_name(&self, q: &ObjectProp, path: &str) -> Spanned<String> {
+        Spanned {
+            value: q.name.as_str().to_string(),
+            loc: self.loc(join(path, q.name.as_str()), key_range(q)),
+        }
+    }
+
+    fn nodes_object(&mut self, v: &Value, key: &str) -> Vec<NodeDecl> {
+        let mut out = Vec::new();
+        if let Some(no) = self.object(v, key) {
+            for q in self.props(no, key) {
+                let path = join(key, q.name.as_str());
+                let name = self.key_name(q, key);
+                if let Some(domain) = self.string(&q.value, &path) {
+                    out.push(NodeDecl { name, domain });
+                }
+            }
+        }
+        out
+    }
+
+    fn components_array(&mut self, v: &Value, key: &str) -> Vec<ComponentDecl> {
+        let mut out = Vec::new();
+        match v {
+            Value::Array(a) => {
+                // Reserved at once: a component declaration is large, and growing the list by
+                // doubling copied 10^5 of them over and over.
+                out.reserve_exact(a.elements.len());
+                for (i, c) in a.elements.iter().enumerate() {
+                    if let Some(c) = self.component(c, &format!("{key}[{i}]")) {
+                        out.push(c);
+                    }
+                }
+            }
+            other => self.wrong_type(other, key, "an array of components"),
+        }
+        out
+    }
+
+    fn definitions(&mut self, v: &Value, path: &str) -> Vec<DefinitionDecl> {
+        let mut out = Vec::new();
+        let Some(o) = self.object(v, path) else {
+            return out;
+        };
+        for q in self.props(o, path) {
+            let dpath = join(path, q.name.as_str());
+            let name = self.key_name(q, path);
+            let Some(d) = self.object(&q.value, &dpath) else {
+                continue;
+            };
+            let mut def = DefinitionDecl {
+                name,
+                description: None,
+                ports: Vec::new(),
+                parameters: Vec::new(),
+                variables: Vec::new(),
+                equations: Vec::new(),
+                events: Vec::new(),
+                nodes: Vec::new(),
+                components: Vec::new(),
+                analogy: Vec::new(),
+                loc: self.loc(dpath.clone(), d.range.start..d.range.end),
+            };
+            for p in self.props(d, &dpath) {
+                let key = p.name.as_str();
+                let kpath = join(&dpath, key);
+                match key {
+                    "description" => def.description = self.string(&p.value, &kpath),
+                    "ports" => def.ports = self.def_ports(&p.value, &kpath),
+                    "parameters" => {
+                        def.parameters = self.def_quantities(&p.value, &kpath, "default")
+                    }
+                    "variables" => def.variables = self.def_quantities(&p.value, &kpath, "start"),
+                    "equations" => {
+                        def.equations =
+                            self.string_list(&p.value, &kpath, "an array of equations `lhs = rhs`")
+                    }
+                    "events" => def.events = self.events(&p.value, &kpath),
+                    "nodes" => def.nodes = self.nodes_object(&p.value, &kpath),
+                    "components" => def.components = self.components_array(&p.value, &kpath),
+                    "bond_graph" | "mobility" | "impedance" => {
+                        let k = self.key_name(p, &dpath);
+                        if let Some(t) = self.string(&p.value, &kpath) {
+                            def.analogy.push((k, t));
+                        }
+                    }
+                    _ => self.unknown_key(p, &dpath, DEFINITION_KEYS, "definition"),
+                }
+            }
+            out.push(def);
+        }
+        out
+    }
+
+    fn def_ports(&mut self, v: &Value, path: &str) -> Vec<DefPortDecl> {
+        let mut out = Vec::new();
+        let Some(o) = self.object(v, path) else {
+            return out;
+        };
+        for q in self.props(o, path) {
+            let ppath = join(path, q.name.as_str());
+            let name = self.key_name(q, path);
+            match &q.value {
+                Value::StringLit(_) => {
+                    if let Some(domain) = self.string(&q.value, &ppath) {
+                        out.push(DefPortDecl {
+                            name,
+                            domain,
+                            optional: false,
+                            description: None,
+                        });
+                    }
+                }
+                Value::Object(po) => {
+                    let mut domain = None;
+                    let mut optional = false;
+                    let mut description = None;
+                    for f in self.props(po, &ppath) {
+                        let fpath = join(&ppath, f.name.as_str());
+                        match (f.name.as_str(), &f.value) {
+                            ("domain", v) => domain = self.string(v, &fpath),
+                            ("optional", Value::BooleanLit(b)) => optional = b.value,
+                            ("optional", other) => self.wrong_type(other, &fpath, "true or false"),
+                            ("description", v) => description = self.string(v, &fpath),
+                            _ => self.unknown_key(
+                                f,
+                                &ppath,
+                                &["domain", "optional", "description"],
+                                "port",
+                            ),
+                        }
+                    }
+                    match domain {
+                        Some(domain) => out.push(DefPortDecl {
+                            name,
+                            domain,
+                            optional,
+                            description,
+                        }),
+                        None => {
+                            let d = Diagnostic::error(
+                                Code::MissingKey,
+                                format!("port `{ppath}` has no `domain`"),
+                            )
+                            .at_loc(&self.loc(ppath.clone(), po.range.start..po.range.end))
+                            .help("\"domain\": one of `electrical`, `translational`, `rotational`, `any`");
+                            self.err(d);
+                        }
+                    }
+                }
+                other => self.wrong_type(
+                    other,
+                    &ppath,
+                    "a domain name or an object { \"domain\": ..., \"optional\": true }",
+                ),
+            }
+        }
+        out
+    }
+
+    fn def_quantities(&mut self, v: &Value, path: &str, value_key: &str) -> Vec<DefQuantityDecl> {
+        let mut out = Vec::new();
+        let Some(o) = self.object(v, path) else {
+            return out;
+        };
+        for q in self.props(o, path) {
+            let qpath = join(path, q.name.as_str());
+            let name = self.key_name(q, path);
+            let Some(qo) = self.object(&q.value, &qpath) else {
+                continue;
+            };
+            let mut decl = DefQuantityDecl {
+                name,
+                unit: None,
+                value: None,
+                description: None,
+                loc: self.loc(qpath.clone(), qo.range.start..qo.range.end),
+            };
+            for f in self.props(qo, &qpath) {
+                let key = f.name.as_str();
+                let fpath = join(&qpath, key);
+                if key == "unit" {
+                    decl.unit = self.string(&f.value, &fpath);
+                } else if key == value_key {
+                    decl.value = self.value_src(&f.value, &fpath);
+                } else if key == "description" {
+                    decl.description = self.string(&f.value, &fpath);
+                } else {
+                    let what = if value_key == "start" {
+                        "variable"
+                    } else {
+                        "parameter"
+                    };
+                    self.unknown_key(f, &qpath, &["unit", value_key, "description"], what);
+                }
+            }
+            out.push(decl);
+        }
+        out
+    }
+
+    fn events(&mut self, v: &Value, path: &str) -> Vec<EventDecl> {
+        let mut out = Vec::new();
+        let Value::Array(a) = v else {
+            self.wrong_type(
+                v,
+                path,
+                "an array of events { \"when\": ..., \"reinit\": { ... } }",
+            );
+            return out;
+        };
+        for (i, e) in a.elements.iter().enumerate() {
+            let epath = format!("{path}[{i}]");
+            let Some(eo) = self.object(e, &epath) else {
+                continue;
+            };
+            let loc = self.loc(epath.clone(), eo.range.start..eo.range.end);
+            let mut when = None;
+            let mut reinit = Vec::new();
+            for f in self.props(eo, &epath) {
+                let fpath = join(&epath, f.name.as_str());
+                match f.name.as_str() {
+                    "when" => when = self.string(&f.value, &fpath),
+                    "reinit" => {
+                        if let Some(ro) = self.object(&f.value, &fpath) {
+                            for r in self.props(ro, &fpath) {
+                                let name = self.key_name(r, &fpath);
+                                if let Some(t) =
+                                    self.string(&r.value, &join(&fpath, r.name.as_str()))
+                                {
+                                    reinit.push((name, t));
+                                }
+                            }
+                        }
+                    }
+                    _ => self.unknown_key(f, &epath, &["when", "reinit"], "event"),
+                }
+            }
+            match when {
+                Some(when) => out.push(EventDecl { when, reinit, loc }),
+                None => {
+                    let d = Diagnostic::error(Code::MissingKey, format!("`{epath}` has no `when`"))
+                        .at_loc(&loc)
+                        .help("give its condition, e.g. \"when\": \"x < 0\"");
+                    self.err(d);
+                }
+            }
+        }
+        out
     }
 
     fn params_object(&mut self, v: &Value, path: &str) -> Vec<Param> {
@@ -575,10 +963,7 @@ impl Reader<'_> {
                 let ppath = join(path, q.name.as_str());
                 let name = Spanned {
                     value: q.name.as_str().to_string(),
-                    loc: Location {
-                        path: ppath.clone(),
-                        span: key_range(q),
-                    },
+                    loc: self.loc(ppath.clone(), key_range(q)),
                 };
                 if let Some(value) = self.value_src(&q.value, &ppath) {
                     out.push(Param { name, value });
@@ -590,10 +975,7 @@ impl Reader<'_> {
 
     fn component(&mut self, v: &Value, path: &str) -> Option<ComponentDecl> {
         let o = self.object(v, path)?;
-        let loc = Location {
-            path: path.into(),
-            span: o.range.start..o.range.end,
-        };
+        let loc = self.loc(path, o.range.start..o.range.end);
         let mut name = None;
         let mut type_name = None;
         let mut ports = Vec::new();
@@ -618,20 +1000,14 @@ impl Reader<'_> {
                 "description" => description = self.string(&p.value, &kpath),
                 "ports" => {
                     if let Some(po) = self.object(&p.value, &kpath) {
-                        ports_loc = Some(Location {
-                            path: kpath.clone(),
-                            span: po.range.start..po.range.end,
-                        });
+                        ports_loc = Some(self.loc(kpath.clone(), po.range.start..po.range.end));
                         let port_props = self.props(po, &kpath);
                         ports.reserve_exact(port_props.len());
                         for q in port_props {
                             let qpath = join(&kpath, q.name.as_str());
                             let port = Spanned {
                                 value: q.name.as_str().to_string(),
-                                loc: Location {
-                                    path: qpath.clone(),
-                                    span: key_range(q),
-                                },
+                                loc: self.loc(qpath.clone(), key_range(q)),
                             };
                             if let Some(node) = self.string(&q.value, &qpath) {
                                 ports.push((port, node));
@@ -642,10 +1018,7 @@ impl Reader<'_> {
                 _ => {
                     let pname = Spanned {
                         value: key.to_string(),
-                        loc: Location {
-                            path: kpath.clone(),
-                            span: key_range(p),
-                        },
+                        loc: self.loc(kpath.clone(), key_range(p)),
                     };
                     match self.value_src(&p.value, &kpath) {
                         Some(value) => params.push(Param { name: pname, value }),
@@ -654,9 +1027,10 @@ impl Reader<'_> {
                 }
             }
         }
+        let head = self.loc(path, o.range.start..o.range.start + 1);
         let missing = |what: &str, help: &str| {
             Diagnostic::error(Code::MissingKey, format!("`{path}` has no `{what}`"))
-                .at(path, o.range.start..o.range.start + 1)
+                .at_loc(&head)
                 .help(help.to_string())
         };
         if name.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "name") {
@@ -683,6 +1057,7 @@ impl Reader<'_> {
             description,
             loc,
             unreadable,
+            origin: None,
         })
     }
 
@@ -690,10 +1065,7 @@ impl Reader<'_> {
         let vpath = join(path, q.name.as_str());
         let name = Spanned {
             value: q.name.as_str().to_string(),
-            loc: Location {
-                path: vpath.clone(),
-                span: key_range(q),
-            },
+            loc: self.loc(vpath.clone(), key_range(q)),
         };
         let o = self.object(&q.value, &vpath)?;
         let mut v = Variant {
@@ -737,10 +1109,7 @@ impl Reader<'_> {
 
     fn analysis(&mut self, v: &Value, path: &str) -> Option<AnalysisDecl> {
         let o = self.object(v, path)?;
-        let loc = Location {
-            path: path.into(),
-            span: o.range.start..o.range.end,
-        };
+        let loc = self.loc(path, o.range.start..o.range.end);
         let mut name = None;
         let mut kind = None;
         let mut settings = Vec::new();
@@ -772,10 +1141,7 @@ impl Reader<'_> {
                     Value::BooleanLit(b) => {
                         continuation = Some(Spanned {
                             value: b.value,
-                            loc: Location {
-                                path: kpath.clone(),
-                                span: range(&p.value),
-                            },
+                            loc: self.loc(kpath.clone(), range(&p.value)),
                         })
                     }
                     other => self.wrong_type(other, &kpath, "true or false"),
@@ -783,10 +1149,7 @@ impl Reader<'_> {
                 _ if allowed.contains(&key) && STRUCTURED_KEYS.contains(&key) => {
                     let kname = Spanned {
                         value: key.to_string(),
-                        loc: Location {
-                            path: kpath.clone(),
-                            span: key_range(p),
-                        },
+                        loc: self.loc(kpath.clone(), key_range(p)),
                     };
                     match (key, &p.value) {
                         ("outputs", _) | ("variants", _) | ("measures", Value::Array(_)) => {
@@ -805,16 +1168,10 @@ impl Reader<'_> {
                         ("measures", Value::Object(mo)) => {
                             for q in self.props(mo, &kpath) {
                                 let mpath = join(&kpath, q.name.as_str());
-                                let mloc = Location {
-                                    path: mpath.clone(),
-                                    span: range(&q.value),
-                                };
+                                let mloc = self.loc(mpath.clone(), range(&q.value));
                                 let mname = Spanned {
                                     value: q.name.as_str().to_string(),
-                                    loc: Location {
-                                        path: mpath.clone(),
-                                        span: key_range(q),
-                                    },
+                                    loc: self.loc(mpath.clone(), key_range(q)),
                                 };
                                 if matches!(q.value, Value::Object(_)) {
                                     let fields = self.params_object(&q.value, &mpath);
@@ -840,10 +1197,7 @@ impl Reader<'_> {
                         ("periodic", Value::Object(po)) => {
                             periodic = Some(Block {
                                 fields: self.params_object(&p.value, &kpath),
-                                loc: Location {
-                                    path: kpath.clone(),
-                                    span: po.range.start..po.range.end,
-                                },
+                                loc: self.loc(kpath.clone(), po.range.start..po.range.end),
                             })
                         }
                         ("periodic", other) => self.wrong_type(
@@ -856,24 +1210,15 @@ impl Reader<'_> {
                                 let ppath = join(&kpath, q.name.as_str());
                                 let pname = Spanned {
                                     value: q.name.as_str().to_string(),
-                                    loc: Location {
-                                        path: ppath.clone(),
-                                        span: key_range(q),
-                                    },
+                                    loc: self.loc(ppath.clone(), key_range(q)),
                                 };
-                                let ploc = Location {
-                                    path: ppath.clone(),
-                                    span: range(&q.value),
-                                };
+                                let ploc = self.loc(ppath.clone(), range(&q.value));
                                 match &q.value {
                                     Value::Object(ro) => sweep.push(SweepParamDecl {
                                         name: pname,
                                         range: Some(Block {
                                             fields: self.params_object(&q.value, &ppath),
-                                            loc: Location {
-                                                path: ppath.clone(),
-                                                span: ro.range.start..ro.range.end,
-                                            },
+                                            loc: self.loc(ppath.clone(), ro.range.start..ro.range.end),
                                         }),
                                         values: Vec::new(),
                                         loc: ploc,
@@ -914,10 +1259,7 @@ impl Reader<'_> {
                             }
                             bracket = Some((
                                 values,
-                                Location {
-                                    path: kpath.clone(),
-                                    span: a.range.start..a.range.end,
-                                },
+                                self.loc(kpath.clone(), a.range.start..a.range.end),
                             ));
                         }
                         (_, other) => self.wrong_type(other, &kpath, "a list of two values, such as [\"3 V\", \"8 V\"]"),
@@ -926,10 +1268,7 @@ impl Reader<'_> {
                 _ if allowed.contains(&key) => {
                     let pname = Spanned {
                         value: key.to_string(),
-                        loc: Location {
-                            path: kpath.clone(),
-                            span: key_range(p),
-                        },
+                        loc: self.loc(kpath.clone(), key_range(p)),
                     };
                     if let Some(value) = self.value_src(&p.value, &kpath) {
                         settings.push(Param { name: pname, value });
@@ -954,7 +1293,7 @@ impl Reader<'_> {
         match &kind {
             None => self.err(
                 Diagnostic::error(Code::MissingKey, format!("`{path}` has no `type`"))
-                    .at(path, o.range.start..o.range.start + 1)
+                    .at_loc(&self.loc(path, o.range.start..o.range.start + 1))
                     .help(format!(
                         "analysis types: {}",
                         list(&ANALYSIS_TYPES.iter().map(|t| t.0).collect::<Vec<_>>())
@@ -978,7 +1317,7 @@ impl Reader<'_> {
         if name.is_none() && !o.properties.iter().any(|p| p.name.as_str() == "name") {
             self.err(
                 Diagnostic::error(Code::MissingKey, format!("`{path}` has no `name`"))
-                    .at(path, o.range.start..o.range.start + 1)
+                    .at_loc(&self.loc(path, o.range.start..o.range.start + 1))
                     .help("name it, so that `bondsim run --analysis NAME` can choose it"),
             );
         }

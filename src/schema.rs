@@ -51,6 +51,54 @@ pub fn schema() -> Value {
             json!({ "type": "object", "description": k.summary, "properties": props, "required": required, "additionalProperties": false })
         })
         .collect();
+    // An instance of a user definition: any type name that is not built in, its parameters
+    // those of the definition (which the schema cannot know).
+    let builtin: Vec<&str> = REGISTRY.iter().map(|k| k.type_name).collect();
+    let mut components = components;
+    components.push(json!({
+        "type": "object",
+        "description": "an instance of a definition of the model's `definitions` (or of an imported library)",
+        "properties": {
+            "name": { "type": "string" },
+            "type": { "type": "string", "not": { "enum": builtin } },
+            "description": { "type": "string" },
+            "ports": { "type": "object", "additionalProperties": { "type": "string" } }
+        },
+        "required": ["name", "type", "ports"],
+        "additionalProperties": { "$ref": "#/$defs/source_value" }
+    }));
+    let quantity = |value_key: &str, doc: &str| {
+        json!({ "type": "object", "additionalProperties": false, "properties": {
+            "unit": { "type": "string", "description": "its unit (`N/m`, `kg*m^2`; `1` or left out for a pure number)" },
+            value_key: { "$ref": "#/$defs/value", "description": doc },
+            "description": { "type": "string" }
+        } })
+    };
+    let definition = json!({
+        "type": "object",
+        "additionalProperties": false,
+        "description": "a component kind given by its equations, a subsystem given by its parts, or both (docs/model-format.md)",
+        "properties": {
+            "description": { "type": "string" },
+            "ports": { "type": "object", "additionalProperties": { "oneOf": [
+                { "enum": ["electrical", "translational", "rotational", "any"] },
+                { "type": "object", "additionalProperties": false, "required": ["domain"], "properties": {
+                    "domain": { "enum": ["electrical", "translational", "rotational", "any"] },
+                    "optional": { "type": "boolean", "description": "tied to ground when an instance leaves it out" },
+                    "description": { "type": "string" } } }
+            ] } },
+            "parameters": { "type": "object", "additionalProperties": quantity("default", "the value used when an instance leaves the parameter out") },
+            "variables": { "type": "object", "additionalProperties": quantity("start", "its initial value (a fixed initial condition)") },
+            "equations": { "type": "array", "items": { "type": "string", "description": "lhs = rhs, over parameters, variables, port variables (p.v, p.i, p.f, p.w, p.tau, p.across, p.through), t and der(...)" } },
+            "events": { "type": "array", "items": { "type": "object", "additionalProperties": false, "required": ["when"], "properties": {
+                "when": { "type": "string" }, "reinit": { "type": "object", "additionalProperties": { "type": "string" } } } } },
+            "nodes": { "type": "object", "additionalProperties": { "enum": ["electrical", "translational", "rotational"] } },
+            "components": { "type": "array", "items": { "$ref": "#/$defs/component" } },
+            "bond_graph": { "type": "string", "description": "its bond-graph element (R, C, I, TF, GY, Se, Sf, or a name)" },
+            "mobility": { "type": "string", "description": "its element in the mobility analogy" },
+            "impedance": { "type": "string", "description": "its element in the impedance analogy" }
+        }
+    });
     let analyses: Vec<Value> = ANALYSIS_TYPES
         .iter()
         .map(|(t, keys)| {
@@ -89,6 +137,10 @@ pub fn schema() -> Value {
             "parameters": { "type": "object", "additionalProperties": { "$ref": "#/$defs/value" } },
             "nodes": { "type": "object", "additionalProperties": { "enum": ["electrical", "translational", "rotational"] } },
             "components": { "type": "array", "items": { "$ref": "#/$defs/component" } },
+            "definitions": { "type": "object", "additionalProperties": { "$ref": "#/$defs/definition" },
+                "description": "user-defined component kinds and subsystems, by name" },
+            "import": { "type": "array", "items": { "type": "string" },
+                "description": "library files (relative to this file) whose `definitions` this model uses" },
             "layout": { "type": "object", "additionalProperties": false,
                 "description": "drawing hints for `bondsim draw`",
                 "properties": { "order": { "type": "array", "items": { "type": "string" },
@@ -107,7 +159,8 @@ pub fn schema() -> Value {
         "$defs": {
             "value": value,
             "source_value": { "oneOf": [ { "$ref": "#/$defs/value" }, { "oneOf": waveforms } ] },
-            "component": { "oneOf": components }
+            "component": { "oneOf": components },
+            "definition": definition
         }
     })
 }

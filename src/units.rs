@@ -237,6 +237,11 @@ const NAMED: &[Named] = &[
         quantity: "capacitance",
     },
     Named {
+        dim: d(-1, -2, 3, 2),
+        unit: "S",
+        quantity: "conductance",
+    },
+    Named {
         dim: d(1, 2, -2, -2),
         unit: "H",
         quantity: "inductance",
@@ -306,6 +311,7 @@ const BASE_UNITS: &[(&str, f64, Dim)] = &[
     ("Ohm", 1.0, d(1, 2, -3, -2)),
     ("Ω", 1.0, d(1, 2, -3, -2)),
     ("F", 1.0, d(-1, -2, 4, 2)),
+    ("S", 1.0, d(-1, -2, 3, 2)),
     ("H", 1.0, d(1, 2, -2, -2)),
     ("C", 1.0, d(0, 0, 1, 1)),
     ("N", 1.0, Dim::FORCE),

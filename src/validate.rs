@@ -351,6 +351,22 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
     let v = m.variants.iter().find(|v| v.name.value == name)?;
     let mut out = m.clone();
     for r in &v.remove {
+        // A part of a subsystem instance: removed, and checked, when flattening.
+        if r.value.contains('.') && !m.components.iter().any(|c| c.name.value == r.value) {
+            if out.removals.iter().any(|x| x.value == r.value) {
+                report.push(
+                    Diagnostic::error(
+                        Code::DuplicateName,
+                        format!("variant `{name}` removes `{}` twice", r.value),
+                    )
+                    .at_loc(&r.loc)
+                    .help("list each component once in `remove`"),
+                );
+            } else {
+                out.removals.push(r.clone());
+            }
+            continue;
+        }
         let before = out.components.len();
         out.components.retain(|c| c.name.value != r.value);
         if out.components.len() == before {
@@ -388,6 +404,8 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
             .find(|p| p.name.value == s.name.value)
         {
             Some(p) => p.value = s.value.clone(),
+            // A part's parameter (`t1.L`, `R1.R`): applied, and checked, when flattening.
+            None if s.name.value.contains('.') => out.overrides.push(s.clone()),
             None => {
                 let names: Vec<&str> = m.parameters.iter().map(|p| p.name.value.as_str()).collect();
                 let mut d = Diagnostic::error(
@@ -413,14 +431,26 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
 
 /// Overrides a top-level parameter (`--set m="5 g"`); false when there is no such parameter.
 pub fn set_parameter(m: &mut Model, name: &str, value: &str) -> bool {
+    let value_src = || Spanned {
+        value: ValueSrc::Text(value.to_string()),
+        loc: Location::new(format!("--set {name}"), 0..0),
+    };
+    if name.contains('.') && !m.parameters.iter().any(|p| p.name.value == name) {
+        // A part's parameter: checked when the model is flattened.
+        m.overrides.push(Param {
+            name: Spanned {
+                value: name.to_string(),
+                loc: Location::new(format!("--set {name}"), 0..0),
+            },
+            value: value_src(),
+        });
+        return true;
+    }
     match m.parameters.iter_mut().find(|p| p.name.value == name) {
         Some(p) => {
             p.value = Spanned {
                 value: ValueSrc::Text(value.to_string()),
-                loc: Location {
-                    path: format!("--set {name}"),
-                    span: 0..0,
-                },
+                loc: Location::new(format!("--set {name}"), 0..0),
             };
             true
         }
@@ -432,10 +462,21 @@ pub fn set_parameter(m: &mut Model, name: &str, value: &str) -> bool {
 /// found; every error is in `report`.
 pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option<Checked> {
     let errors_before = report.errors();
+    // Definitions and part settings: the model flattened, with the kinds given by equations.
+    let flat;
+    let (m, user_kinds) =
+        if m.definitions.is_empty() && m.overrides.is_empty() && m.removals.is_empty() {
+            (m, Vec::new())
+        } else {
+            let (f, kinds) = crate::definitions::flatten(m, report)?;
+            flat = f;
+            (&flat, kinds)
+        };
     let mut v = Validator {
         report,
         params: BTreeMap::new(),
         failed: Default::default(),
+        user_kinds,
     };
     let parameters = v.parameters(&m.parameters);
     let (nodes, node_index) = v.declared_nodes(m);
@@ -478,6 +519,8 @@ struct Validator<'r> {
     params: BTreeMap<String, (f64, DimOf)>,
     /// Parameters whose definition failed (already reported): uses of them are not re-reported.
     failed: std::collections::BTreeSet<String>,
+    /// The kinds the model's `definitions` give by equations.
+    user_kinds: Vec<&'static ComponentKind>,
 }
 
 /// A component before its parameters are checked.
@@ -907,15 +950,29 @@ impl Validator<'_> {
                 continue;
             }
             names.insert(name, &c.name.loc);
-            if !valid_name(name) {
+            // A subsystem's parts are named after their instance (`t1.l`).
+            let name_ok = match c.origin {
+                Some(_) => name.split('.').all(valid_name),
+                None => valid_name(name),
+            };
+            if !name_ok {
                 self.push(
                     Diagnostic::error(Code::BadExpression, format!("`{name}` cannot be a component name"))
                         .at_loc(&c.name.loc)
                         .help("names start with a letter and use letters, digits and `_` (they appear in references like `name.v`)"),
                 );
             }
-            let Some(kind) = components::lookup(&c.type_name.value) else {
-                let types: Vec<&str> = components::REGISTRY.iter().map(|k| k.type_name).collect();
+            let user = self
+                .user_kinds
+                .iter()
+                .copied()
+                .find(|k| k.type_name == c.type_name.value);
+            let Some(kind) = user.or_else(|| components::lookup(&c.type_name.value)) else {
+                let types: Vec<&str> = components::REGISTRY
+                    .iter()
+                    .chain(self.user_kinds.iter())
+                    .map(|k| k.type_name)
+                    .collect();
                 let mut d = Diagnostic::error(
                     Code::UnknownType,
                     format!(
@@ -952,7 +1009,11 @@ impl Validator<'_> {
                 let node_ref = if node.value == GROUND {
                     NodeRef::Ground
                 } else {
-                    if !valid_name(&node.value) {
+                    let node_ok = match c.origin {
+                        Some(_) => node.value.split('.').all(valid_name),
+                        None => valid_name(&node.value),
+                    };
+                    if !node_ok {
                         self.push(
                             Diagnostic::error(
                                 Code::BadExpression,
@@ -2723,8 +2784,7 @@ impl Validator<'_> {
                     Ok((ci, _)) => outputs.push((
                         o.value.clone(),
                         ci,
-                        o.value
-                            .split_once('.')
+                        split_ref(&o.value, |n| comps.iter().any(|c| c.name == n))
                             .map(|x| x.1.to_string())
                             .unwrap_or_default(),
                     )),
@@ -2784,7 +2844,7 @@ impl Validator<'_> {
 
 /// Resolves `component.variable` to the component's index and the variable's dimension.
 pub fn resolve_ref(r: &str, comps: &[Component]) -> Result<(usize, Dim), (String, Option<String>)> {
-    let Some((cname, var)) = r.split_once('.') else {
+    let Some((cname, var)) = split_ref(r, |n| comps.iter().any(|c| c.name == n)) else {
         return Err((
             "a model variable is written `component.variable`".into(),
             None,
@@ -2811,6 +2871,15 @@ pub fn resolve_ref(r: &str, comps: &[Component]) -> Result<(usize, Dim), (String
             ))
         }
     }
+}
+
+/// `component.variable` split where `component` names a part: the longest such name first
+/// (`t1.l.i` is `t1.l`'s `i`; `s1.p.f` is `s1`'s `p.f`). Without a match, at the first dot.
+pub fn split_ref(r: &str, is_component: impl Fn(&str) -> bool) -> Option<(&str, &str)> {
+    r.rmatch_indices('.')
+        .map(|(i, _)| (&r[..i], &r[i + 1..]))
+        .find(|(c, _)| is_component(c))
+        .or_else(|| r.split_once('.'))
 }
 
 /// "did you mean `x`?" when a candidate is close, else "{what}: `a`, `b`, ...".

@@ -274,7 +274,7 @@ fn every_clipper_model_answers_the_json_contract() {
         .filter(|p| p.ends_with(".json"))
         .collect();
     models.sort();
-    assert_eq!(models.len(), 5, "{models:?}");
+    assert_eq!(models.len(), 6, "{models:?}");
     let required = [
         "V", "R", "L", "K", "J", "B", "Tc", "r", "m", "k", "mu_x", "N", "c_x", "mu_y", "c_y",
     ];

@@ -75,3 +75,50 @@ fn every_location_names_line_and_column_inside_the_file() {
         }
     });
 }
+
+/// The same mistakes made inside definitions and their instances (`tests/bad/definitions/`):
+/// each reports its own code first, at a place in the file, naming the definition or the
+/// instance, and its rendered message is a snapshot.
+#[test]
+fn every_bad_definition_reports_its_own_code_first() {
+    let mut codes = Vec::new();
+    insta::glob!("bad/definitions/*.json", |path| {
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let source = std::fs::read_to_string(path).unwrap();
+        let outcome = bondsim::check_source(bondsim::ModelText {
+            text: &source,
+            dir: path.parent(),
+        });
+        let name = format!(
+            "tests/bad/definitions/{}",
+            path.file_name().unwrap().to_string_lossy()
+        );
+        let text = outcome.report.render(&name, &source);
+        let code = stem.split('-').next().unwrap().to_string();
+        let first = outcome
+            .report
+            .items
+            .first()
+            .unwrap_or_else(|| panic!("{stem}: no diagnostic"));
+        assert_eq!(
+            first.code.id(),
+            code,
+            "{stem}: the first diagnostic is\n{text}"
+        );
+        assert!(first.location.is_some(), "{stem}: no location\n{text}");
+        codes.push(code);
+        insta::assert_snapshot!(text);
+    });
+    codes.sort();
+    codes.dedup();
+    // Every kind of mistake a definition or its instance can make, and the definitions' own.
+    for code in [
+        "E101", "E102", "E103", "E106", "E107", "E108", "E109", "E110", "E111", "E202", "E203",
+        "E204", "E301", "E302", "E304", "E501", "E601", "E602", "E603", "E604",
+    ] {
+        assert!(
+            codes.contains(&code.to_string()),
+            "no definition case for {code}"
+        );
+    }
+}

@@ -11,7 +11,14 @@ fn prepared(
 ) -> bondsim::analysis::Prepared {
     let path = path.as_ref();
     let source = std::fs::read_to_string(path).unwrap();
-    let c = bondsim::compile_source(&source, variant, &[]);
+    let c = bondsim::compile_source(
+        bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(&path).parent(),
+        },
+        variant,
+        &[],
+    );
     c.prepared
         .unwrap_or_else(|| panic!("{} does not compile", path.display()))
 }

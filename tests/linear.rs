@@ -13,7 +13,17 @@ fn prepared(source: &str) -> bondsim::analysis::Prepared {
 }
 
 fn file(path: &str) -> bondsim::analysis::Prepared {
-    prepared(&std::fs::read_to_string(path).unwrap())
+    let source = std::fs::read_to_string(path).unwrap();
+    let c = bondsim::compile_source(
+        bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(path).parent(),
+        },
+        None,
+        &[],
+    );
+    assert!(!c.report.has_errors(), "{}", c.report.render(path, &source));
+    c.prepared.unwrap()
 }
 
 #[test]

@@ -8,7 +8,9 @@ fn models() -> Vec<PathBuf> {
     while let Some(dir) = stack.pop() {
         for e in std::fs::read_dir(&dir).unwrap() {
             let p = e.unwrap().path();
-            if p.is_dir() {
+            // Libraries (`models/lib/`) hold definitions only; the models importing them are
+            // checked here, and with them the libraries.
+            if p.is_dir() && !p.ends_with("lib") {
                 stack.push(p);
             } else if p.extension().is_some_and(|x| x == "json") {
                 out.push(p);
@@ -28,7 +30,10 @@ fn every_shipped_model_is_valid_without_warnings() {
     );
     for path in all {
         let source = std::fs::read_to_string(&path).unwrap();
-        let outcome = bondsim::check_source(&source);
+        let outcome = bondsim::check_source(bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(&path).parent(),
+        });
         let text = outcome.report.render(&path.display().to_string(), &source);
         assert!(!outcome.report.has_errors(), "{}:\n{text}", path.display());
         assert_eq!(outcome.report.warnings(), 0, "{}:\n{text}", path.display());

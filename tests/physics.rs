@@ -16,7 +16,14 @@ fn prepare_variant(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> 
         .iter()
         .map(|(a, b)| (a.to_string(), b.to_string()))
         .collect();
-    let c = bondsim::compile_source(&source, variant, &sets);
+    let c = bondsim::compile_source(
+        bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(&path).parent(),
+        },
+        variant,
+        &sets,
+    );
     assert!(
         !c.report.has_errors(),
         "{path}: {}",
@@ -305,10 +312,13 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
         let source = std::fs::read_to_string(&path).unwrap();
         let variants: Vec<Option<String>> = std::iter::once(None)
             .chain(
-                bondsim::check_source(&source)
-                    .variants
-                    .iter()
-                    .map(|v| v.variant.clone()),
+                bondsim::check_source(bondsim::ModelText {
+                    text: &source,
+                    dir: std::path::Path::new(&path).parent(),
+                })
+                .variants
+                .iter()
+                .map(|v| v.variant.clone()),
             )
             .collect();
         for variant in variants {

@@ -191,13 +191,25 @@ fn extreme_parameter_values_never_panic_a_run() {
     let mut runs = 0;
     for path in paths {
         let source = std::fs::read_to_string(&path).unwrap();
-        let Some(base) = bondsim::check_source(&source).base else {
+        let Some(base) = bondsim::check_source(bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(&path).parent(),
+        })
+        .base
+        else {
             continue;
         };
         for p in &base.parameters {
             for value in ["0", "-1", "1e12", "1e-12", "1e300"] {
                 let sets = vec![(p.name.clone(), value.to_string())];
-                let c = bondsim::compile_source(&source, None, &sets);
+                let c = bondsim::compile_source(
+                    bondsim::ModelText {
+                        text: &source,
+                        dir: std::path::Path::new(&path).parent(),
+                    },
+                    None,
+                    &sets,
+                );
                 let Some(prepared) = c.prepared else {
                     assert!(
                         c.report.has_errors(),

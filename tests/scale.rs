@@ -12,9 +12,16 @@ use bondsim::analysis::transient::{self, Settings};
 fn sparse_and_dense_solvers_agree_on_every_model() {
     for path in model_files() {
         let source = std::fs::read_to_string(&path).unwrap();
-        let p = bondsim::compile_source(&source, None, &[])
-            .prepared
-            .unwrap();
+        let p = bondsim::compile_source(
+            bondsim::ModelText {
+                text: &source,
+                dir: std::path::Path::new(&path).parent(),
+            },
+            None,
+            &[],
+        )
+        .prepared
+        .unwrap();
         let a = &p.model.analyses[0];
         let outputs: Vec<String> = a.outputs.iter().map(|o| o.0.clone()).collect();
         let mut s = Settings::of(a);

@@ -6,14 +6,28 @@
 #[test]
 fn every_model_before_and_after_index_reduction() {
     insta::glob!("..", "models/**/*.json", |path| {
+        // Library files hold definitions only: they are checked through the models importing them.
+        if path.components().any(|c| c.as_os_str() == "lib") {
+            return;
+        }
         let source = std::fs::read_to_string(path).unwrap();
-        let checked = bondsim::check_source(&source);
+        let checked = bondsim::check_source(bondsim::ModelText {
+            text: &source,
+            dir: std::path::Path::new(&path).parent(),
+        });
         let variants: Vec<Option<String>> = std::iter::once(None)
             .chain(checked.variants.iter().map(|v| v.variant.clone()))
             .collect();
         let mut text = String::new();
         for v in variants {
-            let c = bondsim::compile_source(&source, v.as_deref(), &[]);
+            let c = bondsim::compile_source(
+                bondsim::ModelText {
+                    text: &source,
+                    dir: std::path::Path::new(&path).parent(),
+                },
+                v.as_deref(),
+                &[],
+            );
             let p = c.prepared.expect("shipped models compile");
             text.push_str(&format!(
                 "===== variant: {} =====\n",

@@ -35,6 +35,9 @@ pub fn role_of(kind: &crate::components::ComponentKind) -> Role {
         Role::Supplies
     } else if kind.type_name == "dc_motor" {
         Role::Converts
+    } else if kind.user.is_some() && !["R", "I", "C", "TF", "MTF", "GY"].contains(&bg) {
+        // A user component that does not say what it is: its power is losses and storage.
+        Role::Converts
     } else if bg.starts_with('R') {
         Role::Dissipates
     } else if bg.starts_with('I') || bg.starts_with('C') {

@@ -80,8 +80,7 @@ pub struct StartPoint {
 impl Prepared {
     /// `comp.var` as an expression over the reduced system's variables.
     pub fn expr_of(&self, dotted: &str) -> Result<Expr, String> {
-        let (comp, var) = dotted
-            .split_once('.')
+        let (comp, var) = crate::validate::split_ref(dotted, |n| self.model.component(n).is_some())
             .ok_or_else(|| format!("`{dotted}` is not of the form component.variable"))?;
         let (ci, c) = self
             .model

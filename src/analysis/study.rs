@@ -42,24 +42,26 @@ pub struct TargetResult {
 }
 
 /// Compiles the model with a variant and parameter values, and runs one of its transients.
-pub fn evaluate(
-    source: &str,
+pub fn evaluate<'a>(
+    source: impl Into<crate::ModelText<'a>>,
     variant: Option<&str>,
     sets: &[(String, String)],
     analysis: &str,
 ) -> Result<Outcome, String> {
+    let source: crate::ModelText = source.into();
     evaluate_from(source, variant, sets, analysis, None, None)
 }
 
 /// [`evaluate`] from a warm start (a previous run's final state).
-pub fn evaluate_from(
-    source: &str,
+pub fn evaluate_from<'a>(
+    source: impl Into<crate::ModelText<'a>>,
     variant: Option<&str>,
     sets: &[(String, String)],
     analysis: &str,
     warm: Option<&[f64]>,
     only: Option<&[String]>,
 ) -> Result<Outcome, String> {
+    let source: crate::ModelText = source.into();
     let c = crate::compile_source(source, variant, sets);
     let Some(p) = c.prepared else {
         let first = c
@@ -92,7 +94,7 @@ pub fn evaluate_from(
 
 /// The dimension of each top-level parameter, to write swept values back in their units.
 fn parameter_dims(
-    source: &str,
+    source: crate::ModelText<'_>,
     variant: Option<&str>,
     sets: &[(String, String)],
 ) -> Vec<(String, Option<crate::units::Dim>)> {
@@ -110,7 +112,7 @@ fn parameter_dims(
 
 /// An analysis of the model as compiled with a variant and parameter values.
 fn analysis_named(
-    source: &str,
+    source: crate::ModelText<'_>,
     variant: Option<&str>,
     sets: &[(String, String)],
     name: &str,
@@ -136,25 +138,27 @@ fn with_set(
 }
 
 /// Solves for the parameter value at which the measure equals the goal.
-pub fn run_target(
-    source: &str,
+pub fn run_target<'a>(
+    source: impl Into<crate::ModelText<'a>>,
     sets: &[(String, String)],
     spec: &TargetSpec,
     variant: Option<&str>,
 ) -> TargetResult {
+    let source: crate::ModelText = source.into();
     run_target_from(source, sets, spec, variant, None, None)
 }
 
 /// [`run_target`] from a neighbouring solution: its parameter value is the first guess and its
 /// final state the first run's start.
-pub fn run_target_from(
-    source: &str,
+pub fn run_target_from<'a>(
+    source: impl Into<crate::ModelText<'a>>,
     sets: &[(String, String)],
     spec: &TargetSpec,
     variant: Option<&str>,
     hint: Option<(f64, Vec<f64>, Option<f64>)>,
     only: Option<&[String]>,
 ) -> TargetResult {
+    let source: crate::ModelText = source.into();
     let mut result = TargetResult {
         variant: variant.map(str::to_string),
         parameter: spec.parameter.clone(),
@@ -414,13 +418,14 @@ pub fn grid(spec: &SweepSpec) -> Vec<GridPoint> {
 /// warm-started from its predecessor's solution; over a plain transient every point starts from
 /// the model's initial values, so that it equals `bondsim run` with the same parameters. The
 /// chains do not depend on the number of threads, so neither do the results.
-pub fn run_sweep(
-    source: &str,
+pub fn run_sweep<'a>(
+    source: impl Into<crate::ModelText<'a>>,
     sets: &[(String, String)],
     spec: &SweepSpec,
     inner: &Analysis,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<SweepRow> {
+    let source: crate::ModelText = source.into();
     let points = grid(spec);
     let dims = parameter_dims(source, None, sets);
     // Whether a point starts from its predecessor's final state: the transient that each point
@@ -606,7 +611,7 @@ fn points_to_check(chain: &[usize], rows: &[SweepRow]) -> Vec<usize> {
 /// a jump), and the table's value is the one continuation found. Both are kept.
 #[allow(clippy::too_many_arguments)]
 fn check_from_rest(
-    source: &str,
+    source: crate::ModelText<'_>,
     sets: &[(String, String)],
     dims: &[(String, Option<crate::units::Dim>)],
     points: &[GridPoint],

@@ -20,7 +20,7 @@ pub fn run(args: Args) -> ExitCode {
         Err(code) => return code,
     };
     let file = args.model.display().to_string();
-    let outcome = bondsim::check_source(&source);
+    let outcome = bondsim::check_source(super::model_text(&source, &args.model));
     let report = &outcome.report;
     if args.json {
         let items: Vec<_> = report.items.iter().map(|d| d.to_json(&source)).collect();

@@ -22,7 +22,11 @@ pub fn run(args: Args) -> ExitCode {
         Err(code) => return code,
     };
     let file = args.model.display().to_string();
-    let compiled = bondsim::compile_source(&source, args.variant.as_deref(), &[]);
+    let compiled = bondsim::compile_source(
+        super::model_text(&source, &args.model),
+        args.variant.as_deref(),
+        &[],
+    );
     if !compiled.report.items.is_empty() {
         err!("{}", compiled.report.render(&file, &source));
     }

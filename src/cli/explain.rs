@@ -19,7 +19,11 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(code) => return code,
     };
-    let c = bondsim::compile_source(&source, args.variant.as_deref(), &[]);
+    let c = bondsim::compile_source(
+        super::model_text(&source, &args.model),
+        args.variant.as_deref(),
+        &[],
+    );
     if c.report.has_errors() {
         err!(
             "{}",

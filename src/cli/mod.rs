@@ -285,6 +285,18 @@ pub fn read_model_file(path: &std::path::Path) -> Result<String, ExitCode> {
     }
 }
 
+/// The model's text with its folder, where its imports are read from.
+pub fn model_text<'a>(source: &'a str, path: &'a std::path::Path) -> bondsim::ModelText<'a> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    bondsim::ModelText {
+        text: source,
+        dir: Some(dir),
+    }
+}
+
 /// Reads, validates and compiles a model with `--variant` and `--set`; prints any diagnostics.
 pub fn compile_model(
     model: &std::path::Path,
@@ -307,7 +319,7 @@ pub fn compile_model(
             }
         }
     }
-    let c = bondsim::compile_source(&source, variant, &pairs);
+    let c = bondsim::compile_source(model_text(&source, model), variant, &pairs);
     if !c.report.items.is_empty() {
         out::write(
             out::Stream::Err,

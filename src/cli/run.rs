@@ -70,7 +70,11 @@ pub fn run(args: Args) -> ExitCode {
         }
     }
     // A target or sweep runs its own variants; the base model is what is checked here.
-    let compiled = bondsim::compile_source(&source, args.variant.as_deref(), &sets);
+    let compiled = bondsim::compile_source(
+        super::model_text(&source, &args.model),
+        args.variant.as_deref(),
+        &sets,
+    );
     if !compiled.report.items.is_empty() {
         err!("{}", compiled.report.render(&file, &source));
     }
@@ -112,7 +116,7 @@ pub fn run(args: Args) -> ExitCode {
     }
     let ctx = Context {
         model_name: &p.model.name,
-        source: &source,
+        source: super::model_text(&source, &args.model),
         file: &file,
         sets: &sets,
         args: &args,
@@ -180,7 +184,7 @@ fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) -> Result<(), 
 struct Context<'a> {
     /// The model's `name` (validated once, not again for the report).
     model_name: &'a str,
-    source: &'a str,
+    source: bondsim::ModelText<'a>,
     file: &'a str,
     sets: &'a [(String, String)],
     args: &'a Args,
@@ -274,7 +278,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     // without each change.
     let mut audits: Vec<bondsim::analysis::audit::Audit> = audit.iter().cloned().collect();
     if args.audit && args.variant.is_none() {
-        for name in variant_names(ctx.source) {
+        for name in variant_names(ctx.source.text) {
             match audit_variant(ctx, &name, &analysis.name) {
                 Ok(a) if same_audit(&a, &audits[0]) => {
                     errln!(
@@ -295,7 +299,8 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     let units: Vec<String> = outputs
         .iter()
         .map(|o| {
-            let (comp, var) = o.split_once('.').unwrap_or((o, ""));
+            let (comp, var) = bondsim::validate::split_ref(o, |n| p.model.component(n).is_some())
+                .unwrap_or((o, ""));
             let dim = p
                 .model
                 .component(comp)

@@ -34,7 +34,7 @@ pub fn verify(
     analysis: &Analysis,
     settings: &Settings,
     first: &Outcome,
-    source: &str,
+    source: bondsim::ModelText<'_>,
     variant: Option<&str>,
     sets: &[(String, String)],
 ) -> Vec<Check> {
@@ -63,10 +63,17 @@ pub fn verify(
         transient::run_analysis(p, &tighter, &tight, true, &mut |_| {}),
         analysis.periodic.is_some(),
     ));
-    let smoothed = smoothed_frictions(source);
+    let smoothed = smoothed_frictions(source.text);
     if !smoothed.is_empty() {
-        let hybrid_source = with_stick_slip(source);
-        let compiled = bondsim::compile_source(&hybrid_source, variant, sets);
+        let hybrid_source = with_stick_slip(source.text);
+        let compiled = bondsim::compile_source(
+            bondsim::ModelText {
+                text: &hybrid_source,
+                dir: source.dir,
+            },
+            variant,
+            sets,
+        );
         let result = match compiled.prepared {
             Some(q) => match q.model.analyses.iter().find(|a| a.name == analysis.name) {
                 Some(a) => transient::run_analysis(&q, a, settings, true, &mut |_| {}),

@@ -9,6 +9,7 @@ const C: DimSpec = DimSpec {
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "capacitor",
+    user: None,
     family: Family::Generic,
     summary: "Linear capacitor: i = C*der(v). On a translational or rotational node to ground it is a mass (C = m) or an inertia (C = J).",
     ports: PN_GENERIC,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "current_source",
+    user: None,
     family: Family::Generic,
     summary: "Ideal current (through) source pushing I out of p into the network and back in at n. The value may be a waveform or an expression of t.",
     ports: PN_GENERIC,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "damper",
+    user: None,
     family: Family::Translational,
     summary: "Linear viscous damper: f = c*(v(p) - v(n)).",
     ports: PN_TRANSLATIONAL,

@@ -7,6 +7,7 @@ const TORQUE: DimSpec = DimSpec::fixed(Dim::TORQUE);
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "dc_motor",
+    user: None,
     family: Family::Coupling,
     summary: "Permanent-magnet DC motor (thesis section 4.1.2): v = R*i + L*der(i) + K*w and tau = K*i - J*der(w) - B*w - Tc*sgn(w), where tau is the torque delivered to the shaft node; with law \"hybrid\" (the default) the rotor sticks while the torque on it stays within Tc, with law \"smooth\" tanh(w/w_th) stands for sgn(w).",
     ports: &[

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "emf",
+    user: None,
     family: Family::Coupling,
     summary: "Ideal electromechanical converter: v(p) - v(n) = K*w and the torque delivered to the shaft node is K*i.",
     ports: &[

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "force_source",
+    user: None,
     family: Family::Translational,
     summary: "Ideal force source acting on p (reaction on n, the frame when left out). The value may be a waveform or an expression of t.",
     ports: PN_TRANSLATIONAL,

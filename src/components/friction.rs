@@ -7,6 +7,7 @@ const SPEED: DimSpec = DimSpec::fixed(Dim::VELOCITY);
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "friction",
+    user: None,
     family: Family::Translational,
     summary: "Translational friction: sliding, f = sgn(v)*(Fc + (Fbrk - Fc)*exp(-(v/(sqrt(2)*v_brk))^2)) + c*v (Simscape's Translational Friction), with Fc = mu*normal or given; with law \"hybrid\" (the default) it sticks while the force needed stays within Fbrk (else Fc), as Modelica's friction; with law \"smooth\" tanh(v/v_th) stands for sgn(v) and it never sticks.",
     ports: PN_TRANSLATIONAL,

@@ -35,6 +35,7 @@ const G: DimSpec = DimSpec {
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "gyrator",
+    user: None,
     family: Family::Coupling,
     summary: "Ideal gyrator: v1 = G*i2 and v2 = -G*i1 (power conserved). Since across*through is a power in every domain, one G fits both relations.",
     ports: PORTS,

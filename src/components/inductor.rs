@@ -9,6 +9,7 @@ const L: DimSpec = DimSpec {
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "inductor",
+    user: None,
     family: Family::Generic,
     summary: "Linear inductor: v = L*der(i). On a translational or rotational node it is a spring of stiffness k = 1/L.",
     ports: PN_GENERIC,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "inertia",
+    user: None,
     family: Family::Rotational,
     summary: "Rotational inertia on a rotational node, referenced to the housing: tau = J*der(w).",
     ports: &[PortDef {

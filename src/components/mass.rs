@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "mass",
+    user: None,
     family: Family::Translational,
     summary: "Point mass on a translational node, referenced to the inertial frame: f = m*der(v).",
     ports: &[PortDef {

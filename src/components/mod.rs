@@ -33,6 +33,7 @@ mod spring;
 mod torque_source;
 mod torsion_spring;
 mod transformer;
+pub mod user;
 mod velocity_source;
 mod voltage_source;
 
@@ -372,6 +373,8 @@ impl std::fmt::Debug for ComponentKind {
 
 pub struct ComponentKind {
     pub type_name: &'static str,
+    /// Set for a kind defined in the model file by its equations (`definitions`).
+    pub user: Option<&'static user::UserKind>,
     pub family: Family,
     pub summary: &'static str,
     pub ports: &'static [PortDef],

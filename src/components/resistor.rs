@@ -9,6 +9,7 @@ const R: DimSpec = DimSpec {
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "resistor",
+    user: None,
     family: Family::Generic,
     summary:
         "Linear resistor: v = R*i. On a mechanical node it is a viscous damper of coefficient 1/R.",

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "rotational_damper",
+    user: None,
     family: Family::Rotational,
     summary: "Linear rotational damper: tau = b*(w(p) - w(n)).",
     ports: PN_ROTATIONAL,

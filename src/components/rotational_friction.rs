@@ -7,6 +7,7 @@ const SPEED: DimSpec = DimSpec::fixed(Dim::FREQUENCY);
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "rotational_friction",
+    user: None,
     family: Family::Rotational,
     summary: "Rotational friction: sliding, tau = sgn(w)*(Tc + (Tbrk - Tc)*exp(-(w/(sqrt(2)*w_brk))^2)) + b*w (Simscape's Rotational Friction); with law \"hybrid\" (the default) it sticks while the torque needed stays within Tbrk (else Tc), as Modelica's friction; with law \"smooth\" tanh(w/w_th) stands for sgn(w) and it never sticks.",
     ports: PN_ROTATIONAL,

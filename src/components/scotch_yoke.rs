@@ -9,6 +9,7 @@ const LEN: DimSpec = DimSpec::fixed(Dim::LENGTH);
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "scotch_yoke",
+    user: None,
     family: Family::Coupling,
     summary: "Scotch-yoke (thesis section 4.2.1): der(angle) = w, v_x = r*cos(angle)*w, v_y = r*sin(angle)*w, and the shaft torque tau = r*cos(angle)*fx + r*sin(angle)*fy. A transformer with two angle-modulated ratios; x = r*sin(angle), y = -r*cos(angle).",
     ports: &[

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "speed_source",
+    user: None,
     family: Family::Rotational,
     summary: "Ideal angular velocity source: w(p) - w(n) = w. The value may be a waveform or an expression of t.",
     ports: PN_ROTATIONAL,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "spring",
+    user: None,
     family: Family::Translational,
     summary: "Linear translational spring: der(f) = k*(v(p) - v(n)); f is the tension carried from p to n.",
     ports: PN_TRANSLATIONAL,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "torque_source",
+    user: None,
     family: Family::Rotational,
     summary: "Ideal torque source acting on p (reaction on n, the housing when left out). The value may be a waveform or an expression of t.",
     ports: PN_ROTATIONAL,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "torsion_spring",
+    user: None,
     family: Family::Rotational,
     summary: "Linear torsion spring: der(tau) = k*(w(p) - w(n)).",
     ports: PN_ROTATIONAL,

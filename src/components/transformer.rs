@@ -45,6 +45,7 @@ const THROUGH2: DimSpec = DimSpec {
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "transformer",
+    user: None,
     family: Family::Coupling,
     summary: "Ideal transformer between any two domains (lever, gear, rack-and-pinion): v2 = n*v1 and i1 = -n*i2. A ratio that depends on model variables makes it modulated (MTF).",
     ports: PORTS,

@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "velocity_source",
+    user: None,
     family: Family::Translational,
     summary:
         "Ideal velocity source: v(p) - v(n) = v. The value may be a waveform or an expression of t.",

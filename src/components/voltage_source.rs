@@ -4,6 +4,7 @@ use super::*;
 
 pub static KIND: ComponentKind = ComponentKind {
     type_name: "voltage_source",
+    user: None,
     family: Family::Generic,
     summary: "Ideal voltage (across) source: v(p) - v(n) = V. The value may be a waveform or an expression of t.",
     ports: PN_GENERIC,

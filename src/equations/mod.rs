@@ -538,7 +538,8 @@ fn resolve_refs(e: &Expr, m: &Checked, obs: &[Observable], depth: usize) -> Resu
     }
     Ok(match e {
         Expr::Ref(r) => {
-            let Some((comp, var)) = r.split_once('.') else {
+            let Some((comp, var)) = crate::validate::split_ref(r, |n| m.component(n).is_some())
+            else {
                 return Err(format!("unresolved port marker `{r}`"));
             };
             let ci = m

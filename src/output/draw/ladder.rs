@@ -761,11 +761,15 @@ fn two_terminal(svg: &mut Svg, el: &Elem, a: (f64, f64), b: (f64, f64), style: S
                 "white",
                 "",
             );
-            svg.glyph(
-                (p(len / 2.0, 0.0).0, p(len / 2.0, 0.0).1 + 4.0),
-                el.bond,
-                SMALL,
-            );
+            // A user component's own bond-graph name may be long: the box stays empty then,
+            // its label beside it says what it is.
+            if el.bond.chars().count() <= 3 {
+                svg.glyph(
+                    (p(len / 2.0, 0.0).0, p(len / 2.0, 0.0).1 + 4.0),
+                    el.bond,
+                    SMALL,
+                );
+            }
         }
     }
 }
@@ -928,11 +932,13 @@ fn two_port(svg: &mut Svg, scene: &Scene, el: &Elem, s: &Slot, flipped: bool, st
         (xr + 2.0, MID + BODY + 6.0),
     );
     match el.symbol {
-        Symbol::Gyrator => {
+        Symbol::Gyrator | Symbol::Box => {
             svg.polyline(&[(x0, 0.0), (xl, 0.0), (xl, MID - BODY)]);
             svg.polyline(&[(x0 + w, 0.0), (xr, 0.0), (xr, MID - BODY)]);
             svg.rect((xl, MID - BODY), xr - xl, 2.0 * BODY, "white", "");
-            svg.glyph(((xl + xr) / 2.0, MID + 4.0), "GY", FONT);
+            if el.symbol == Symbol::Gyrator {
+                svg.glyph(((xl + xr) / 2.0, MID + 4.0), "GY", FONT);
+            }
         }
         _ => {
             svg.polyline(&[(x0, 0.0), (xl, 0.0), (xl, MID - BODY)]);

@@ -101,6 +101,8 @@ pub enum Symbol {
     /// A transformer whose ratio depends on the motion (the Scotch-yoke).
     ModulatedTransformer,
     Gyrator,
+    /// A user-defined component that says nothing of what it is: a labelled box.
+    Box,
 }
 
 /// What the element is in the mechanical world, for the mechanical view.
@@ -326,6 +328,10 @@ fn elements_of(
     };
     use Physical as P;
     use Symbol as S;
+    if c.kind.user.is_some() {
+        out.extend(user_elements(c, ci, &name, &term));
+        return;
+    }
     let kind = c.kind.type_name;
     // A generic element on a mechanical node is the mechanical element it stands for: a
     // capacitor there stores kinetic energy (I), an inductor elastic energy (C).
@@ -660,6 +666,73 @@ fn elements_of(
         ),
     };
     out.push(e);
+}
+
+/// A user-defined component, drawn as the element its `bond_graph` says it is (in the mobility
+/// analogy of its domain: a mechanical `C` is a spring, an inductor) between its two ports, or
+/// as a labelled box. A component of three or more ports is a box per port, from the port's
+/// node to the reference, each named `component.port`.
+fn user_elements(
+    c: &crate::validate::Component,
+    ci: usize,
+    name: &str,
+    term: &dyn Fn(&str) -> Term,
+) -> Vec<Elem> {
+    use Physical as P;
+    use Symbol as S;
+    let ports: Vec<&str> = c.kind.ports.iter().map(|p| p.name).collect();
+    let electrical = ports
+        .first()
+        .and_then(|p| c.port_domain(p))
+        .is_none_or(|d| d == Domain::Electrical);
+    let bond = c.kind.analogy.bond_graph;
+    let params: Vec<String> = c
+        .kind
+        .params
+        .iter()
+        .filter_map(|p| value(c, p.name).map(|v| format!("{} = {v}", p.name)))
+        .collect();
+    let label = pretty(&format!("{}: {}", c.kind.type_name, params.join(", ")));
+    if ports.len() > 2 {
+        return ports
+            .iter()
+            .enumerate()
+            .map(|(k, p)| Elem {
+                component: ci,
+                symbol: S::Box,
+                physical: P::Electrical,
+                bond,
+                name: format!("{name}.{p}"),
+                // The parameters once, at the first port.
+                analog: if k == 0 { label.clone() } else { String::new() },
+                physical_value: if k == 0 { label.clone() } else { String::new() },
+                terms: vec![term(p), Term::Ground],
+                state: None,
+            })
+            .collect();
+    }
+    let (symbol, physical) = match (bond, electrical) {
+        ("R", true) => (S::NonlinearResistor, P::Electrical),
+        ("R", false) => (S::NonlinearResistor, P::Damper),
+        ("C", true) => (S::Capacitor, P::Electrical),
+        ("C", false) => (S::Inductor, P::Spring),
+        ("I", true) => (S::Inductor, P::Electrical),
+        ("I", false) => (S::Capacitor, P::Mass),
+        _ => (S::Box, P::Electrical),
+    };
+    let mut terms: Vec<Term> = ports.iter().map(|p| term(p)).collect();
+    terms.resize(2, Term::Ground);
+    vec![Elem {
+        component: ci,
+        symbol,
+        physical,
+        bond,
+        name: name.to_string(),
+        analog: label.clone(),
+        physical_value: label,
+        terms,
+        state: None,
+    }]
 }
 
 /// Width of `text` in pixels at `size`, from DejaVu Sans's advance widths (the font the SVGs

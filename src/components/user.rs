@@ -1,0 +1,178 @@
+//! Component kinds defined in the model file by their equations (`definitions`).
+//!
+//! Contract: a [`UserKind`] holds a definition's equations as parsed and checked by the
+//! `definitions` stage (every name known, units consistent, as many equations as unknowns);
+//! [`build`] turns them into a component's equations through the same [`Builder`] the built-in
+//! kinds use, so the later stages cannot tell the two apart. The unknowns of an instance are its
+//! declared variables, then the through variable of each port (`p.f`: what flows from the node
+//! into the component), then one helper per `der(...)` of an expression (`der(x*y)` becomes
+//! `der(h)` with `h = x*y`). This module does not parse or check: that is `definitions`.
+
+use super::*;
+
+/// What a name in a definition's equations stands for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Symbol {
+    Param(usize),
+    Variable(usize),
+    /// The across value (potential) of port k.
+    Across(usize),
+    /// The through value of port k, into the component.
+    Through(usize),
+    Time,
+    Constant(f64),
+    /// `der(...)` number k (the placeholder the parser of equations put in its place).
+    Derivative(usize),
+}
+
+#[derive(Debug)]
+pub struct UserPort {
+    pub name: &'static str,
+    /// `p.f`, `p.i`, `p.tau` or `p.through`: the unknown's exposed name.
+    pub through: &'static str,
+}
+
+#[derive(Debug)]
+pub struct UserEquation {
+    pub lhs: Expr,
+    pub rhs: Expr,
+    /// The equation as written, for messages and `bondsim equations`.
+    pub text: &'static str,
+}
+
+/// The equations of a definition, with every name already resolved to a [`Symbol`] (kept in
+/// `symbols`, looked up by the name's text).
+#[derive(Debug)]
+pub struct UserKind {
+    pub definition: &'static str,
+    pub params: Vec<&'static str>,
+    pub variables: Vec<(&'static str, Dim)>,
+    pub ports: Vec<UserPort>,
+    /// The argument of each `der(...)`, in the order they were read (inner ones first).
+    pub derivatives: Vec<(Expr, &'static str, Dim)>,
+    pub equations: Vec<UserEquation>,
+    /// (variable, start value): fixed initial conditions.
+    pub starts: Vec<(usize, Expr)>,
+    pub symbols: Vec<(String, Symbol)>,
+}
+
+impl UserKind {
+    pub fn symbol(&self, name: &str) -> Option<Symbol> {
+        self.symbols
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| *s)
+    }
+}
+
+/// The builder of every user kind.
+pub fn build(b: &mut Builder) {
+    let Some(u) = b.instance.kind.user else {
+        return;
+    };
+    let vars: Vec<Expr> = u
+        .variables
+        .iter()
+        .map(|(name, dim)| b.unknown(name, DimSpec::fixed(*dim)))
+        .collect();
+    let mut throughs = Vec::with_capacity(u.ports.len());
+    for (k, port) in u.ports.iter().enumerate() {
+        let spec = match b.instance.kind.ports[k].domain {
+            PortDomain::Fixed(d) => DimSpec::fixed(d.through_dim()),
+            PortDomain::Group(_) => THROUGH,
+        };
+        let v = b.unknown(port.through, spec);
+        b.through(port.name, v.clone());
+        throughs.push(v);
+    }
+    // Power taken from the network, through every port (delivered, for a source), unless the
+    // definition says what its `power` is.
+    if !u.variables.iter().any(|(n, _)| *n == "power") {
+        let mut power = Expr::num(0.0);
+        for (port, through) in u.ports.iter().zip(&throughs) {
+            power = add(power, mul(b.across(port.name), through.clone()));
+        }
+        if b.instance.kind.is_source() {
+            power = neg(power);
+        }
+        b.observe("power", power);
+    }
+    let mut derivatives: Vec<Expr> = Vec::with_capacity(u.derivatives.len());
+    for (inner, helper, dim) in &u.derivatives {
+        let e = map(b, u, inner, &vars, &throughs, &derivatives);
+        // A port marker is un-dotted; a dotted reference (another part's variable) is not one.
+        let port_marker = matches!(&e, Expr::Ref(r) if !r.contains('.'));
+        let d = match e {
+            Expr::Var(_) => b.der(&e),
+            Expr::Ref(_) if port_marker => b.der(&e),
+            Expr::Num { .. } => Expr::num(0.0),
+            other => {
+                let h = b.unknown(helper, DimSpec::fixed(*dim));
+                b.equation(
+                    h.clone(),
+                    other,
+                    "the expression under der(...), as an unknown",
+                );
+                b.der(&h)
+            }
+        };
+        derivatives.push(d);
+    }
+    for eq in &u.equations {
+        let lhs = map(b, u, &eq.lhs, &vars, &throughs, &derivatives);
+        let rhs = map(b, u, &eq.rhs, &vars, &throughs, &derivatives);
+        b.equation(lhs, rhs, eq.text);
+    }
+    for (k, value) in &u.starts {
+        let value = map(b, u, value, &vars, &throughs, &derivatives);
+        b.initial(vars[*k].clone(), value);
+    }
+}
+
+/// The expression with the definition's names replaced by the instance's unknowns, ports and
+/// parameter values; dotted references to other parts stay references.
+fn map(
+    b: &Builder,
+    u: &UserKind,
+    e: &Expr,
+    vars: &[Expr],
+    throughs: &[Expr],
+    derivatives: &[Expr],
+) -> Expr {
+    let name_of = |e: &Expr| match e {
+        Expr::Name(n) | Expr::Ref(n) => Some(n.as_str().to_string()),
+        _ => None,
+    };
+    e.substitute(&mut |x| {
+        let n = name_of(x)?;
+        Some(match u.symbol(&n)? {
+            Symbol::Param(k) => b.param(u.params[k]),
+            Symbol::Variable(k) => vars[k].clone(),
+            Symbol::Across(k) => b.across(u.ports[k].name),
+            Symbol::Through(k) => throughs[k].clone(),
+            Symbol::Time => Expr::Time,
+            Symbol::Constant(v) => Expr::num(v),
+            Symbol::Derivative(k) => derivatives.get(k).cloned().unwrap_or(Expr::num(0.0)),
+        })
+    })
+}
+
+/// `cubic_spring s1: k = 1 kN/m, k3 = 0` style text.
+pub fn describe(inst: &Instance) -> String {
+    let params: Vec<String> = inst
+        .kind
+        .params
+        .iter()
+        .filter(|p| inst.has(p.name))
+        .map(|p| show(inst, p.name))
+        .collect();
+    if params.is_empty() {
+        format!("{} (user-defined)", inst.kind.type_name)
+    } else {
+        format!(
+            "{} (user-defined): {}",
+            inst.kind.type_name,
+            params.join(", ")
+        )
+    }
+}

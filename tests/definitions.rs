@@ -1,0 +1,370 @@
+//! User definitions against physics and against the flat models they stand for: a component
+//! given by its equations (the Duffing oscillator's cubic spring, Chua's diode) matched to an
+//! independent numerical solution, a subsystem used several times matched to its closed-form
+//! response and to the flat file it flattens to, the clipper written with subsystems matched to
+//! the flat clipper, and a library imported by two models.
+//!
+//! Tolerances are stated per test; "of range" means divided by max|reference| over the run.
+
+mod common;
+
+use bondsim::analysis::transient::{self, Outcome, Settings};
+use bondsim::analysis::{linear, Prepared};
+use std::path::Path;
+
+fn compile(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> Prepared {
+    let source = std::fs::read_to_string(path).unwrap();
+    let sets: Vec<(String, String)> = sets
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    let text = bondsim::ModelText {
+        text: &source,
+        dir: Path::new(path).parent(),
+    };
+    let c = bondsim::compile_source(text, variant, &sets);
+    assert!(
+        !c.report.has_errors(),
+        "{path}: {}",
+        c.report.render(path, &source)
+    );
+    c.prepared.unwrap()
+}
+
+fn compile_text(source: &str) -> Prepared {
+    let c = bondsim::compile_source(source, None, &[]);
+    assert!(
+        !c.report.has_errors(),
+        "{}",
+        c.report.render("model", source)
+    );
+    c.prepared.unwrap()
+}
+
+fn run(p: &Prepared, outputs: &[&str]) -> Outcome {
+    let s = Settings::of(&p.model.analyses[0]);
+    let outputs: Vec<String> = outputs.iter().map(|s| s.to_string()).collect();
+    let o = transient::run(p, &s, &outputs, &[], &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{}: {:?}", p.model.name, o.failure);
+    o
+}
+
+fn column(o: &Outcome, name: &str) -> Vec<f64> {
+    let c = o.columns.iter().position(|x| x == name).unwrap();
+    o.rows.iter().map(|r| r[c]).collect()
+}
+
+/// max|a - b| / max|b|.
+fn of_range(sim: &[f64], reference: &[f64]) -> f64 {
+    assert_eq!(sim.len(), reference.len());
+    let scale = reference.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let err = sim
+        .iter()
+        .zip(reference)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    err / scale
+}
+
+/// Classical Runge-Kutta on `y' = f(t, y)`, sampled every `every` steps of `h`.
+fn rk4(
+    f: impl Fn(f64, &[f64]) -> Vec<f64>,
+    y0: &[f64],
+    h: f64,
+    steps: usize,
+    every: usize,
+) -> Vec<Vec<f64>> {
+    let mut y = y0.to_vec();
+    let mut out = vec![y.clone()];
+    let axpy = |y: &[f64], k: &[f64], a: f64| -> Vec<f64> {
+        y.iter().zip(k).map(|(y, k)| y + a * k).collect()
+    };
+    for n in 0..steps {
+        let t = n as f64 * h;
+        let k1 = f(t, &y);
+        let k2 = f(t + h / 2.0, &axpy(&y, &k1, h / 2.0));
+        let k3 = f(t + h / 2.0, &axpy(&y, &k2, h / 2.0));
+        let k4 = f(t + h, &axpy(&y, &k3, h));
+        for i in 0..y.len() {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        if (n + 1) % every == 0 {
+            out.push(y.clone());
+        }
+    }
+    out
+}
+
+#[test]
+fn a_duffing_oscillator_with_a_user_cubic_spring_matches_an_independent_solution() {
+    // x'' + 0.1 x' + x + x^3 = 0.5 cos(1.8 t), x(0) = 1 m, at rest; 20 s sampled every 10 ms.
+    let p = compile("models/duffing.json", None, &[]);
+    let o = run(&p, &["spring.x", "body.v"]);
+    let reference = rk4(
+        |t, y| {
+            let (x, v) = (y[0], y[1]);
+            vec![v, 0.5 * (1.8 * t).cos() - 0.1 * v - x - x * x * x]
+        },
+        &[1.0, 0.0],
+        1e-4,
+        200_000,
+        100,
+    );
+    let x_ref: Vec<f64> = reference.iter().map(|y| y[0]).collect();
+    let v_ref: Vec<f64> = reference.iter().map(|y| y[1]).collect();
+    let ex = of_range(&column(&o, "spring.x"), &x_ref);
+    let ev = of_range(&column(&o, "body.v"), &v_ref);
+    assert!(ex < 1e-6 && ev < 1e-6, "x {ex:e}, v {ev:e} of range");
+}
+
+#[test]
+fn chuas_circuit_with_a_user_diode_follows_an_independent_solution_and_its_double_scroll() {
+    // The Modelica example's circuit: C1 dv1/dt = G (v2 - v1) - g(v1), C2 dv2/dt = G (v1 - v2) - iL,
+    // L diL/dt = v2 - Ro iL, with v1 on C1 (the diode's node) and v2 on C2.
+    let p = compile("models/chua.json", None, &[]);
+    let (l, ro, g, c1, c2, ga, gb, ve) =
+        (18.0, 12.5e-3, 0.565, 10.0, 100.0, -0.757576, -0.409091, 1.0);
+    let diode = |v: f64| gb * v + (ga - gb) * ((v + ve).abs() - (v - ve).abs()) / 2.0;
+    let f = |_t: f64, y: &[f64]| {
+        let (v1, v2, il) = (y[0], y[1], y[2]);
+        vec![
+            (g * (v2 - v1) - diode(v1)) / c1,
+            (g * (v1 - v2) - il) / c2,
+            (v2 - ro * il) / l,
+        ]
+    };
+    // The first 300 s: long enough to leave the start, short enough that the chaos has not
+    // amplified the two solutions' rounding apart.
+    let mut s = Settings::of(&p.model.analyses[0]);
+    s.stop = 300.0;
+    s.rtol = 1e-11;
+    s.atol = 1e-13;
+    let outputs: Vec<String> = ["c1.v", "c2.v", "l.i"]
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+    let o = transient::run(&p, &s, &outputs, &[], &mut |_| {}).unwrap();
+    assert!(o.failure.is_none());
+    let reference = rk4(f, &[4.0, 0.0, 0.0], 1e-3, 300_000, 1000);
+    for (k, name) in ["c1.v", "c2.v", "l.i"].iter().enumerate() {
+        let r: Vec<f64> = reference.iter().map(|y| y[k]).collect();
+        let e = of_range(&column(&o, name), &r);
+        assert!(e < 1e-5, "{name}: {e:e} of range");
+    }
+    // Over the example's whole run the state visits both scrolls, around v1 = +-1.5 V.
+    let o = run(&p, &["c1.v"]);
+    let v1 = column(&o, "c1.v");
+    let (lo, hi) = v1
+        .iter()
+        .fold((0.0f64, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(lo < -1.5 && hi > 1.5, "c1.v stays within [{lo}, {hi}]");
+}
+
+/// The transfer function of the LC ladder, from its chain (ABCD) matrices.
+fn ladder_gain(hz: f64, sections: usize, r: f64, l: f64, c: f64) -> faer::c64 {
+    use faer::c64;
+    let w = 2.0 * std::f64::consts::PI * hz;
+    let mul = |a: [c64; 4], b: [c64; 4]| {
+        [
+            a[0] * b[0] + a[1] * b[2],
+            a[0] * b[1] + a[1] * b[3],
+            a[2] * b[0] + a[3] * b[2],
+            a[2] * b[1] + a[3] * b[3],
+        ]
+    };
+    let one = c64::new(1.0, 0.0);
+    let zero = c64::new(0.0, 0.0);
+    let series = [one, c64::new(0.0, w * l), zero, one];
+    let shunt = [one, zero, c64::new(0.0, w * c), one];
+    let mut t = [one, zero, zero, one];
+    for _ in 0..sections {
+        t = mul(mul(t, series), shunt);
+    }
+    // Vs = V1 + Rs I1 with V1 = A V2 + B I2, I1 = C V2 + D I2 and I2 = V2 / RL.
+    let rl = c64::new(r, 0.0);
+    let vs_over_v2 = t[0] + t[1] / rl + rl * (t[2] + t[3] / rl);
+    one / vs_over_v2
+}
+
+#[test]
+fn an_lc_ladder_of_one_subsystem_used_four_times_matches_its_transfer_function() {
+    let p = compile("models/rlc-ladder.json", None, &[]);
+    let op = linear::start_point(&p).unwrap();
+    let hz: Vec<f64> = (0..80)
+        .map(|k| 1e6 * 1000f64.powf(k as f64 / 79.0))
+        .collect();
+    let h = linear::frequency_response(&p, &op, "source", "load.v", &hz).unwrap();
+    for q in &h {
+        let exact = ladder_gain(q.hz, 4, 50.0, 250e-9, 100e-12);
+        let err = (faer::c64::new(q.re, q.im) - exact).norm() / exact.norm().max(1e-3);
+        assert!(err < 1e-9, "at {} Hz: {err:e}", q.hz);
+    }
+}
+
+/// The ladder written flat, as the flattening promises to read it.
+const FLAT_LADDER: &str = r#"{
+  "format": "bondsim/1", "name": "flat-ladder",
+  "parameters": { "R": "50 ohm", "L": "250 nH", "C": "100 pF" },
+  "components": [
+    { "name": "source", "type": "voltage_source", "ports": { "p": "in" }, "V": "1 V" },
+    { "name": "rs", "type": "resistor", "ports": { "p": "in", "n": "n0" }, "R": "R" },
+    { "name": "s1.l", "type": "inductor", "ports": { "p": "n0", "n": "n1" }, "L": "L" },
+    { "name": "s1.c", "type": "capacitor", "ports": { "p": "n1" }, "C": "SC1" },
+    { "name": "s2.l", "type": "inductor", "ports": { "p": "n1", "n": "n2" }, "L": "L" },
+    { "name": "s2.c", "type": "capacitor", "ports": { "p": "n2" }, "C": "C" },
+    { "name": "s3.l", "type": "inductor", "ports": { "p": "n2", "n": "n3" }, "L": "L" },
+    { "name": "s3.c", "type": "capacitor", "ports": { "p": "n3" }, "C": "C" },
+    { "name": "s4.l", "type": "inductor", "ports": { "p": "n3", "n": "out" }, "L": "L" },
+    { "name": "s4.c", "type": "capacitor", "ports": { "p": "out" }, "C": "C" },
+    { "name": "load", "type": "resistor", "ports": { "p": "out" }, "R": "R" }
+  ],
+  "analyses": [ { "name": "step", "type": "transient", "stop": "200 ns", "step": "0.5 ns" } ]
+}"#;
+
+#[test]
+fn a_subsystem_flattens_to_the_flat_file_it_stands_for_and_its_parts_take_settings() {
+    // `--set s1.C` reaches one instance's parameter, and `s1.c.C` would reach its part's.
+    let p = compile("models/rlc-ladder.json", None, &[("s1.C", "150 pF")]);
+    // The flat file cannot name `s1.c` (dotted names are the flattening's): its names differ,
+    // its numbers may not.
+    let flat = FLAT_LADDER
+        .replace("\"s1.", "\"a1_")
+        .replace("\"s2.", "\"a2_")
+        .replace("\"s3.", "\"a3_")
+        .replace("\"s4.", "\"a4_")
+        .replace("\"SC1\"", "\"150 pF\"");
+    let q = compile_text(&flat);
+    assert_eq!(p.reduced.dae.variables.len(), q.reduced.dae.variables.len());
+    let a = run(&p, &["load.v", "s1.l.i", "s4.c.v"]);
+    let b = run(&q, &["load.v", "a1_l.i", "a4_c.v"]);
+    for (x, y) in [
+        ("load.v", "load.v"),
+        ("s1.l.i", "a1_l.i"),
+        ("s4.c.v", "a4_c.v"),
+    ] {
+        let (u, v) = (column(&a, x), column(&b, y));
+        assert_eq!(u, v, "{x} differs from the flat model's {y}");
+    }
+    // The instance's setting moved the response: the unset model differs.
+    let base = run(&compile("models/rlc-ladder.json", None, &[]), &["load.v"]);
+    assert_ne!(column(&base, "load.v"), column(&a, "load.v"));
+    // The part's own parameter, inside the subsystem, set directly.
+    let part = run(
+        &compile("models/rlc-ladder.json", None, &[("s1.c.C", "150 pF")]),
+        &["load.v"],
+    );
+    assert_eq!(column(&part, "load.v"), column(&a, "load.v"));
+}
+
+#[test]
+fn the_clipper_written_with_subsystems_gives_the_flat_clippers_numbers() {
+    for variant in ["springs", "no_springs"] {
+        let flat = compile("models/clipper/ch5.json", Some(variant), &[]);
+        let parts = compile("models/clipper/ch5-parts.json", Some(variant), &[]);
+        let run_steady = |p: &Prepared| {
+            let a = p
+                .model
+                .analyses
+                .iter()
+                .find(|a| a.name == "steady")
+                .unwrap();
+            transient::run_analysis(p, a, &Settings::of(a), true, &mut |_| {}).unwrap()
+        };
+        let (a, b) = (run_steady(&flat), run_steady(&parts));
+        assert!(!a.measures.is_empty());
+        for m in &a.measures {
+            let other = b
+                .measures
+                .iter()
+                .find(|x| x.name == m.name)
+                .unwrap_or_else(|| panic!("{variant}: no measure {}", m.name));
+            let rel = (m.value - other.value).abs() / m.value.abs().max(1e-30);
+            assert!(
+                rel <= 1e-6,
+                "{variant} {}: {} flat, {} with subsystems ({rel:e})",
+                m.name,
+                m.value,
+                other.value
+            );
+        }
+    }
+}
+
+#[test]
+fn one_library_serves_two_models_and_its_mistakes_point_into_it() {
+    for model in ["models/duffing.json", "models/isolator.json"] {
+        let source = std::fs::read_to_string(model).unwrap();
+        assert!(
+            source.contains("lib/mechanics.json"),
+            "{model} imports the library"
+        );
+        let p = compile(model, None, &[]);
+        assert!(p.model.components.iter().any(|c| c.kind.user.is_some()));
+        run(&p, &[]);
+    }
+    // A mistake inside an imported library is shown in the library's file, at its line.
+    let dir = std::env::temp_dir().join(format!("bondsim-import-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("lib")).unwrap();
+    let lib = std::fs::read_to_string("models/lib/mechanics.json")
+        .unwrap()
+        .replace("\"f = k*x + k3*x^3\"", "\"f = k*x + k3*x^2\"");
+    std::fs::write(dir.join("lib/mechanics.json"), &lib).unwrap();
+    let model = std::fs::read_to_string("models/duffing.json").unwrap();
+    std::fs::write(dir.join("duffing.json"), &model).unwrap();
+    let path = dir.join("duffing.json");
+    let (code, _, err) = common::bondsim(&["check", path.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    let line = lib.lines().position(|l| l.contains("k3*x^2")).unwrap() + 1;
+    assert!(err.contains("E203"), "{err}");
+    assert!(
+        err.contains(&format!("lib/mechanics.json:{line}:")),
+        "the error is not shown at line {line} of the library:\n{err}"
+    );
+    // An import that does not exist names the path as written.
+    std::fs::remove_file(dir.join("lib/mechanics.json")).unwrap();
+    let (code, _, err) = common::bondsim(&["check", path.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("E604") && err.contains("lib/mechanics.json"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_user_component_balances_power_with_the_network() {
+    // The cubic spring's `power` (what it takes from the network, made from its ports) is the
+    // rate of change of its energy k x^2/2 + k3 x^4/4: check against the sampled energy.
+    let p = compile("models/duffing.json", None, &[]);
+    let o = run(&p, &["spring.x", "spring.power"]);
+    let x = column(&o, "spring.x");
+    let power = column(&o, "spring.power");
+    let energy: Vec<f64> = x.iter().map(|x| x * x / 2.0 + x.powi(4) / 4.0).collect();
+    let h = 0.01;
+    let mut worst = 0.0f64;
+    for i in 1..x.len() - 1 {
+        let rate = (energy[i + 1] - energy[i - 1]) / (2.0 * h);
+        worst = worst.max((rate - power[i]).abs());
+    }
+    let scale = power.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    // Central differences over 10 ms: second order, about (h^2/6) |P''| of a 1 rad/s motion.
+    assert!(worst / scale < 1e-3, "{:e}", worst / scale);
+}
+
+#[test]
+fn the_schema_describes_definitions_imports_and_their_instances() {
+    let schema = bondsim::schema::schema();
+    let props = &schema["properties"];
+    assert!(props["definitions"].is_object() && props["import"].is_object());
+    let def = &schema["$defs"]["definition"]["properties"];
+    for key in bondsim::model::DEFINITION_KEYS {
+        assert!(
+            def[*key].is_object(),
+            "the schema has no definition key `{key}`"
+        );
+    }
+    // An instance of a user type is a component the schema accepts.
+    let alternatives = schema["$defs"]["component"]["oneOf"].as_array().unwrap();
+    assert!(alternatives
+        .iter()
+        .any(|c| c["properties"]["type"]["not"].is_object()));
+}
