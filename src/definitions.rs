@@ -163,7 +163,6 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
                 kinds.insert(name.to_string(), k);
             }
         }
-        check_events(d, report);
     }
     if report.errors() > errors {
         return None;
@@ -390,23 +389,6 @@ fn cycles(defs: &BTreeMap<&str, &DefinitionDecl>, report: &mut Report) -> BTreeS
     out
 }
 
-/// Events and `reinit` are read but not run yet: say so rather than ignore them.
-fn check_events(d: &DefinitionDecl, report: &mut Report) {
-    for e in &d.events {
-        report.push(
-            Diagnostic::error(
-                Code::BadDefinition,
-                format!(
-                    "definition `{}`: events (`when` / `reinit`) are not supported yet",
-                    d.name.value
-                ),
-            )
-            .at_loc(&e.loc)
-            .help("remove the event; a contact can be written with `step()` or `max()` in an equation for now"),
-        );
-    }
-}
-
 // ----- kinds given by equations -----
 
 /// The across and through names of a port in each domain (`p.v`, `p.f`), besides the generic
@@ -499,6 +481,143 @@ fn extract_ders(text: &str, found: &mut Vec<DerFound>) -> Result<String, String>
         let ch = text[i..].chars().next().unwrap_or(' ');
         out.push(ch);
         i += ch.len_utf8();
+    }
+    Ok(out)
+}
+
+/// A condition `lhs op rhs` (`<`, `<=`, `>`, `>=`): the two sides' texts and the direction in
+/// which `lhs - rhs` crosses zero when it becomes true (-1 falling, +1 rising).
+fn split_condition(text: &str) -> Result<(&str, &str, i32), String> {
+    let ops: Vec<(usize, &str)> = ["<=", ">=", "<", ">"]
+        .iter()
+        .flat_map(|op| text.match_indices(op).map(|(i, o)| (i, o)))
+        .collect();
+    // `<=` also matches `<` at the same place: keep the longest match at each position.
+    let mut at: Vec<(usize, &str)> = Vec::new();
+    for (i, o) in ops {
+        if !at.iter().any(|(j, p)| *j == i && p.len() >= o.len()) {
+            at.retain(|(j, _)| *j != i);
+            at.push((i, o));
+        }
+    }
+    match at.as_slice() {
+        [(i, op)] => {
+            let (lhs, rhs) = (&text[..*i], &text[i + op.len()..]);
+            if lhs.trim().is_empty() || rhs.trim().is_empty() {
+                return Err(format!(
+                    "`{text}` needs an expression on each side of `{op}`"
+                ));
+            }
+            Ok((lhs, rhs, if op.starts_with('<') { -1 } else { 1 }))
+        }
+        [] => Err(format!(
+            "`{text}` is not a condition: compare two expressions with `<`, `<=`, `>` or `>=`"
+        )),
+        _ => Err(format!(
+            "`{text}` compares more than once: one `<`, `<=`, `>` or `>=` only"
+        )),
+    }
+}
+
+/// The position of the `)` closing the `(` at `open`, if any.
+fn closing(text: &str, open: usize) -> Option<usize> {
+    let mut depth = 0usize;
+    for (k, b) in text.bytes().enumerate().skip(open) {
+        match b {
+            b'(' => depth += 1,
+            b')' => {
+                depth -= 1;
+                if depth == 0 {
+                    return Some(k);
+                }
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Where the function call `name(` starts in `text` (as a whole word), from `from`.
+fn find_call(text: &str, name: &str, from: usize) -> Option<(usize, usize)> {
+    let bytes = text.as_bytes();
+    let mut i = from;
+    while let Some(k) = text[i..].find(name).map(|k| k + i) {
+        let starts = k == 0
+            || !(bytes[k - 1].is_ascii_alphanumeric()
+                || bytes[k - 1] == b'_'
+                || bytes[k - 1] == b'.');
+        let mut j = k + name.len();
+        let ends = j >= bytes.len() || !(bytes[j].is_ascii_alphanumeric() || bytes[j] == b'_');
+        while j < bytes.len() && bytes[j] == b' ' {
+            j += 1;
+        }
+        if starts && ends && j < bytes.len() && bytes[j] == b'(' {
+            return Some((k, j));
+        }
+        i = k + name.len();
+    }
+    None
+}
+
+/// Splits a call's argument text at its top-level commas.
+fn arguments(inner: &str) -> Vec<&str> {
+    let mut out = Vec::new();
+    let (mut depth, mut start) = (0usize, 0usize);
+    for (k, b) in inner.bytes().enumerate() {
+        match b {
+            b'(' => depth += 1,
+            b')' => depth = depth.saturating_sub(1),
+            b',' if depth == 0 => {
+                out.push(&inner[start..k]);
+                start = k + 1;
+            }
+            _ => {}
+        }
+    }
+    out.push(&inner[start..]);
+    out
+}
+
+/// Rewrites every `if(condition, a, b)` as `b + step(lhs - rhs)*(a - b)` (the step of
+/// `rhs - lhs` for `<`): the step function is locked to its branch between events, so the
+/// condition's crossing is located as an event, exactly as for `abs` or `max`.
+fn rewrite_ifs(text: &str) -> Result<String, String> {
+    let mut out = text.to_string();
+    let mut guard = 0;
+    while let Some((k, open)) = find_call(&out, "if", 0) {
+        guard += 1;
+        if guard > 1000 {
+            return Err("too many `if(...)`".into());
+        }
+        let close = closing(&out, open).ok_or("`if(` is not closed by `)`")?;
+        let inner = rewrite_ifs(&out[open + 1..close])?;
+        let args = arguments(&inner);
+        let [cond, a, b] = args.as_slice() else {
+            return Err(format!(
+                "`if` takes three arguments, `if(condition, value if true, value if false)`, found {}",
+                args.len()
+            ));
+        };
+        let (lhs, rhs, direction) = split_condition(cond.trim())?;
+        let gate = if direction > 0 {
+            format!("step(({lhs}) - ({rhs}))")
+        } else {
+            format!("step(({rhs}) - ({lhs}))")
+        };
+        let new = format!("(({b}) + {gate}*(({a}) - ({b})))");
+        out.replace_range(k..=close, &new);
+    }
+    Ok(out)
+}
+
+/// `pre(v)` is the value just before the event, which is what a reset's value reads anyway:
+/// the call is dropped, its argument kept.
+fn drop_pre(text: &str) -> Result<String, String> {
+    let mut out = text.to_string();
+    while let Some((k, open)) = find_call(&out, "pre", 0) {
+        let close = closing(&out, open).ok_or("`pre(` is not closed by `)`")?;
+        let inner = out[open + 1..close].to_string();
+        out.replace_range(k..=close, &format!("({inner})"));
     }
     Ok(out)
 }
@@ -775,7 +894,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
     let mut found: Vec<DerFound> = Vec::new();
     let mut sides: Vec<(Expr, Expr, &Spanned<String>)> = Vec::new();
     for eq in &d.equations {
-        let text = match extract_ders(&eq.value, &mut found) {
+        let text = match rewrite_ifs(&eq.value).and_then(|t| extract_ders(&t, &mut found)) {
             Ok(t) => t,
             Err(m) => {
                 report.push(bad(
@@ -1000,6 +1119,155 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
         }
         starts.push((k, e));
     }
+    // Events: a condition crossing zero, and the variables (or port potentials) it resets.
+    let mut events = Vec::new();
+    for ev in &d.events {
+        let names_ok = |e: &Expr, report: &mut Report, what: &str| {
+            let mut ok = true;
+            e.visit_names(&mut |n| {
+                let (Expr::Name(s) | Expr::Ref(s)) = n else {
+                    return;
+                };
+                if !symbols
+                    .iter()
+                    .any(|(x, _)| x == s.as_str() && !x.starts_with("_der"))
+                {
+                    ok = false;
+                    report.push(
+                        Diagnostic::error(
+                            Code::UnknownName,
+                            format!("unknown name `{s}` in {what} of definition `{dname}`"),
+                        )
+                        .at_loc(&ev.loc)
+                        .help(
+                            match did_you_mean(s, symbol_names.iter().copied()) {
+                                Some(h) => h,
+                                None => format!(
+                                    "names here: {}",
+                                    symbol_names
+                                        .iter()
+                                        .filter(|n| !["t", "pi"].contains(n))
+                                        .map(|n| format!("`{n}`"))
+                                        .collect::<Vec<_>>()
+                                        .join(", ")
+                                ),
+                            },
+                        ),
+                    );
+                }
+            });
+            ok
+        };
+        let parsed = rewrite_ifs(&ev.when.value).and_then(|w| {
+            let (l, r, dir) = split_condition(&w)?;
+            let l = expr::parse(l).map_err(|e| e.message)?;
+            let r = expr::parse(r).map_err(|e| e.message)?;
+            Ok((l, r, dir))
+        });
+        let (l, r, direction) = match parsed {
+            Ok(x) => x,
+            Err(m) => {
+                report.push(bad(format!("cannot read the event condition `{}`: {m}", ev.when.value), &ev.when.loc).help("write a comparison, e.g. \"when\": \"x < 0\" (the event happens as it becomes true)"));
+                continue;
+            }
+        };
+        let what = format!("the event `{}`", ev.when.value);
+        if !(names_ok(&l, report, &what) & names_ok(&r, report, &what)) {
+            continue;
+        }
+        if let (Ok(DimOf::Known(a)), Ok(DimOf::Known(b))) = (
+            expr::infer_dim(&l, &mut |n| dim_of(n, &dims)),
+            expr::infer_dim(&r, &mut |n| dim_of(n, &dims)),
+        ) {
+            if a != b {
+                report.push(
+                    Diagnostic::error(
+                        Code::DimensionMismatch,
+                        format!(
+                            "the event `{}` of definition `{dname}` compares {} with {}",
+                            ev.when.value,
+                            a.describe(),
+                            b.describe()
+                        ),
+                    )
+                    .at_loc(&ev.when.loc),
+                );
+                continue;
+            }
+        }
+        if ev.reinit.is_empty() {
+            report.push(
+                bad(
+                    format!("the event `{}` resets nothing", ev.when.value),
+                    &ev.loc,
+                )
+                .help("add \"reinit\": { \"<variable>\": \"<new value>\" }"),
+            );
+            continue;
+        }
+        let mut resets = Vec::new();
+        for (target, value) in &ev.reinit {
+            let symbol = symbols
+                .iter()
+                .find(|(x, _)| *x == target.value)
+                .map(|(_, s)| *s);
+            let target_dim = match symbol {
+                Some(Symbol::Variable(k)) => variables[k].1,
+                Some(Symbol::Across(k)) => match parts.ports[k].domain {
+                    PortDomain::Fixed(dd) => dd.across_dim(),
+                    PortDomain::Group(_) => Dim::NONE,
+                },
+                _ => {
+                    report.push(bad(format!("`reinit` of `{}`: only the definition's variables and its ports' across values (`p.v`) can be reset", target.value), &target.loc));
+                    continue;
+                }
+            };
+            let value_expr =
+                drop_pre(&value.value).and_then(|t| expr::parse(&t).map_err(|e| e.message));
+            let v = match value_expr {
+                Ok(v) => v,
+                Err(m) => {
+                    report.push(bad(
+                        format!(
+                            "cannot read the new value `{}` of `{}`: {m}",
+                            value.value, target.value
+                        ),
+                        &value.loc,
+                    ));
+                    continue;
+                }
+            };
+            if !names_ok(&v, report, &format!("the reset of `{}`", target.value)) {
+                continue;
+            }
+            if let Ok(DimOf::Known(x)) = expr::infer_dim(&v, &mut |n| dim_of(n, &dims)) {
+                let generic = matches!(symbol, Some(Symbol::Across(k)) if matches!(parts.ports[k].domain, PortDomain::Group(_)));
+                if x != target_dim && !generic {
+                    report.push(
+                        Diagnostic::error(
+                            Code::DimensionMismatch,
+                            format!(
+                                "the event `{}` of definition `{dname}` sets `{}` ({}) to {}",
+                                ev.when.value,
+                                target.value,
+                                target_dim.describe(),
+                                x.describe()
+                            ),
+                        )
+                        .at_loc(&value.loc),
+                    );
+                    continue;
+                }
+            }
+            resets.push((symbol.unwrap_or(Symbol::Time), v));
+        }
+        events.push(components::user::UserEvent {
+            condition: Expr::bin(expr::BinOp::Sub, l, r),
+            direction,
+            resets,
+            text: leak(format!("{dname}: when {}", ev.when.value)),
+        });
+    }
     // As many equations as unknowns: the variables and one through value per port.
     let unknowns = variables.len() + parts.user_ports.len();
     if report.errors() == errors && sides.len() != unknowns {
@@ -1049,6 +1317,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
             })
             .collect(),
         starts,
+        events,
         symbols,
     };
     let analogy_text = |key: &str, default: &'static str| -> &'static str {

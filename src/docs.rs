@@ -101,7 +101,7 @@ pub fn components_md() -> String {
                 let _ = writeln!(out, "\nGive exactly one of: {}.", groups.join("; or "));
             }
             let _ = writeln!(out, "\n| variable | unit | |\n| --- | --- | --- |");
-            for v in k.variables {
+            for v in k.variables.iter().chain(crate::components::position_of(k)) {
                 let _ = writeln!(
                     out,
                     "| `{}` | {} | {} |",

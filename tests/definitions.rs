@@ -368,3 +368,151 @@ fn the_schema_describes_definitions_imports_and_their_instances() {
         .iter()
         .any(|c| c["properties"]["type"]["not"].is_object()));
 }
+
+#[test]
+fn a_ball_on_a_user_defined_floor_bounces_to_the_analytic_heights() {
+    // Dropped from h0 = 1 m with restitution e = 0.8: the k-th apex is e^(2k) h0, and the k-th
+    // flight lasts 2 e^k sqrt(2 g h0)/g after the first fall of sqrt(2 h0/g).
+    let p = compile("models/bouncing-ball.json", None, &[]);
+    let o = run(&p, &["floor.h", "ball.v"]);
+    let (h, t) = (column(&o, "floor.h"), o.times.clone());
+    let (g, h0, e) = (9.81f64, 1.0f64, 0.8f64);
+    let v1 = (2.0 * g * h0).sqrt();
+    let mut impact = (2.0 * h0 / g).sqrt();
+    for k in 1..=6 {
+        let flight = 2.0 * e.powi(k) * v1 / g;
+        let (from, to) = (impact, impact + flight);
+        let apex = t
+            .iter()
+            .zip(&h)
+            .filter(|(t, _)| **t > from && **t < to)
+            .fold(f64::NEG_INFINITY, |m, (_, h)| m.max(*h));
+        let exact = e.powi(2 * k) * h0;
+        // Sampled every 0.1 ms: the sampled apex is at most g (0.05 ms)^2 / 2 below the true one.
+        assert!(
+            (apex - exact).abs() <= 1e-6 * exact + 2e-8,
+            "apex {k}: {apex} m, expected {exact} m"
+        );
+        impact = to;
+    }
+    assert!(o.resets >= 6, "only {} bounces", o.resets);
+    // Between bounces the ball never sinks below the floor by more than one sample's fall.
+    let lowest = h.iter().fold(f64::INFINITY, |m, x| m.min(*x));
+    assert!(lowest > -1e-9, "the ball went {lowest} m into the floor");
+}
+
+#[test]
+fn an_if_in_a_user_equation_is_an_event_and_an_elastic_stop_returns_the_energy() {
+    // A ball falling on a stiff one-sided spring, `f = if(h < 0, -k*h, 0)`: lossless, it comes
+    // back to the height it fell from, bounce after bounce.
+    let src = r#"{
+      "format": "bondsim/1", "name": "elastic-stop",
+      "parameters": { "m": "50 g", "g": "9.81 m/s^2" },
+      "definitions": {
+        "stop": {
+          "ports": { "p": "translational" },
+          "parameters": { "k": { "unit": "N/m" }, "h0": { "unit": "m" } },
+          "variables": { "h": { "unit": "m", "start": "h0" }, "f": { "unit": "N" } },
+          "equations": [ "der(h) = p.v", "f = if(h < 0, -k*h, 0)", "p.f = -f" ]
+        }
+      },
+      "nodes": { "ball": "translational" },
+      "components": [
+        { "name": "ball", "type": "mass", "ports": { "p": "ball" }, "m": "m" },
+        { "name": "gravity", "type": "force_source", "ports": { "p": "ball" }, "F": "-m*g" },
+        { "name": "stop", "type": "stop", "ports": { "p": "ball" }, "k": "1e5 N/m", "h0": "0.2 m" }
+      ],
+      "analyses": [ { "name": "drop", "type": "transient", "stop": "2 s", "step": "0.1 ms",
+        "rtol": 1e-10, "atol": 1e-13, "measures": { "apex": { "max": "stop.h", "from": "0.3 s" } } } ]
+    }"#;
+    let p = compile_text(src);
+    let o = run(&p, &["stop.h"]);
+    let h = column(&o, "stop.h");
+    let apex = h
+        .iter()
+        .zip(&o.times)
+        .filter(|(_, t)| **t > 0.3)
+        .fold(f64::NEG_INFINITY, |m, (h, _)| m.max(*h));
+    assert!((apex - 0.2).abs() < 1e-6, "apex after bouncing: {apex} m");
+    assert!(
+        o.mode_switches >= 4,
+        "{} switches of the contact",
+        o.mode_switches
+    );
+    // In contact the spring holds it: the deepest point is where m g h0 + m g d = k d^2 / 2.
+    let (m, g, k) = (0.05f64, 9.81f64, 1e5f64);
+    let d = (m * g + ((m * g).powi(2) + 2.0 * k * m * g * 0.2).sqrt()) / k;
+    let lowest = h.iter().fold(f64::INFINITY, |a, x| a.min(*x));
+    assert!(
+        (lowest + d).abs() < 1e-3 * d,
+        "deepest {lowest} m, expected {} m",
+        -d
+    );
+}
+
+#[test]
+fn positions_are_the_integrals_of_velocities_and_cost_nothing_unread() {
+    // The mass-spring-damper released from x0 = 1 mm: x(t) = e^(-z w t) (x0 cos(wd t) +
+    // z w x0 / wd sin(wd t)), read as the mass's position, the spring's deflection and, in a
+    // transformer's ratio, as a model variable.
+    let base = std::fs::read_to_string("models/msd.json").unwrap();
+    let with_positions = base
+        .replace(
+            r#""outputs": ["body.v", "spring.f"]"#,
+            r#""outputs": ["body.v", "body.x", "spring.x", "damper.x"]"#,
+        )
+        .replace(r#""m": "m" }"#, r#""m": "m", "x0": "x0" }"#);
+    assert_ne!(with_positions, base);
+    let plain = compile_text(&base);
+    let p = compile_text(&with_positions);
+    // Three positions read, three unknowns more (each with its derivative), nothing else.
+    assert_eq!(
+        p.reduced.states().count(),
+        plain.reduced.states().count() + 3
+    );
+    let mut settings = Settings::of(&p.model.analyses[0]);
+    settings.rtol = 1e-10;
+    settings.atol = 1e-14;
+    let outputs: Vec<String> = ["body.x", "spring.x", "damper.x"]
+        .map(String::from)
+        .to_vec();
+    let o = transient::run(&p, &settings, &outputs, &[], &mut |_| {}).unwrap();
+    let (m, k, c, x0) = (0.01f64, 1000.0f64, 0.2f64, 1e-3f64);
+    let w = (k / m).sqrt();
+    let z = c / (2.0 * (k * m).sqrt());
+    let wd = w * (1.0 - z * z).sqrt();
+    let exact: Vec<f64> = o
+        .times
+        .iter()
+        .map(|t| (-z * w * t).exp() * (x0 * (wd * t).cos() + z * w * x0 / wd * (wd * t).sin()))
+        .collect();
+    for name in ["body.x", "spring.x"] {
+        let e = of_range(&column(&o, name), &exact);
+        assert!(e < 1e-7, "{name}: {e:e} of range");
+    }
+    // A damper's deflection is measured from the start: x - x0.
+    let moved: Vec<f64> = exact.iter().map(|x| x - x0).collect();
+    assert!(of_range(&column(&o, "damper.x"), &moved) < 1e-7);
+    // An angle read inside an equation: a lever whose ratio follows a rotor's angle.
+    let src = r#"{ "format": "bondsim/1", "name": "crank-by-angle",
+      "nodes": { "rotor": "rotational", "slider": "translational" },
+      "components": [
+        { "name": "drive", "type": "speed_source", "ports": { "p": "rotor" }, "w": "10 rad/s" },
+        { "name": "shaft", "type": "inertia", "ports": { "p": "rotor" }, "J": "1e-4 kg*m^2", "phi0": 0.5 },
+        { "name": "crank", "type": "transformer", "ports": { "p1": "rotor", "p2": "slider" }, "n": "-(0.01 m)*sin(shaft.phi)" },
+        { "name": "slider_mass", "type": "mass", "ports": { "p": "slider" }, "m": "10 g", "x0": "0.01 m*cos(0.5)" }
+      ],
+      "analyses": [ { "name": "turn", "type": "transient", "stop": "1 s", "step": "10 ms", "rtol": 1e-9, "atol": 1e-12,
+        "outputs": ["slider_mass.x"] } ] }"#;
+    let p = compile_text(src);
+    let o = run(&p, &["slider_mass.x", "shaft.phi"]);
+    for (t, (x, phi)) in o.times.iter().zip(
+        column(&o, "slider_mass.x")
+            .iter()
+            .zip(column(&o, "shaft.phi")),
+    ) {
+        let angle = 0.5 + 10.0 * t;
+        assert!((phi - angle).abs() < 1e-8, "phi {phi} at {t}");
+        assert!((x - 0.01 * angle.cos()).abs() < 1e-8, "x {x} at {t}");
+    }
+}

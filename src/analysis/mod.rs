@@ -62,12 +62,49 @@ pub fn prepare_timed(
         clock.elapsed(),
     ));
     timings.extend(passes);
+    check_resets(&reduced, &m)?;
     Ok(Prepared {
         model: m,
         reduced,
         assembled_variables,
         assembled_equations,
     })
+}
+
+/// Every variable an event resets must be a state of the reduced system: anything else is
+/// recomputed from the states right after the event, so the reset would be lost.
+fn check_resets(r: &Reduced, m: &Checked) -> Result<(), Vec<Diagnostic>> {
+    let mut errors = Vec::new();
+    for ev in &r.dae.events {
+        for &(k, _) in &ev.resets {
+            let state = match (r.alias.get(k), r.slots.get(k)) {
+                (Some(None), Some(Slot::Y(i))) => r.differential.get(*i).copied().unwrap_or(false),
+                _ => false,
+            };
+            if !state {
+                let c = &m.components[ev.comp];
+                errors.push(
+                    Diagnostic::error(
+                        Code::BadDefinition,
+                        format!(
+                            "`{}` ({}): the event `{}` resets `{}`, which after index reduction is not a state: it follows from the other unknowns, so a reset would be lost",
+                            c.name,
+                            c.kind.type_name,
+                            ev.why.split_once(": ").map(|x| x.1).unwrap_or(ev.why),
+                            r.dae.variables[k].name
+                        ),
+                    )
+                    .at_loc(&c.name_loc)
+                    .help("reset a state (a velocity of a mass, a position that der() integrates): `bondsim equations --reduced` lists the states"),
+                );
+            }
+        }
+    }
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(errors)
+    }
 }
 
 /// A start point: states set, everything else to be made consistent.
@@ -87,6 +124,11 @@ impl Prepared {
             .component(comp)
             .ok_or_else(|| format!("no component `{comp}`"))?;
         let e = self.reduced.dae.observable(ci, var).ok_or_else(|| {
+            if crate::components::position_of(c.kind).is_some_and(|p| p.name == var) {
+                return format!(
+                    "`{dotted}` is a position, an unknown only when the model reads it: add it to an analysis's `outputs` (or a measure) so that it is integrated"
+                );
+            }
             let names: Vec<&str> = c.kind.variables.iter().map(|v| v.name).collect();
             format!(
                 "`{comp}` ({}) has no variable `{var}`; it has {}",

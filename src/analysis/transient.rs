@@ -213,6 +213,8 @@ pub struct Outcome {
     pub mode_switches: usize,
     /// Mode changes of the stick-slip frictions (each friction counted once per event).
     pub hybrid_switches: usize,
+    /// Events of the model's components that reset states (`events` of a definition).
+    pub resets: usize,
     pub measures: Vec<MeasureValue>,
     pub settle: Option<Settle>,
     /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
@@ -443,6 +445,29 @@ pub fn run_request(
             thin_vec::thin_vec![sym::mul(sym::num(0.5), a.clone())],
         ));
     }
+    // The model's own events (state resets): their conditions after the angles, their new
+    // values on one tape, each reset written to its state's place in `y`.
+    let first_reset_event = events.len();
+    events.extend(r.dae.events.iter().map(|e| e.condition.clone()));
+    let reset_values: Vec<Expr> = r
+        .dae
+        .events
+        .iter()
+        .flat_map(|e| e.resets.iter().map(|(_, v)| r.substitute_aliases(v)))
+        .collect();
+    let mut reset_tape = Tape::compile(&reset_values, &slot)?;
+    let mut reset_plan: Vec<(i32, Vec<(usize, usize)>)> = Vec::new();
+    let mut next_value = 0;
+    for e in &r.dae.events {
+        let mut places = Vec::new();
+        for &(k, _) in &e.resets {
+            if let Slot::Y(i) = slot(k) {
+                places.push((i, next_value));
+            }
+            next_value += 1;
+        }
+        reset_plan.push((e.direction, places));
+    }
     let mut system = CompiledDae::new(r, &events)?;
     let n = r.y_vars.len();
     let start = p.start_point();
@@ -521,6 +546,7 @@ pub fn run_request(
         failure: None,
         unrefined_samples: 0,
         mode_switches: 0,
+        resets: 0,
         hybrid_switches: 0,
         measures: Vec::new(),
         settle: None,
@@ -681,6 +707,7 @@ pub fn run_request(
     });
     let mut next_stop = 0;
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
+    let (mut reset_burst, mut last_reset) = (0usize, f64::NEG_INFINITY);
     // The friction that switched last (for a chattering message), and per friction the largest
     // velocity and static limit seen (the scale of a missed crossing).
     let mut last_hybrid: Option<usize> = None;
@@ -749,6 +776,7 @@ pub fn run_request(
                 let mut switched = false;
                 let mut turned: Vec<usize> = Vec::new();
                 let mut fired: Vec<usize> = Vec::new();
+                let mut resets: Vec<usize> = Vec::new();
                 for (i, dir) in ida.root_info().into_iter().enumerate() {
                     if dir == 0 {
                         continue;
@@ -765,8 +793,14 @@ pub fn run_request(
                         }
                     } else if i - modes < user_events {
                         outcome.events.push((t, i - modes, dir));
-                    } else {
+                    } else if i - modes < first_reset_event {
                         turned.push(i - modes - user_events);
+                    } else {
+                        let e = i - modes - first_reset_event;
+                        // Only the crossing that makes the condition true is the event.
+                        if reset_plan.get(e).is_some_and(|(d, _)| *d == 0 || *d == dir) {
+                            resets.push(e);
+                        }
                     }
                 }
                 if !fired.is_empty() {
@@ -802,6 +836,46 @@ pub fn run_request(
                         if req.revolutions.is_some_and(|n| revolutions >= n) {
                             settled = true;
                         }
+                    }
+                }
+                if !resets.is_empty() {
+                    // The new values from the values just before (`pre`), all at once.
+                    let (mut y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                    let mut values = vec![0.0; reset_values.len()];
+                    reset_tape.eval(t, &y, &yp, &mut values);
+                    for &e in &resets {
+                        for &(i, v) in &reset_plan[e].1 {
+                            y[i] = values[v];
+                        }
+                    }
+                    outcome.resets += resets.len();
+                    reset_burst = if t - last_reset < 1e-12 * (1.0 + t.abs()) {
+                        reset_burst + 1
+                    } else {
+                        0
+                    };
+                    last_reset = t;
+                    if reset_burst > 100 || outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS
+                    {
+                        let e = IdaError::Failed {
+                            flag: "chattering".into(),
+                            meaning: "an event keeps resetting its states at the same instant (a bouncing contact whose bounces have shrunk to nothing: Zeno behaviour)",
+                            t,
+                            h: 0.0,
+                        };
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
+                    }
+                    outcome.stats = outcome.stats.plus(&ida.stats());
+                    if let Err(e) = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step)) {
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
+                    }
+                    watch_holding_forces(&mut ida);
+                    // The restart took any branch switched at this event with it.
+                    if switched {
+                        outcome.mode_switches += 1;
+                        switched = false;
                     }
                 }
                 if switched {

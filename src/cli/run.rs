@@ -663,6 +663,7 @@ fn json_report(
         "set": set_map(ctx.sets),
         "samples": o.times.len(),
         "mode_switches": o.mode_switches,
+        "resets": o.resets,
         "unrefined_samples": o.unrefined_samples,
         "stats": o.stats,
         "wall_time_s": wall.as_secs_f64(),
@@ -758,6 +759,13 @@ fn text_report(
         st.error_test_fails,
         st.nonlinear_conv_fails
     );
+    if o.resets > 0 {
+        let _ = writeln!(
+            out,
+            "{} events reset states (the components' `events`)",
+            o.resets
+        );
+    }
     if !o.columns.is_empty() && !o.rows.is_empty() && o.rows.len() > 1 {
         let w = o.columns.iter().map(|c| c.len()).max().unwrap_or(6).max(6);
         let _ = writeln!(

@@ -21,6 +21,12 @@ pub static KIND: ComponentKind = ComponentKind {
             "initial angular velocity",
         )
         .optional(),
+        ParamDef::new(
+            "phi0",
+            DimSpec::fixed(Dim::ANGLE),
+            "initial angle (of `phi`, when used)",
+        )
+        .optional(),
     ],
     one_of: &[],
     variables: &[

@@ -16,6 +16,12 @@ pub static KIND: ComponentKind = ComponentKind {
     params: &[
         ParamDef::new("m", DimSpec::fixed(Dim::MASS), "mass").positive(),
         ParamDef::new("v0", DimSpec::fixed(Dim::VELOCITY), "initial velocity").optional(),
+        ParamDef::new(
+            "x0",
+            DimSpec::fixed(Dim::LENGTH),
+            "initial position (of `x`, when used)",
+        )
+        .optional(),
     ],
     one_of: &[],
     variables: &[

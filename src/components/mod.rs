@@ -397,7 +397,10 @@ impl ComponentKind {
         self.params.iter().find(|p| p.name == name)
     }
     pub fn variable(&self, name: &str) -> Option<&VarDef> {
-        self.variables.iter().find(|v| v.name == name)
+        self.variables
+            .iter()
+            .find(|v| v.name == name)
+            .or_else(|| position_of(self).filter(|v| v.name == name))
     }
     pub fn is_source(&self) -> bool {
         matches!(self.analogy.bond_graph, "Se" | "Sf")
@@ -413,6 +416,39 @@ impl ComponentKind {
     pub fn is_through_source(&self) -> bool {
         self.is_source() && self.analogy.mobility.starts_with("current source")
     }
+}
+
+static POSITION: VarDef = VarDef {
+    name: "x",
+    dim: DimSpec::fixed(Dim::LENGTH),
+    doc: "position: the integral of v(p) - v(n), from `x0` (0 when not given; for a spring given `f0`, f0/k); a state only when the model uses it",
+};
+static ANGLE: VarDef = VarDef {
+    name: "phi",
+    dim: DimSpec::fixed(Dim::ANGLE),
+    doc: "angle: the integral of w(p) - w(n), from `phi0` (0 when not given; for a torsion spring given `tau0`, tau0/k); a state only when the model uses it",
+};
+
+/// The position (`x`) or angle (`phi`) a two-terminal mechanical kind can report: a mass's
+/// position, a spring's or a damper's deflection, a clutch's slip angle. It is the integral of
+/// the across value p - n, made an unknown only when something in the model reads it
+/// (`equations::assemble`), so it costs nothing otherwise. Modelica's `s` and `phi` of a mass
+/// or inertia, and `s_rel`, `phi_rel` of a two-flange element, measured from the start.
+pub fn position_of(kind: &ComponentKind) -> Option<&'static VarDef> {
+    if kind.user.is_some() {
+        return None;
+    }
+    // A mass or an inertia has `p` only: its position is its node's, against the frame.
+    let p = kind.port("p")?;
+    let n = kind.port("n").map(|n| n.domain).unwrap_or(p.domain);
+    let var = match (p.domain, n) {
+        (PortDomain::Fixed(Domain::Translational), PortDomain::Fixed(Domain::Translational)) => {
+            &POSITION
+        }
+        (PortDomain::Fixed(Domain::Rotational), PortDomain::Fixed(Domain::Rotational)) => &ANGLE,
+        _ => return None,
+    };
+    (!kind.variables.iter().any(|v| v.name == var.name)).then_some(var)
 }
 
 /// A resolved component instance, as the describe functions and builders see it.
@@ -473,6 +509,21 @@ pub struct Builder<'a> {
     pub initial: Vec<(Expr, Expr)>,
     /// A stick-slip element's switching quantities (at most one per component).
     pub hybrid: Option<HybridDecl>,
+    /// State resets at events (a user definition's `events`).
+    pub events: Vec<ResetEvent>,
+}
+
+/// `when condition crosses zero in direction: reset each target to its value`, the values read
+/// just before the event (Modelica's `pre`).
+#[derive(Clone, Debug)]
+pub struct ResetEvent {
+    /// Crosses zero at the event.
+    pub condition: Expr,
+    /// -1: the event is the condition falling through zero; +1: rising; 0: either.
+    pub direction: i32,
+    /// (a local unknown or port potential, its new value).
+    pub resets: Vec<(Expr, Expr)>,
+    pub why: &'static str,
 }
 
 /// What the event logic of a stick-slip friction reads: its relative velocity, its force (the
@@ -500,6 +551,7 @@ impl<'a> Builder<'a> {
             observables: Vec::new(),
             initial: Vec::new(),
             hybrid: None,
+            events: Vec::new(),
         }
     }
     /// This component's discrete mode (-1 sliding backward, 0 stuck, 1 sliding forward): the

@@ -40,6 +40,17 @@ pub struct UserEquation {
     pub text: &'static str,
 }
 
+/// `{ "when": "x < gap", "reinit": { "v": "-e*pre(v)" } }`: the condition as `lhs - rhs`
+/// crossing zero in `direction`, and each reset (a variable or a port's across value, and its
+/// new value, `pre(v)` read as the value just before).
+#[derive(Debug)]
+pub struct UserEvent {
+    pub condition: Expr,
+    pub direction: i32,
+    pub resets: Vec<(Symbol, Expr)>,
+    pub text: &'static str,
+}
+
 /// The equations of a definition, with every name already resolved to a [`Symbol`] (kept in
 /// `symbols`, looked up by the name's text).
 #[derive(Debug)]
@@ -53,6 +64,7 @@ pub struct UserKind {
     pub equations: Vec<UserEquation>,
     /// (variable, start value): fixed initial conditions.
     pub starts: Vec<(usize, Expr)>,
+    pub events: Vec<UserEvent>,
     pub symbols: Vec<(String, Symbol)>,
 }
 
@@ -126,6 +138,27 @@ pub fn build(b: &mut Builder) {
     for (k, value) in &u.starts {
         let value = map(b, u, value, &vars, &throughs, &derivatives);
         b.initial(vars[*k].clone(), value);
+    }
+    for ev in &u.events {
+        let condition = map(b, u, &ev.condition, &vars, &throughs, &derivatives);
+        let resets = ev
+            .resets
+            .iter()
+            .filter_map(|(target, value)| {
+                let target = match *target {
+                    Symbol::Variable(k) => vars[k].clone(),
+                    Symbol::Across(k) => b.across(u.ports[k].name),
+                    _ => return None,
+                };
+                Some((target, map(b, u, value, &vars, &throughs, &derivatives)))
+            })
+            .collect();
+        b.events.push(ResetEvent {
+            condition,
+            direction: ev.direction,
+            resets,
+            why: ev.text,
+        });
     }
 }
 

@@ -95,6 +95,20 @@ pub struct Dae {
     pub node_names: Vec<String>,
     /// The stick-slip elements, numbered as their `mode(k)` in the equations.
     pub hybrid: Vec<Hybrid>,
+    /// State resets at events, in component order.
+    pub events: Vec<ModelEvent>,
+}
+
+/// An event of a component that resets variables: when `condition` crosses zero in
+/// `direction` (-1 falling, +1 rising, 0 either), each `(variable, value)` is applied, the
+/// values computed just before.
+#[derive(Clone, Debug)]
+pub struct ModelEvent {
+    pub comp: usize,
+    pub condition: Expr,
+    pub direction: i32,
+    pub resets: Vec<(usize, Expr)>,
+    pub why: &'static str,
 }
 
 /// A stick-slip friction's switching quantities, as expressions of the unknowns.
@@ -264,6 +278,7 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
         component_names: m.components.iter().map(|c| c.name.clone()).collect(),
         node_names: m.nodes.iter().map(|n| n.name.clone()).collect(),
         hybrid: Vec::new(),
+        events: Vec::new(),
     };
     for (i, n) in m.nodes.iter().enumerate() {
         dae.variables.push(Variable {
@@ -281,6 +296,7 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
 
     // Per hybrid element, its switching quantities before reference resolution.
     let mut pending_hybrid: Vec<(usize, crate::components::HybridDecl)> = Vec::new();
+    let mut pending_events: Vec<ModelEvent> = Vec::new();
     for (ci, c) in m.components.iter().enumerate() {
         let mut built = build_component(c);
         if built.hybrid.is_some() {
@@ -363,11 +379,39 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
                 },
             ));
         }
+        for ev in built.events {
+            let condition = localize(&ev.condition, &mut dae)?;
+            let mut resets = Vec::with_capacity(ev.resets.len());
+            for (target, value) in &ev.resets {
+                let Expr::Var(k) = localize(target, &mut dae)? else {
+                    return Err(format!(
+                        "{}: an event resets a port tied to ground (its value is always 0)",
+                        c.name
+                    ));
+                };
+                resets.push((k, localize(value, &mut dae)?));
+            }
+            pending_events.push(ModelEvent {
+                comp: ci,
+                condition,
+                direction: ev.direction,
+                resets,
+                why: ev.why,
+            });
+        }
         for p in &c.params {
             dae.breakpoints.extend(p.breakpoints.iter().copied());
         }
         comp_unknowns.push(locals);
     }
+    add_positions(
+        m,
+        &mut dae,
+        &mut pending_eqs,
+        &pending_hybrid,
+        &pending_events,
+        &kcl,
+    );
     // Unknowns are observables too (looked up by (component, name): linear in the model).
     let declared: std::collections::BTreeSet<(usize, &'static str)> =
         dae.observables.iter().map(|o| (o.comp, o.name)).collect();
@@ -426,6 +470,13 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
             limit: sym::simplify(&resolve(&h.limit)?),
         });
     }
+    for mut ev in pending_events {
+        ev.condition = sym::simplify(&resolve(&ev.condition)?);
+        for (_, value) in &mut ev.resets {
+            *value = sym::simplify(&resolve(value)?);
+        }
+        dae.events.push(ev);
+    }
     for i in 0..dae.initial.len() {
         let e = sym::simplify(&resolve(&dae.initial[i].expr)?);
         dae.initial[i].expr = e;
@@ -443,6 +494,119 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
     Ok(dae)
 }
 
+/// The positions and angles the model reads (`body.x`, `rotor.phi`: in equations, parameter
+/// values, outputs, measures, periodic angles), each made an unknown with `der(x) = v(p) -
+/// v(n)` and its start value: only those read, so an unread position costs nothing.
+fn add_positions(
+    m: &Checked,
+    dae: &mut Dae,
+    pending_eqs: &mut Vec<(usize, crate::components::Equation)>,
+    hybrid: &[(usize, crate::components::HybridDecl)],
+    events: &[ModelEvent],
+    kcl: &[Vec<Expr>],
+) {
+    use crate::components::position_of;
+    let mut names: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
+    let mut note = |e: &Expr| {
+        e.visit_names(&mut |n| {
+            if let Expr::Ref(r) = n {
+                if r.ends_with(".x") || r.ends_with(".phi") {
+                    names.insert(r.to_string());
+                }
+            }
+        })
+    };
+    for (_, eq) in pending_eqs.iter() {
+        note(&eq.lhs);
+        note(&eq.rhs);
+    }
+    for o in &dae.observables {
+        note(&o.expr);
+    }
+    for (_, h) in hybrid {
+        note(&h.velocity);
+        note(&h.force);
+        note(&h.limit);
+    }
+    for ev in events {
+        note(&ev.condition);
+        for (_, v) in &ev.resets {
+            note(v);
+        }
+    }
+    for terms in kcl {
+        terms.iter().for_each(&mut note);
+    }
+    for a in &m.analyses {
+        for (name, _, _) in &a.outputs {
+            note(&Expr::reference(name.clone()));
+        }
+        for ms in &a.measures {
+            note(&ms.expr);
+        }
+        if let Some(p) = &a.periodic {
+            note(&p.angle);
+        }
+    }
+    for name in names {
+        let Some((comp, var)) = crate::validate::split_ref(&name, |n| m.component(n).is_some())
+        else {
+            continue;
+        };
+        let Some((ci, c)) = m.component(comp) else {
+            continue;
+        };
+        let Some(def) = position_of(c.kind).filter(|d| d.name == var) else {
+            continue;
+        };
+        let k = dae.variables.len();
+        dae.variables.push(Variable {
+            name: format!("{}.{}", c.name, def.name),
+            origin: VarOrigin::Component {
+                comp: ci,
+                name: def.name,
+            },
+            dim: def.dim.resolve(|_| None),
+            der: None,
+            der_of: None,
+        });
+        let across = |port: &str| match c.node_of(port) {
+            Some(NodeRef::Node(n)) => Expr::Var(n),
+            _ => sym::num(0.0),
+        };
+        let d = dae.der_var(k);
+        pending_eqs.push((
+            ci,
+            crate::components::Equation {
+                lhs: Expr::Var(d),
+                rhs: sym::sub(across("p"), across("n")),
+                why: "position: der(x) = v(p) - v(n), the integral of the relative motion",
+            },
+        ));
+        dae.observables.push(Observable {
+            comp: ci,
+            name: def.name,
+            expr: Expr::Var(k),
+        });
+        let value = |p: &str| match c.param(p).map(|p| &p.value) {
+            Some(PValue::Const(v)) => Some(*v),
+            _ => None,
+        };
+        let start = value("x0").or_else(|| value("phi0")).or_else(|| {
+            let preload = value("f0").or_else(|| value("tau0"))?;
+            let k = value("k").filter(|k| *k != 0.0)?;
+            Some(preload / k)
+        });
+        if let Some(v) = start {
+            dae.initial.push(Initial {
+                comp: ci,
+                expr: Expr::Var(k),
+                value: v,
+            });
+        }
+    }
+}
+
 struct Built {
     unknowns: Vec<(&'static str, crate::components::DimSpec)>,
     equations: Vec<crate::components::Equation>,
@@ -450,6 +614,7 @@ struct Built {
     observables: Vec<(&'static str, Expr)>,
     initial: Vec<(Expr, Expr)>,
     hybrid: Option<crate::components::HybridDecl>,
+    events: Vec<crate::components::ResetEvent>,
 }
 
 fn build_component(c: &Component) -> Built {
@@ -470,6 +635,7 @@ fn build_component(c: &Component) -> Built {
             observables: b.observables,
             initial: b.initial,
             hybrid: b.hybrid,
+            events: b.events,
         }
     })
 }
