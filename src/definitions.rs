@@ -490,7 +490,7 @@ fn extract_ders(text: &str, found: &mut Vec<DerFound>) -> Result<String, String>
 fn split_condition(text: &str) -> Result<(&str, &str, i32), String> {
     let ops: Vec<(usize, &str)> = ["<=", ">=", "<", ">"]
         .iter()
-        .flat_map(|op| text.match_indices(op).map(|(i, o)| (i, o)))
+        .flat_map(|op| text.match_indices(op))
         .collect();
     // `<=` also matches `<` at the same place: keep the longest match at each position.
     let mut at: Vec<(usize, &str)> = Vec::new();
