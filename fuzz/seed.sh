@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p fuzz/corpus/check_text fuzz/corpus/expr fuzz/corpus/compile_model
-for f in models/*.json models/*/*.json tests/bad/*.json; do
+for f in models/*.json models/*/*.json tests/bad/*.json tests/bad/definitions/*.json; do
   cp "$f" "fuzz/corpus/check_text/$(sha1sum < "$f" | cut -c1-16)"
 done
 cp fuzz/seeds/expr/* fuzz/corpus/expr/

@@ -34,8 +34,9 @@ pub const MAX_IMPORTS: usize = 64;
 pub const MAX_LIBRARY_BYTES: u64 = 16 << 20;
 /// Subsystems nest at most this deep.
 pub const MAX_NESTING: usize = 32;
-/// A model flattens to at most this many components.
-pub const MAX_FLAT_COMPONENTS: usize = 10_000_000;
+/// A model flattens to at most this many components (counted before any is made: a few
+/// nested definitions multiply, and each flattened part costs about a kilobyte until checked).
+pub const MAX_FLAT_COMPONENTS: usize = 1_000_000;
 
 /// Reads the model's imports (and theirs) from `dir`, the model's folder, and appends their
 /// definitions to `model.definitions`.
@@ -165,6 +166,46 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
         }
     }
     if report.errors() > errors {
+        return None;
+    }
+    // How many parts the model flattens to, before making any.
+    let mut sizes: BTreeMap<&str, usize> = BTreeMap::new();
+    fn size_of<'d>(
+        name: &'d str,
+        defs: &BTreeMap<&'d str, &'d DefinitionDecl>,
+        sizes: &mut BTreeMap<&'d str, usize>,
+        depth: usize,
+    ) -> usize {
+        if let Some(&s) = sizes.get(name) {
+            return s;
+        }
+        let Some(d) = defs.get(name) else { return 1 };
+        if depth > MAX_NESTING || d.components.is_empty() {
+            return 1;
+        }
+        let mut total = usize::from(!d.equations.is_empty());
+        for c in &d.components {
+            total = total.saturating_add(size_of(&c.type_name.value, defs, sizes, depth + 1));
+        }
+        sizes.insert(name, total);
+        total
+    }
+    let flat: usize = m.components.iter().fold(0usize, |acc, c| {
+        if cyclic.contains(&c.type_name.value) {
+            acc
+        } else {
+            acc.saturating_add(size_of(&c.type_name.value, &defs, &mut sizes, 0))
+        }
+    });
+    if flat > MAX_FLAT_COMPONENTS {
+        report.push(
+            Diagnostic::error(
+                Code::ValueTooLarge,
+                format!("the model flattens to {flat} components: at most {MAX_FLAT_COMPONENTS} are allowed"),
+            )
+            .at("", 0..0)
+            .help("subsystems multiply: check how many instances each definition holds"),
+        );
         return None;
     }
     let mut f = Flattener {
@@ -414,6 +455,15 @@ fn unit_dim(unit: &Spanned<String>) -> Result<Dim, String> {
     }
 }
 
+/// An equation as messages quote it: whole when short, its first 80 characters otherwise.
+fn short(text: &str) -> String {
+    if text.chars().count() <= 80 {
+        text.to_string()
+    } else {
+        format!("{}...", text.chars().take(80).collect::<String>())
+    }
+}
+
 fn leak(s: impl Into<String>) -> &'static str {
     Box::leak(s.into().into_boxed_str())
 }
@@ -429,9 +479,22 @@ struct DerFound {
     inner: String,
 }
 
-/// Replaces every `der(...)` in `text` by a placeholder `_derK` (K counting from `first`),
-/// innermost first; returns the new text and the arguments found, or a message.
+/// `der` of `der` nests at most this deep (an equation of higher order is written with
+/// variables for the intermediate derivatives, as the built-in kinds are).
+const MAX_DER_ORDER: usize = 8;
+
+/// Replaces every `der(...)` in `text` by a placeholder `_derK`, innermost first; returns the
+/// new text and the arguments found, or a message.
 fn extract_ders(text: &str, found: &mut Vec<DerFound>) -> Result<String, String> {
+    extract_ders_at(text, found, 0)
+}
+
+fn extract_ders_at(text: &str, found: &mut Vec<DerFound>, order: usize) -> Result<String, String> {
+    if order > MAX_DER_ORDER {
+        return Err(format!(
+            "`der` is nested more than {MAX_DER_ORDER} deep: give the intermediate derivatives variables of their own"
+        ));
+    }
     let bytes = text.as_bytes();
     let mut out = String::with_capacity(text.len());
     let mut i = 0;
@@ -468,7 +531,7 @@ fn extract_ders(text: &str, found: &mut Vec<DerFound>) -> Result<String, String>
                 let Some(close) = close else {
                     return Err("`der(` is not closed by `)`".into());
                 };
-                let inner = extract_ders(&text[j + 1..close], found)?;
+                let inner = extract_ders_at(&text[j + 1..close], found, order + 1)?;
                 if inner.trim().is_empty() {
                     return Err("`der()` needs an argument".into());
                 }
@@ -622,6 +685,43 @@ fn drop_pre(text: &str) -> Result<String, String> {
     Ok(out)
 }
 
+/// An equation, condition or reset as written is read by the expression parser's rules: at most
+/// [`expr::MAX_TEXT`] bytes, parentheses nested at most [`expr::MAX_DEPTH`] deep (checked before
+/// `der`, `if` and `pre` are rewritten, which walk the nesting).
+fn within_limits(text: &str) -> Result<(), (Code, String)> {
+    if text.len() > expr::MAX_TEXT {
+        return Err((
+            Code::ValueTooLarge,
+            format!(
+                "is {} bytes long: at most {} are allowed",
+                text.len(),
+                expr::MAX_TEXT
+            ),
+        ));
+    }
+    let (mut depth, mut deepest) = (0usize, 0usize);
+    for b in text.bytes() {
+        match b {
+            b'(' => {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            b')' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    if deepest > expr::MAX_DEPTH {
+        return Err((
+            Code::ValueTooDeep,
+            format!(
+                "nests {deepest} parentheses deep: at most {} are allowed",
+                expr::MAX_DEPTH
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Builds (or finds) the kind of a definition given by equations; errors go to `report`.
 fn equation_kind(d: &DefinitionDecl, report: &mut Report) -> Option<&'static ComponentKind> {
     let key = format!("{d:?}");
@@ -629,6 +729,29 @@ fn equation_kind(d: &DefinitionDecl, report: &mut Report) -> Option<&'static Com
         if let Some(k) = kinds.get(&key) {
             return Some(k);
         }
+    }
+    let mut too_big = false;
+    let texts = d
+        .equations
+        .iter()
+        .chain(d.events.iter().map(|e| &e.when))
+        .chain(
+            d.events
+                .iter()
+                .flat_map(|e| e.reinit.iter().map(|(_, v)| v)),
+        );
+    for t in texts {
+        if let Err((code, m)) = within_limits(&t.value) {
+            too_big = true;
+            report.push(
+                Diagnostic::error(code, format!("definition `{}`: `{}`... {m}", d.name.value, t.value.chars().take(40).collect::<String>()))
+                    .at_loc(&t.loc)
+                    .help("split it: give parts of it variables of their own, with equations of their own"),
+            );
+        }
+    }
+    if too_big {
+        return None;
     }
     let kind = build_kind(d, report)?;
     let kind: &'static ComponentKind = Box::leak(Box::new(kind));
@@ -898,7 +1021,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
             Ok(t) => t,
             Err(m) => {
                 report.push(bad(
-                    format!("cannot read equation `{}`: {m}", eq.value),
+                    format!("cannot read equation `{}`: {m}", short(&eq.value)),
                     &eq.loc,
                 ));
                 continue;
@@ -908,7 +1031,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
         if halves.len() != 2 {
             report.push(
                 bad(
-                    format!("`{}` is not an equation `lhs = rhs`", eq.value),
+                    format!("`{}` is not an equation `lhs = rhs`", short(&eq.value)),
                     &eq.loc,
                 )
                 .help("write one `=` between two expressions, e.g. \"f = k*x\""),
@@ -921,7 +1044,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
                 Ok(e) => parsed.push(e),
                 Err(e) => {
                     let mut x = bad(
-                        format!("cannot read equation `{}`: {}", eq.value, e.message),
+                        format!("cannot read equation `{}`: {}", short(&eq.value), e.message),
                         &eq.loc,
                     );
                     if let Some(h) = e.help {
@@ -991,7 +1114,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
                     Code::UnknownName,
                     format!(
                         "unknown name `{s}` in equation `{}` of definition `{dname}`",
-                        eq.value
+                        short(&eq.value)
                     ),
                 )
                 .at_loc(&eq.loc)
@@ -1049,7 +1172,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
                     Code::DimensionMismatch,
                     format!(
                         "equation `{}` of definition `{dname}`: the left side is {} ({}) and the right side {} ({})",
-                        eq.value,
+                        short(&eq.value),
                         a.describe(),
                         a.unit(),
                         b.describe(),
@@ -1062,7 +1185,7 @@ fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<ComponentKind> 
             (Err(e), _) | (_, Err(e)) => report.push(
                 Diagnostic::error(
                     Code::DimensionMismatch,
-                    format!("equation `{}` of definition `{dname}`: {}", eq.value, e.message),
+                    format!("equation `{}` of definition `{dname}`: {}", short(&eq.value), e.message),
                 )
                 .at_loc(&eq.loc),
             ),

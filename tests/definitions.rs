@@ -516,3 +516,148 @@ fn positions_are_the_integrals_of_velocities_and_cost_nothing_unread() {
         assert!((x - 0.01 * angle.cos()).abs() < 1e-8, "x {x} at {t}");
     }
 }
+
+#[test]
+fn modelicas_elastogap_written_with_definitions_matches_an_independent_solution() {
+    // Modelica.Mechanics.Translational.Examples.ElastoGap from the library `lib/modelica.json`:
+    // mass1 between two spring-dampers (x1'' + 3 x1' + 20 x1 = 0), mass2 between two one-sided
+    // gaps (u = s_rel - 1.5 < 0 in contact, f = c u + min(max(d v_rel, c u), -c u)), both from
+    // s = 2 m at rest. Reference: RK4 at 10 us (first order across the contact instants: about
+    // 1e-5 m). The Modelica Association's Dymola trajectory is compared too where
+    // `../shared/msl` holds it, by its rule: 1e-3 of each signal's range.
+    let p = compile("models/msl/ElastoGap.json", None, &[]);
+    let names = [
+        "elastoGap1.v_rel",
+        "elastoGap2.s_rel",
+        "springDamper1.v_rel",
+        "springDamper2.s_rel",
+    ];
+    let o = run(&p, &names);
+    let (c, d) = (10.0f64, 1.5f64);
+    let gap = |s_rel: f64, v_rel: f64| {
+        let u = s_rel - 1.5;
+        if u < 0.0 {
+            let fc = c * u;
+            fc + (d * v_rel).max(fc).min(-fc)
+        } else {
+            0.0
+        }
+    };
+    let f = |_t: f64, y: &[f64]| {
+        let (x1, v1, x2, v2) = (y[0], y[1], y[2], y[3]);
+        // Tension of each element (into it at its p flange): gap 1 has p at mass2 and s_rel =
+        // x2 + 2; gap 2 has p at the fixed end and s_rel = 2 - x2, v_rel = -v2.
+        let f1 = gap(x2 + 2.0, v2);
+        let f2 = gap(2.0 - x2, -v2);
+        let sd1 = c * (x1 + 2.0 - 1.0) + d * v1;
+        let sd2 = c * (2.0 - x1 - 1.0) - d * v1;
+        vec![v1, -sd1 + sd2, v2, -f1 + f2]
+    };
+    let reference = rk4(f, &[2.0, 0.0, 2.0, 0.0], 1e-5, 500_000, 500);
+    let columns: [Vec<f64>; 4] = [
+        reference.iter().map(|y| y[3]).collect(),
+        reference.iter().map(|y| 2.0 - y[2]).collect(),
+        reference.iter().map(|y| y[1]).collect(),
+        reference.iter().map(|y| 2.0 - y[0]).collect(),
+    ];
+    for (name, r) in names.iter().zip(&columns) {
+        let sim = column(&o, name);
+        let range = r.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x))
+            - r.iter().fold(f64::INFINITY, |m, x| m.min(*x));
+        let err = sim
+            .iter()
+            .zip(r)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err / range < 1e-4, "{name}: {:e} of range", err / range);
+    }
+    against_msl_reference(&o, "Translational.ElastoGap", &names, 0.005);
+}
+
+/// Where `../shared/msl` holds the Modelica Association's reference trajectory of `example`,
+/// each signal within 1e-3 of its range on the reference's grid (`compare.py`'s rule: rows at
+/// repeated instants left out); `step` is the engine's sampling step, on that grid.
+fn against_msl_reference(o: &Outcome, example: &str, names: &[&str], step: f64) {
+    let path = format!("../shared/msl/{example}.csv");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return;
+    };
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|h| h.trim_matches('"').to_string())
+        .collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    let once = |t: f64| times.iter().filter(|x| **x == t).count() == 1;
+    let kept: Vec<&Vec<f64>> = rows.iter().filter(|r| once(r[0])).collect();
+    for name in names {
+        let k = header.iter().position(|h| h == name).unwrap();
+        let sim = column(o, name);
+        let lo = kept.iter().fold(f64::INFINITY, |m, r| m.min(r[k]));
+        let hi = kept.iter().fold(f64::NEG_INFINITY, |m, r| m.max(r[k]));
+        let mut worst = 0.0f64;
+        for r in &kept {
+            let i = (r[0] / step).round() as usize;
+            worst = worst.max((sim[i] - r[k]).abs());
+        }
+        assert!(
+            worst <= 1e-3 * (hi - lo),
+            "{example} {name}: {:e} of range against the reference",
+            worst / (hi - lo)
+        );
+    }
+}
+
+#[test]
+fn modelicas_backlash_written_with_definitions_matches_an_independent_solution() {
+    // Modelica.Mechanics.Rotational.Examples.Backlash: J phi1'' = -(c phi1 + d phi1'), and
+    // behind a 45-degree backlash J phi2'' = -tau with the capped, push-only contact torque;
+    // both from 90 degrees at rest. Reference: RK4 at 2 us.
+    let p = compile("models/msl/Backlash.json", None, &[]);
+    let names = [
+        "elastoBacklash.phi_rel",
+        "elastoBacklash.w_rel",
+        "springDamper.phi_rel",
+        "springDamper.w_rel",
+    ];
+    let o = run(&p, &names);
+    let (c, d, j, half) = (20e3f64, 50.0f64, 5.0f64, std::f64::consts::PI / 8.0);
+    let backlash = |phi: f64, w: f64| {
+        if phi > half {
+            let tc = c * (phi - half);
+            (tc + tc.min(d * w)).max(0.0)
+        } else if phi < -half {
+            let tc = c * (phi + half);
+            (tc + tc.max(d * w)).min(0.0)
+        } else {
+            0.0
+        }
+    };
+    let f = |_t: f64, y: &[f64]| {
+        let (p1, w1, p2, w2) = (y[0], y[1], y[2], y[3]);
+        vec![w1, -(c * p1 + d * w1) / j, w2, -backlash(p2, w2) / j]
+    };
+    let h0 = std::f64::consts::FRAC_PI_2;
+    let reference = rk4(f, &[h0, 0.0, h0, 0.0], 2e-6, 500_000, 250);
+    let columns: [Vec<f64>; 4] = [
+        reference.iter().map(|y| y[2]).collect(),
+        reference.iter().map(|y| y[3]).collect(),
+        reference.iter().map(|y| y[0]).collect(),
+        reference.iter().map(|y| y[1]).collect(),
+    ];
+    for (name, r) in names.iter().zip(&columns) {
+        let sim = column(&o, name);
+        let range = r.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x))
+            - r.iter().fold(f64::INFINITY, |m, x| m.min(*x));
+        let err = sim
+            .iter()
+            .zip(r)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err / range < 1e-4, "{name}: {:e} of range", err / range);
+    }
+    against_msl_reference(&o, "Rotational.Backlash", &names, 0.0005);
+}
