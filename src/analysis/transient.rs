@@ -708,6 +708,7 @@ pub fn run_request(
     let mut next_stop = 0;
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
     let (mut reset_burst, mut last_reset) = (0usize, f64::NEG_INFINITY);
+    let mut close_roots = 0usize;
     // The friction that switched last (for a chattering message), and per friction the largest
     // velocity and static limit seen (the scale of a missed crossing).
     let mut last_hybrid: Option<usize> = None;
@@ -747,7 +748,28 @@ pub fn run_request(
             let stop_at = stops.get(next_stop).copied().filter(|&(b, _)| b <= tout);
             ida.set_stop_time(stop_at.map(|x| x.0).unwrap_or(s.stop));
             let reached = match ida.solve_until(tout) {
-                Ok(reached) => reached,
+                Ok(reached) => {
+                    close_roots = 0;
+                    reached
+                }
+                // IDA refuses to go on when an event function is still zero just after the
+                // root it returned (IDA_ILL_INPUT, "root found at and very near"): a kink
+                // whose argument stays at zero, as `min(x, 0)` with x held at 0 by the other
+                // branch of an `if`. A restart from the same point lets IDA set such a function
+                // aside until it moves off zero; a second refusal at once is a failure.
+                Err(IdaError::Failed { ref flag, .. })
+                    if flag == "IDA_ILL_INPUT" && close_roots < 2 && t > t0 =>
+                {
+                    close_roots += 1;
+                    let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
+                    outcome.stats = outcome.stats.plus(&ida.stats());
+                    if let Err(e) = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step)) {
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
+                    }
+                    watch_holding_forces(&mut ida);
+                    continue;
+                }
                 Err(e) => {
                     fail(&mut ida, e, &mut outcome, t);
                     break 'run;
