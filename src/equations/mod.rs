@@ -516,12 +516,26 @@ fn add_positions(
             }
         })
     };
-    for (_, eq) in pending_eqs.iter() {
-        note(&eq.lhs);
-        note(&eq.rhs);
+    // References reach a component's equations and observables only through its values that
+    // accept model variables, or a user kind's equations: a chain of 10^5 masses has none, and
+    // walking all its trees cost 2.7 % of its `check`.
+    let may_refer: Vec<bool> = m
+        .components
+        .iter()
+        .map(|c| {
+            c.kind.user.is_some() || c.params.iter().any(|p| matches!(p.value, PValue::Expr(_)))
+        })
+        .collect();
+    for (ci, eq) in pending_eqs.iter() {
+        if may_refer[*ci] {
+            note(&eq.lhs);
+            note(&eq.rhs);
+        }
     }
     for o in &dae.observables {
-        note(&o.expr);
+        if may_refer[o.comp] {
+            note(&o.expr);
+        }
     }
     for (_, h) in hybrid {
         note(&h.velocity);
