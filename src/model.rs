@@ -281,9 +281,9 @@ const STRUCTURED_KEYS: &[&str] = &[
     "bracket",
 ];
 
-/// Reads a model; shape errors go to `report`. Returns None only when the text is not JSON at all.
-pub fn read(source: &str, report: &mut Report) -> Option<Model> {
-    let options = jsonc_parser::ParseOptions {
+/// Strict JSON with comments: what a model file and a library file are read as.
+fn parse_options() -> jsonc_parser::ParseOptions {
+    jsonc_parser::ParseOptions {
         allow_comments: true,
         allow_loose_object_property_names: false,
         allow_trailing_commas: false,
@@ -294,7 +294,12 @@ pub fn read(source: &str, report: &mut Report) -> Option<Model> {
         allow_bare_decimal_point_numbers: false,
         allow_non_finite_numbers: false,
         allow_extended_string_escapes: false,
-    };
+    }
+}
+
+/// Reads a model; shape errors go to `report`. Returns None only when the text is not JSON at all.
+pub fn read(source: &str, report: &mut Report) -> Option<Model> {
+    let options = parse_options();
     let parsed = match jsonc_parser::parse_to_ast(source, &Default::default(), &options) {
         Ok(p) => p,
         Err(e) => {
@@ -329,18 +334,7 @@ pub fn read_library(
     file: std::sync::Arc<crate::diagnostics::SourceFile>,
     report: &mut Report,
 ) -> (Vec<DefinitionDecl>, Vec<Spanned<String>>) {
-    let options = jsonc_parser::ParseOptions {
-        allow_comments: true,
-        allow_loose_object_property_names: false,
-        allow_trailing_commas: false,
-        allow_missing_commas: false,
-        allow_single_quoted_strings: false,
-        allow_hexadecimal_numbers: false,
-        allow_unary_plus_numbers: false,
-        allow_bare_decimal_point_numbers: false,
-        allow_non_finite_numbers: false,
-        allow_extended_string_escapes: false,
-    };
+    let options = parse_options();
     let text = file.text.clone();
     let mut r = Reader {
         report,
@@ -386,7 +380,7 @@ pub fn read_library(
                     let _ = r.string(&p.value, key);
                 }
                 "definitions" => defs = r.definitions(&p.value, key),
-                "import" => imports = r.string_list(&p.value, key, "an array of file names"),
+                "import" => imports = r.string_array(&p.value, key, "an array of file names"),
                 _ => r.unknown_key(p, "", LIBRARY_KEYS, "library file"),
             }
         }
@@ -659,7 +653,7 @@ impl Reader<'_> {
                     }
                 }
                 "definitions" => m.definitions = self.definitions(&p.value, key),
-                "import" => m.imports = self.string_list(&p.value, key, "an array of file names"),
+                "import" => m.imports = self.string_array(&p.value, key, "an array of file names"),
                 _ => self.unknown_key(p, "", TOP_KEYS, "model"),
             }
         }
@@ -688,21 +682,6 @@ impl Reader<'_> {
             );
         }
         m
-    }
-
-    fn string_list(&mut self, v: &Value, path: &str, expected: &str) -> Vec<Spanned<String>> {
-        let mut out = Vec::new();
-        match v {
-            Value::Array(a) => {
-                for (i, e) in a.elements.iter().enumerate() {
-                    if let Some(s) = self.string(e, &format!("{path}[{i}]")) {
-                        out.push(s);
-                    }
-                }
-            }
-            other => self.wrong_type(other, path, expected),
-        }
-        out
     }
 
     fn key_name(&self, q: &ObjectProp, path: &str) -> Spanned<String> {
@@ -780,7 +759,7 @@ impl Reader<'_> {
                     "variables" => def.variables = self.def_quantities(&p.value, &kpath, "start"),
                     "equations" => {
                         def.equations =
-                            self.string_list(&p.value, &kpath, "an array of equations `lhs = rhs`")
+                            self.string_array(&p.value, &kpath, "an array of equations `lhs = rhs`")
                     }
                     "events" => def.events = self.events(&p.value, &kpath),
                     "nodes" => def.nodes = self.nodes_object(&p.value, &kpath),

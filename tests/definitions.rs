@@ -65,6 +65,18 @@ fn of_range(sim: &[f64], reference: &[f64]) -> f64 {
     err / scale
 }
 
+/// max|a - b| / (max b - min b): compare.py's measure of a signal's error.
+fn of_span(sim: &[f64], reference: &[f64]) -> f64 {
+    assert_eq!(sim.len(), reference.len());
+    let hi = reference.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x));
+    let lo = reference.iter().fold(f64::INFINITY, |m, x| m.min(*x));
+    let err = sim
+        .iter()
+        .zip(reference)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    err / (hi - lo)
+}
+
 /// Classical Runge-Kutta on `y' = f(t, y)`, sampled every `every` steps of `h`.
 fn rk4(
     f: impl Fn(f64, &[f64]) -> Vec<f64>,
@@ -561,14 +573,8 @@ fn modelicas_elastogap_written_with_definitions_matches_an_independent_solution(
         reference.iter().map(|y| 2.0 - y[0]).collect(),
     ];
     for (name, r) in names.iter().zip(&columns) {
-        let sim = column(&o, name);
-        let range = r.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x))
-            - r.iter().fold(f64::INFINITY, |m, x| m.min(*x));
-        let err = sim
-            .iter()
-            .zip(r)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        assert!(err / range < 1e-4, "{name}: {:e} of range", err / range);
+        let e = of_span(&column(&o, name), r);
+        assert!(e < 1e-4, "{name}: {e:e} of range");
     }
     against_msl_reference(&o, "Translational.ElastoGap", &names, 0.005);
 }
@@ -650,14 +656,8 @@ fn modelicas_backlash_written_with_definitions_matches_an_independent_solution()
         reference.iter().map(|y| y[1]).collect(),
     ];
     for (name, r) in names.iter().zip(&columns) {
-        let sim = column(&o, name);
-        let range = r.iter().fold(f64::NEG_INFINITY, |m, x| m.max(*x))
-            - r.iter().fold(f64::INFINITY, |m, x| m.min(*x));
-        let err = sim
-            .iter()
-            .zip(r)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        assert!(err / range < 1e-4, "{name}: {:e} of range", err / range);
+        let e = of_span(&column(&o, name), r);
+        assert!(e < 1e-4, "{name}: {e:e} of range");
     }
     against_msl_reference(&o, "Rotational.Backlash", &names, 0.0005);
 }

@@ -397,6 +397,19 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
         .map(|(n, _)| n.as_str())
         .filter(|n| !n.starts_with("_der"))
         .collect();
+    // The help of an unknown name: the nearest known one, or all of them.
+    let names_help = |s: &str| match did_you_mean(s, symbol_names.iter().copied()) {
+        Some(h) => h,
+        None => format!(
+            "names here: {}",
+            symbol_names
+                .iter()
+                .filter(|n| !["t", "pi"].contains(n))
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
     let check_names = |e: &Expr, eq: &Spanned<String>, report: &mut Report| {
         let mut ok = true;
         e.visit_names(&mut |n| {
@@ -412,18 +425,7 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
                 }
             }
             ok = false;
-            let help = match did_you_mean(s, symbol_names.iter().copied()) {
-                Some(h) => h,
-                None => format!(
-                    "names here: {}",
-                    symbol_names
-                        .iter()
-                        .filter(|n| !["t", "pi"].contains(n))
-                        .map(|n| format!("`{n}`"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            };
+            let help = names_help(s);
             report.push(
                 Diagnostic::error(
                     Code::UnknownName,
@@ -577,20 +579,7 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
                             format!("unknown name `{s}` in {what} of definition `{dname}`"),
                         )
                         .at_loc(&ev.loc)
-                        .help(
-                            match did_you_mean(s, symbol_names.iter().copied()) {
-                                Some(h) => h,
-                                None => format!(
-                                    "names here: {}",
-                                    symbol_names
-                                        .iter()
-                                        .filter(|n| !["t", "pi"].contains(n))
-                                        .map(|n| format!("`{n}`"))
-                                        .collect::<Vec<_>>()
-                                        .join(", ")
-                                ),
-                            },
-                        ),
+                        .help(names_help(s)),
                     );
                 }
             });
