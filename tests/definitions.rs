@@ -679,3 +679,35 @@ fn a_kink_held_at_zero_by_the_other_branch_of_an_if_does_not_stop_the_run() {
         0.05,
     );
 }
+
+#[test]
+fn a_subsystem_with_equations_reads_its_parts_and_power_balances() {
+    // A subsystem that mixes a part (a resistor) and an equation part reading the part's
+    // current: `reading = 2*r.i` is the instance's own variable, `load.reading`.
+    let src = r#"{
+      "format": "bondsim/1", "name": "mixed",
+      "definitions": {
+        "sensed_load": {
+          "ports": { "a": "electrical" },
+          "parameters": { "R": { "unit": "ohm" } },
+          "variables": { "reading": { "unit": "A" } },
+          "components": [ { "name": "r", "type": "resistor", "ports": { "p": "a" }, "R": "R" } ],
+          "equations": [ "reading = 2*r.i" ]
+        }
+      },
+      "components": [
+        { "name": "src", "type": "voltage_source", "ports": { "p": "x" }, "V": "2 V" },
+        { "name": "load", "type": "sensed_load", "ports": { "a": "x" }, "R": "4 ohm" }
+      ],
+      "analyses": [ { "name": "dc", "type": "transient", "stop": "1 ms", "step": "0.5 ms" } ]
+    }"#;
+    let p = compile_text(src);
+    let o = run(
+        &p,
+        &["load.reading", "load.r.i", "src.power", "load.r.power"],
+    );
+    let last = |n: &str| *column(&o, n).last().unwrap();
+    assert!((last("load.r.i") - 0.5).abs() < 1e-12);
+    assert!((last("load.reading") - 1.0).abs() < 1e-12);
+    assert!((last("src.power") - last("load.r.power")).abs() < 1e-12);
+}

@@ -178,7 +178,13 @@ fn map(
     };
     e.substitute(&mut |x| {
         let n = name_of(x)?;
-        Some(match u.symbol(&n)? {
+        let Some(symbol) = u.symbol(&n) else {
+            // A part's variable (`r.i` in a subsystem's equations; validation let only those
+            // through): the part is named after this instance.
+            return matches!(x, Expr::Ref(_))
+                .then(|| Expr::reference(format!("{}.{n}", b.instance.name)));
+        };
+        Some(match symbol {
             Symbol::Param(k) => b.param(u.params[k]),
             Symbol::Variable(k) => vars[k].clone(),
             Symbol::Across(k) => b.across(u.ports[k].name),
