@@ -679,3 +679,99 @@ fn a_numerically_singular_block_is_an_error_before_the_solver_tries() {
     );
     assert!(err.contains("constant and linearly dependent"), "{err}");
 }
+
+/// Definitions read as hostile input: nesting `der` or parentheses without end, subsystems that
+/// multiply to 10^11 parts from a 1 KB file, an import of a device that never ends, and imports
+/// that import each other. Each ends at once with its own error, within 500 MB; libraries that import each other are
+/// read once each.
+#[test]
+fn hostile_definitions_end_in_errors_within_bounded_memory() {
+    let dir = scratch("definitions");
+    let spring = |eq: &str| {
+        serde_json::json!({
+            "format": "bondsim/1", "name": "hostile-definition",
+            "definitions": { "s": {
+                "ports": { "p": "translational" },
+                "variables": { "x": { "unit": "m" }, "f": { "unit": "N" } },
+                "equations": [ eq, "f = 1 N/m*x", "p.f = f" ] } },
+            "components": [
+                { "name": "m", "type": "mass", "ports": { "p": "a" }, "m": "1 kg" },
+                { "name": "k", "type": "s", "ports": { "p": "a" } } ]
+        })
+        .to_string()
+    };
+    let mut defs = serde_json::Map::new();
+    defs.insert(
+        "d0".into(),
+        serde_json::json!({ "ports": { "a": "electrical" },
+            "components": [ { "name": "r", "type": "resistor", "ports": { "p": "a" }, "R": "1 ohm" } ] }),
+    );
+    for k in 1..12 {
+        let parts: Vec<_> = (0..10)
+            .map(|j| serde_json::json!({ "name": format!("s{j}"), "type": format!("d{}", k - 1), "ports": { "a": "a" } }))
+            .collect();
+        defs.insert(
+            format!("d{k}"),
+            serde_json::json!({ "ports": { "a": "electrical" }, "components": parts }),
+        );
+    }
+    let boom = serde_json::json!({ "format": "bondsim/1", "name": "boom", "definitions": defs,
+        "components": [
+            { "name": "src", "type": "current_source", "ports": { "p": "a" }, "I": "1 A" },
+            { "name": "x", "type": "d11", "ports": { "a": "a" } } ] })
+    .to_string();
+    let importing = |what: &str| {
+        serde_json::json!({ "format": "bondsim/1", "name": "imports", "import": [what],
+            "components": [ { "name": "r", "type": "resistor", "ports": { "p": "a" }, "R": "1 ohm" } ] })
+        .to_string()
+    };
+    write(
+        &dir,
+        "a.json",
+        r#"{ "format": "bondsim/1", "import": ["b.json"], "definitions": {} }"#,
+    );
+    write(
+        &dir,
+        "b.json",
+        r#"{ "format": "bondsim/1", "import": ["a.json"], "definitions": {} }"#,
+    );
+    let cases = [
+        (
+            "deep-der",
+            spring(&format!("{}x{} = p.v", "der(".repeat(50), ")".repeat(50))),
+            "E601",
+        ),
+        (
+            "deep-parens",
+            spring(&format!(
+                "der(x) = {}p.v{}",
+                "(".repeat(5000),
+                ")".repeat(5000)
+            )),
+            "E112",
+        ),
+        ("multiplying", boom, "E113"),
+        ("device", importing("/dev/zero"), "E604"),
+    ];
+    for (name, text, code) in cases {
+        let f = write(&dir, &format!("{name}.json"), &text);
+        let out = Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 500000 && exec \"$0\" check \"$1\"")
+            .arg(env!("CARGO_BIN_EXE_bondsim"))
+            .arg(&f)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains(&format!("error[{code}]")),
+            "{name}: expected {code}:\n{err}"
+        );
+    }
+    // Libraries that import each other are each read once: the model is valid.
+    let f = write(&dir, "import-cycle.json", &importing("a.json"));
+    let (code, _, err) = bondsim(&["check", &f]);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
