@@ -166,6 +166,25 @@ pub fn errors_md() -> String {
             ),
             "E113",
         ),
+        (
+            "library files one model imports (imports of imports included), and their size".into(),
+            format!(
+                "{} files of {} MiB",
+                crate::definitions::MAX_IMPORTS,
+                crate::definitions::MAX_LIBRARY_BYTES >> 20
+            ),
+            "E604",
+        ),
+        (
+            "nesting of subsystems".into(),
+            crate::definitions::MAX_NESTING.to_string(),
+            "E603",
+        ),
+        (
+            "components of a model once its subsystems are flattened".into(),
+            crate::definitions::MAX_FLAT_COMPONENTS.to_string(),
+            "E113",
+        ),
         ("values of one swept range".into(), "10000".into(), "E401"),
         (
             "points of a sweep (the product of its ranges)".into(),
