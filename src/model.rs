@@ -185,6 +185,12 @@ pub struct DefQuantityDecl {
     /// `default` of a parameter, `start` of a variable.
     pub value: Option<Spanned<ValueSrc>>,
     pub description: Option<Spanned<String>>,
+    /// A parameter's lower bound, `"min": 0` (inclusive) or `"positive": true` (above 0).
+    pub min: Option<Spanned<f64>>,
+    pub positive: bool,
+    /// A parameter an instance may leave out without a default: what reads it (a start
+    /// value) applies only when it is given.
+    pub optional: bool,
     pub loc: Location,
 }
 
@@ -860,6 +866,9 @@ impl Reader<'_> {
                 unit: None,
                 value: None,
                 description: None,
+                min: None,
+                positive: false,
+                optional: false,
                 loc: self.loc(qpath.clone(), qo.range.start..qo.range.end),
             };
             for f in self.props(qo, &qpath) {
@@ -871,13 +880,42 @@ impl Reader<'_> {
                     decl.value = self.value_src(&f.value, &fpath);
                 } else if key == "description" {
                     decl.description = self.string(&f.value, &fpath);
+                } else if value_key == "default" && key == "min" {
+                    match &f.value {
+                        Value::NumberLit(n) => match n.value.parse::<f64>() {
+                            Ok(x) if x.is_finite() => {
+                                decl.min = Some(Spanned {
+                                    value: x,
+                                    loc: self.loc(fpath.clone(), range(&f.value)),
+                                })
+                            }
+                            _ => self.wrong_type(&f.value, &fpath, "a finite number (in SI units)"),
+                        },
+                        other => self.wrong_type(other, &fpath, "a number (in SI units)"),
+                    }
+                } else if value_key == "default" && (key == "positive" || key == "optional") {
+                    match &f.value {
+                        Value::BooleanLit(b) if key == "positive" => decl.positive = b.value,
+                        Value::BooleanLit(b) => decl.optional = b.value,
+                        other => self.wrong_type(other, &fpath, "true or false"),
+                    }
                 } else {
-                    let what = if value_key == "start" {
-                        "variable"
+                    let (what, keys): (&str, &[&str]) = if value_key == "start" {
+                        ("variable", &["unit", "start", "description"])
                     } else {
-                        "parameter"
+                        (
+                            "parameter",
+                            &[
+                                "unit",
+                                "default",
+                                "description",
+                                "min",
+                                "positive",
+                                "optional",
+                            ],
+                        )
                     };
-                    self.unknown_key(f, &qpath, &["unit", value_key, "description"], what);
+                    self.unknown_key(f, &qpath, keys, what);
                 }
             }
             out.push(decl);

@@ -68,11 +68,19 @@ pub fn schema() -> Value {
         "additionalProperties": { "$ref": "#/$defs/source_value" }
     }));
     let quantity = |value_key: &str, doc: &str| {
-        json!({ "type": "object", "additionalProperties": false, "properties": {
+        let mut q = json!({ "type": "object", "additionalProperties": false, "properties": {
             "unit": { "type": "string", "description": "its unit (`N/m`, `kg*m^2`; `1` or left out for a pure number)" },
             value_key: { "$ref": "#/$defs/value", "description": doc },
             "description": { "type": "string" }
-        } })
+        } });
+        if value_key == "default" {
+            q["properties"]["min"] =
+                json!({ "type": "number", "description": "lower bound (inclusive), in SI units" });
+            q["properties"]["positive"] =
+                json!({ "type": "boolean", "description": "the value must be above 0" });
+            q["properties"]["optional"] = json!({ "type": "boolean", "description": "may be left out without a default: a start read from it then does not apply" });
+        }
+        q
     };
     let definition = json!({
         "type": "object",

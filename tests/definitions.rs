@@ -711,3 +711,30 @@ fn a_subsystem_with_equations_reads_its_parts_and_power_balances() {
     assert!((last("load.reading") - 1.0).abs() < 1e-12);
     assert!((last("src.power") - last("load.r.power")).abs() < 1e-12);
 }
+
+#[test]
+fn optional_parameters_start_only_when_given_and_bounds_are_checked() {
+    let with_start = |extra: &str| {
+        format!(
+            r#"{{ "format": "bondsim/1", "name": "optional",
+          "definitions": {{ "spring_from": {{
+            "ports": {{ "p": "translational" }},
+            "parameters": {{ "k": {{ "unit": "N/m", "positive": true }}, "x0": {{ "unit": "m", "optional": true }} }},
+            "variables": {{ "x": {{ "unit": "m", "start": "x0" }}, "f": {{ "unit": "N" }} }},
+            "equations": [ "der(x) = p.v", "f = k*x", "p.f = f" ] }} }},
+          "components": [
+            {{ "name": "body", "type": "mass", "ports": {{ "p": "a" }}, "m": "1 kg" }},
+            {{ "name": "s", "type": "spring_from", "ports": {{ "p": "a" }}, "k": "1 N/m"{extra} }} ],
+          "analyses": [ {{ "name": "free", "type": "transient", "stop": "1 s", "step": "0.5 s" }} ] }}"#
+        )
+    };
+    let p = compile_text(&with_start(""));
+    assert_eq!(column(&run(&p, &["s.x"]), "s.x")[0], 0.0);
+    let p = compile_text(&with_start(r#", "x0": "2 m""#));
+    assert_eq!(column(&run(&p, &["s.x"]), "s.x")[0], 2.0);
+    let c = bondsim::check_source(&with_start("").replace(r#""k": "1 N/m""#, r#""k": "0 N/m""#));
+    assert!(
+        c.report.items.iter().any(|d| d.code.id() == "E205"),
+        "k = 0 is not above 0"
+    );
+}

@@ -114,7 +114,7 @@ fn every_bad_definition_reports_its_own_code_first() {
     // Every kind of mistake a definition or its instance can make, and the definitions' own.
     for code in [
         "E101", "E102", "E103", "E106", "E107", "E108", "E109", "E110", "E111", "E202", "E203",
-        "E204", "E301", "E302", "E304", "E501", "E601", "E602", "E603", "E604",
+        "E204", "E205", "E301", "E302", "E304", "E501", "E601", "E602", "E603", "E604",
     ] {
         assert!(
             codes.contains(&code.to_string()),

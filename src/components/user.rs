@@ -136,6 +136,18 @@ pub fn build(b: &mut Builder) {
         b.equation(lhs, rhs, eq.text);
     }
     for (k, value) in &u.starts {
+        // A start read from an optional parameter the instance left out does not apply.
+        let mut given = true;
+        value.visit_names(&mut |n| {
+            if let Expr::Name(s) = n {
+                if let Some(Symbol::Param(p)) = u.symbol(s) {
+                    given &= b.has_param(u.params[p]);
+                }
+            }
+        });
+        if !given {
+            continue;
+        }
         let value = map(b, u, value, &vars, &throughs, &derivatives);
         b.initial(vars[*k].clone(), value);
     }

@@ -251,11 +251,29 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
                 p.description
                     .as_ref()
                     .map(|x| x.value.clone())
-                    .unwrap_or_else(|| p.name.value.clone()),
+                    .unwrap_or_else(|| format!("parameter `{}` of `{dname}`", p.name.value)),
             ),
         )
         .accepts(Accepts::Time);
         def.default = default;
+        if p.optional {
+            if let Some(v) = &p.value {
+                report.push(bad(format!("parameter `{}` has a default and is optional: an optional parameter has none (what reads it applies only when it is given)", p.name.value), &v.loc));
+                continue;
+            }
+            def = def.optional();
+        }
+        if p.positive {
+            def = def.positive();
+        }
+        if let Some(min) = &p.min {
+            if p.positive {
+                report.push(bad(format!("parameter `{}` says both `min` and `positive`", p.name.value), &min.loc).help("keep one: `\"positive\": true` is a lower bound of 0 that 0 itself does not meet"));
+                continue;
+            }
+            def.min = Some(min.value);
+            def.min_inclusive = true;
+        }
         parts.params.push(def);
         dims.insert(p.name.value.clone(), DimOf::Known(dim));
         symbols.push((p.name.value.clone(), Symbol::Param(k)));
