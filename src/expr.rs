@@ -43,6 +43,11 @@ pub enum Func {
     Step,
     Min,
     Max,
+    /// `noEvent(x)`: x, with the kinks inside it (abs, min, max, step, sign, `if`) evaluated as
+    /// written at every step instead of being located as events (Modelica's `noEvent`). For
+    /// expressions that are smooth enough across their kinks, such as a continuous
+    /// piecewise law whose switch needs no restart.
+    NoEvent,
     /// `mode(k)`: the discrete mode of hybrid element k (a friction: -1 sliding backward,
     /// 0 stuck, 1 sliding forward), frozen between events. Built by components, never parsed
     /// (it is not in [`Func::ALL`]); only tapes compiled with modes can read it.
@@ -69,6 +74,7 @@ impl Func {
         Func::Step,
         Func::Min,
         Func::Max,
+        Func::NoEvent,
     ];
     pub fn name(self) -> &'static str {
         match self {
@@ -90,6 +96,7 @@ impl Func {
             Func::Step => "step",
             Func::Min => "min",
             Func::Max => "max",
+            Func::NoEvent => "noEvent",
             Func::Mode => "mode",
         }
     }
@@ -136,6 +143,7 @@ impl Func {
             }
             Func::Min => a.min(b),
             Func::Max => a.max(b),
+            Func::NoEvent => a,
             // Known only to the tapes that hold the modes: never folded to a number.
             Func::Mode => f64::NAN,
         }
@@ -891,7 +899,17 @@ impl Parser {
         let Some(first) = self.tokens.get(self.pos) else {
             return Ok(Expr::num(value));
         };
-        if !first.spaced || !is_unit_at(self, self.pos) {
+        // A reciprocal unit, `1e-3 1/K`: the `1` opens a unit term that divides.
+        let reciprocal = first.spaced
+            && matches!(first.kind, Tok::Number(n) if n == 1.0)
+            && matches!(
+                self.tokens.get(self.pos + 1).map(|t| &t.kind),
+                Some(Tok::Op('/'))
+            )
+            && is_unit_at(self, self.pos + 2);
+        if reciprocal {
+            self.pos += 2;
+        } else if !first.spaced || !is_unit_at(self, self.pos) {
             if let Tok::Ident(s) = &first.kind {
                 if !first.spaced && !s.contains('.') {
                     return Err(ExprError { limit: None,
@@ -905,7 +923,7 @@ impl Parser {
         }
         let mut factor = 1.0;
         let mut dim = Dim::NONE;
-        let mut dividing = false;
+        let mut dividing = reciprocal;
         while let Some(Token {
             kind: Tok::Ident(sym),
             ..
@@ -1073,7 +1091,7 @@ pub fn infer_dim(
                 .map(|a| infer_dim(a, dim_of_name))
                 .collect::<Result<_, _>>()?;
             match func {
-                Func::Abs | Func::Floor => dims[0],
+                Func::Abs | Func::Floor | Func::NoEvent => dims[0],
                 // The Heaviside step of a quantity of any dimension is a pure number.
                 Func::Step | Func::Sign | Func::Mode => Free,
                 Func::Sqrt => match dims[0] {
@@ -1156,7 +1174,10 @@ mod tests {
             dim("m*(2*pi*f)^2"),
             DimOf::Known(Dim::FORCE.div(Dim::LENGTH))
         );
-        assert_eq!(dim("0.0072 V*s/rad"), DimOf::Known(Dim([1, 2, -2, -1])));
+        assert_eq!(dim("0.0072 V*s/rad"), DimOf::Known(Dim([1, 2, -2, -1, 0])));
+        assert_eq!(dim("1e-3 1/K"), DimOf::Known(Dim([0, 0, 0, 0, -1])));
+        assert_eq!(value("2 1/ms"), 2000.0);
+        assert_eq!(dim("5 W/m^2/K^4"), DimOf::Known(Dim([1, 0, -3, 0, -4])));
         assert_eq!(dim("2*pi"), DimOf::Free);
         assert_eq!(dim("m + 5"), DimOf::Known(Dim::MASS));
         assert_eq!(dim("sqrt(m^2)"), DimOf::Known(Dim::MASS));

@@ -188,6 +188,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
             Domain::Electrical => "connect one of these nodes to `ground`, or give it a path to ground through a component".to_string(),
             Domain::Translational => "tie the part to the inertial frame: a `mass` on one of its nodes, or a spring or damper to `ground`".to_string(),
             Domain::Rotational => "tie the part to the housing: an `inertia` on one of its nodes, or a spring or damper to `ground`".to_string(),
+            Domain::Thermal => "give the part a temperature: a `heat_capacitor` on one of its nodes, or a `fixed_temperature`, or a conductor to one".to_string(),
         };
         report.push(
             Diagnostic::error(Code::NoReference, msg)
@@ -275,6 +276,7 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
                     Domain::Electrical => "close the circuit: a component between its nodes, or from each node to ground",
                     Domain::Translational => "a force needs something to act on: a mass on the node, or a spring or damper",
                     Domain::Rotational => "a torque needs something to act on: an inertia on the node, or a spring or damper",
+                    Domain::Thermal => "a heat flow needs somewhere to go: a heat capacitor on the node, or a conductor",
                 }),
             );
         }

@@ -1,36 +1,38 @@
 //! Physical dimensions and unit symbols.
 //!
 //! Contract: a [`Dim`] is a vector of exponents over the SI base dimensions that this engine needs
-//! (mass, length, time, current). Angles are dimensionless, as in SI, so `rad/s` is `1/s` and a
+//! (mass, length, time, current, temperature). Angles are dimensionless, as in SI, so `rad/s` is `1/s` and a
 //! torque `N*m` has the dimension of an energy. [`lookup_unit`] knows the symbols a model may write
 //! after a number (`"45 uH"`, `"0.2 mN*m"`); it returns the factor to SI and the dimension.
 //! This module does not parse expressions (see `expr`), and it never guesses a unit.
 
 use std::fmt;
 
-/// Exponents of kg, m, s, A.
+/// Exponents of kg, m, s, A, K.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, Default, PartialOrd, Ord)]
-pub struct Dim(pub [i8; 4]);
+pub struct Dim(pub [i8; 5]);
 
 // `mul`/`div` are named methods rather than operator traits so that `const` tables and call
 // sites read the same; Dim is exponent arithmetic, not a number.
 #[allow(clippy::should_implement_trait)]
 impl Dim {
-    pub const NONE: Dim = Dim([0, 0, 0, 0]);
-    pub const MASS: Dim = Dim([1, 0, 0, 0]);
-    pub const LENGTH: Dim = Dim([0, 1, 0, 0]);
-    pub const TIME: Dim = Dim([0, 0, 1, 0]);
-    pub const CURRENT: Dim = Dim([0, 0, 0, 1]);
-    pub const FREQUENCY: Dim = Dim([0, 0, -1, 0]);
-    pub const VELOCITY: Dim = Dim([0, 1, -1, 0]);
-    pub const FORCE: Dim = Dim([1, 1, -2, 0]);
-    pub const TORQUE: Dim = Dim([1, 2, -2, 0]);
-    pub const POWER: Dim = Dim([1, 2, -3, 0]);
-    pub const VOLTAGE: Dim = Dim([1, 2, -3, -1]);
+    pub const NONE: Dim = Dim([0, 0, 0, 0, 0]);
+    pub const TEMPERATURE: Dim = Dim([0, 0, 0, 0, 1]);
+    pub const HEAT_FLOW: Dim = Dim::POWER;
+    pub const MASS: Dim = Dim([1, 0, 0, 0, 0]);
+    pub const LENGTH: Dim = Dim([0, 1, 0, 0, 0]);
+    pub const TIME: Dim = Dim([0, 0, 1, 0, 0]);
+    pub const CURRENT: Dim = Dim([0, 0, 0, 1, 0]);
+    pub const FREQUENCY: Dim = Dim([0, 0, -1, 0, 0]);
+    pub const VELOCITY: Dim = Dim([0, 1, -1, 0, 0]);
+    pub const FORCE: Dim = Dim([1, 1, -2, 0, 0]);
+    pub const TORQUE: Dim = Dim([1, 2, -2, 0, 0]);
+    pub const POWER: Dim = Dim([1, 2, -3, 0, 0]);
+    pub const VOLTAGE: Dim = Dim([1, 2, -3, -1, 0]);
     pub const ANGLE: Dim = Dim::NONE;
 
     pub fn mul(self, o: Dim) -> Dim {
-        let mut r = [0i8; 4];
+        let mut r = [0i8; 5];
         for (k, slot) in r.iter_mut().enumerate() {
             *slot = self.0[k].saturating_add(o.0[k]);
         }
@@ -40,7 +42,7 @@ impl Dim {
         self.mul(o.powi(-1))
     }
     pub fn powi(self, n: i32) -> Dim {
-        let mut r = [0i8; 4];
+        let mut r = [0i8; 5];
         for (k, slot) in r.iter_mut().enumerate() {
             *slot = (self.0[k] as i32 * n).clamp(-100, 100) as i8;
         }
@@ -48,7 +50,7 @@ impl Dim {
     }
     /// `self^(1/n)` when every exponent divides evenly.
     pub fn root(self, n: i32) -> Option<Dim> {
-        let mut r = [0i8; 4];
+        let mut r = [0i8; 5];
         for (k, slot) in r.iter_mut().enumerate() {
             let e = self.0[k] as i32;
             if e % n != 0 {
@@ -64,7 +66,7 @@ impl Dim {
 
     /// The unit in base symbols, e.g. `kg*m/s^2`.
     pub fn base_units(self) -> String {
-        const SYM: [&str; 4] = ["kg", "m", "s", "A"];
+        const SYM: [&str; 5] = ["kg", "m", "s", "A", "K"];
         let mut num = Vec::new();
         let mut den = Vec::new();
         for (k, &e) in self.0.iter().enumerate() {
@@ -96,7 +98,7 @@ impl Dim {
     /// `value` (SI) written so that the expression parser reads it back with this dimension:
     /// `5.2*(1 kg)*(1 m)^2/((1 s)^3*(1 A))`.
     pub fn si_text(self, value: f64) -> String {
-        const SYM: [&str; 4] = ["kg", "m", "s", "A"];
+        const SYM: [&str; 5] = ["kg", "m", "s", "A", "K"];
         let mut text = format!("{value:e}");
         let mut den = Vec::new();
         for (k, &e) in self.0.iter().enumerate() {
@@ -159,7 +161,12 @@ struct Named {
 }
 
 const fn d(kg: i8, m: i8, s: i8, a: i8) -> Dim {
-    Dim([kg, m, s, a])
+    Dim([kg, m, s, a, 0])
+}
+
+/// A dimension with a temperature exponent.
+const fn dk(kg: i8, m: i8, s: i8, a: i8, k: i8) -> Dim {
+    Dim([kg, m, s, a, k])
 }
 
 /// Quantities by dimension; the first entry for a dimension wins in messages. Several quantities
@@ -291,6 +298,36 @@ const NAMED: &[Named] = &[
         unit: "rad/(N*m)",
         quantity: "torsional compliance",
     },
+    Named {
+        dim: dk(0, 0, 0, 0, 1),
+        unit: "K",
+        quantity: "temperature",
+    },
+    Named {
+        dim: dk(1, 2, -3, 0, -1),
+        unit: "W/K",
+        quantity: "thermal conductance",
+    },
+    Named {
+        dim: dk(-1, -2, 3, 0, 1),
+        unit: "K/W",
+        quantity: "thermal resistance",
+    },
+    Named {
+        dim: dk(1, 2, -2, 0, -1),
+        unit: "J/K",
+        quantity: "heat capacity",
+    },
+    Named {
+        dim: dk(0, 0, 0, 0, -1),
+        unit: "1/K",
+        quantity: "temperature coefficient",
+    },
+    Named {
+        dim: dk(1, 0, -3, 0, -1),
+        unit: "W/(m^2*K)",
+        quantity: "heat transfer coefficient",
+    },
 ];
 
 /// A unit symbol's factor to SI and its dimension.
@@ -319,6 +356,7 @@ const BASE_UNITS: &[(&str, f64, Dim)] = &[
     ("W", 1.0, Dim::POWER),
     ("Hz", 1.0, Dim::FREQUENCY),
     ("rad", 1.0, Dim::ANGLE),
+    ("K", 1.0, Dim::TEMPERATURE),
 ];
 
 /// Symbols that take no prefix (so `mrad` is not an accident of `min`, and `rpm` is not `r`+`pm`).
@@ -393,7 +431,7 @@ mod tests {
         let stiffness = Dim::FORCE.div(Dim::LENGTH);
         assert_eq!(stiffness.describe(), "stiffness [N/m]");
         assert_eq!(Dim::VOLTAGE.div(Dim::CURRENT).unit(), "ohm");
-        assert_eq!(Dim([1, 1, -3, 0]).unit(), "kg*m/s^3");
+        assert_eq!(Dim([1, 1, -3, 0, 0]).unit(), "kg*m/s^3");
         assert_eq!(Dim::MASS.root(2), None);
         assert_eq!(Dim::MASS.powi(2).root(2), Some(Dim::MASS));
     }

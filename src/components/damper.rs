@@ -10,7 +10,7 @@ pub static KIND: ComponentKind = ComponentKind {
     ports: PN_TRANSLATIONAL,
     params: &[ParamDef::new(
         "c",
-        DimSpec::fixed(Dim([1, 0, -1, 0])),
+        DimSpec::fixed(Dim([1, 0, -1, 0, 0])),
         "damping coefficient",
     )
     .non_negative()],

@@ -12,7 +12,7 @@ pub static KIND: ComponentKind = ComponentKind {
         PortDef { name: "n", domain: PortDomain::Fixed(Domain::Electrical), optional: Some(Absent::Ground), doc: "negative electrical terminal (ground when left out)" },
         PortDef { name: "shaft", domain: PortDomain::Fixed(Domain::Rotational), optional: None, doc: "the rotor's node" },
     ],
-    params: &[ParamDef::new("K", DimSpec::fixed(Dim([1, 2, -2, -1])), "motor constant").positive()],
+    params: &[ParamDef::new("K", DimSpec::fixed(Dim([1, 2, -2, -1, 0])), "motor constant").positive()],
     one_of: &[],
     variables: &[
         VarDef { name: "v", dim: DimSpec::fixed(Dim::VOLTAGE), doc: "voltage p - n" },

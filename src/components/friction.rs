@@ -16,7 +16,7 @@ pub static KIND: ComponentKind = ComponentKind {
         ParamDef::new("mu", DimSpec::fixed(Dim::NONE), "Coulomb coefficient (with `normal`)").optional().non_negative(),
         ParamDef::new("normal", FORCE, "normal force; may depend on model variables, e.g. abs(yoke.fx)").optional().accepts(Accepts::Variables),
         ParamDef::new("Fc", FORCE, "Coulomb force (instead of mu and normal)").optional().non_negative(),
-        ParamDef::new("c", DimSpec::fixed(Dim([1, 0, -1, 0])), "viscous coefficient").optional().non_negative(),
+        ParamDef::new("c", DimSpec::fixed(Dim([1, 0, -1, 0, 0])), "viscous coefficient").optional().non_negative(),
         ParamDef::new("Fbrk", FORCE, "breakaway force (Stribeck peak at rest); none when left out").optional().non_negative(),
         ParamDef::new("v_brk", SPEED, "breakaway velocity (with Fbrk)").default_matters("0.1 m/s").positive(),
         ParamDef::new("v_th", SPEED, "smoothing velocity of law \"smooth\": tanh(v/v_th) stands for sgn(v)").default_matters("1e-4 m/s").positive().only_with("law", "smooth"),

@@ -14,7 +14,12 @@ pub static KIND: ComponentKind = ComponentKind {
         doc: "the node the inertia turns with",
     }],
     params: &[
-        ParamDef::new("J", DimSpec::fixed(Dim([1, 2, 0, 0])), "moment of inertia").positive(),
+        ParamDef::new(
+            "J",
+            DimSpec::fixed(Dim([1, 2, 0, 0, 0])),
+            "moment of inertia",
+        )
+        .positive(),
         ParamDef::new(
             "w0",
             DimSpec::fixed(Dim::FREQUENCY),

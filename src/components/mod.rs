@@ -74,19 +74,28 @@ pub enum Domain {
     Electrical,
     Translational,
     Rotational,
+    /// Temperature across, heat flow through. Their product is not a power: a thermal port
+    /// is a pseudo-bond, and no power balance counts it.
+    Thermal,
 }
 
 impl Domain {
-    pub const ALL: [Domain; 3] = [
+    pub const ALL: [Domain; 4] = [
         Domain::Electrical,
         Domain::Translational,
         Domain::Rotational,
+        Domain::Thermal,
     ];
+    /// The domains whose across times through is a power (all but the thermal one).
+    pub fn carries_power(self) -> bool {
+        self != Domain::Thermal
+    }
     pub fn name(self) -> &'static str {
         match self {
             Domain::Electrical => "electrical",
             Domain::Translational => "translational",
             Domain::Rotational => "rotational",
+            Domain::Thermal => "thermal",
         }
     }
     pub fn from_name(s: &str) -> Option<Domain> {
@@ -97,6 +106,7 @@ impl Domain {
             Domain::Electrical => Dim::VOLTAGE,
             Domain::Translational => Dim::VELOCITY,
             Domain::Rotational => Dim::FREQUENCY,
+            Domain::Thermal => Dim::TEMPERATURE,
         }
     }
     pub fn through_dim(self) -> Dim {
@@ -104,6 +114,7 @@ impl Domain {
             Domain::Electrical => Dim::CURRENT,
             Domain::Translational => Dim::FORCE,
             Domain::Rotational => Dim::TORQUE,
+            Domain::Thermal => Dim::HEAT_FLOW,
         }
     }
     pub fn across_name(self) -> &'static str {
@@ -111,6 +122,7 @@ impl Domain {
             Domain::Electrical => "voltage",
             Domain::Translational => "velocity",
             Domain::Rotational => "angular velocity",
+            Domain::Thermal => "temperature",
         }
     }
     pub fn through_name(self) -> &'static str {
@@ -118,6 +130,7 @@ impl Domain {
             Domain::Electrical => "current",
             Domain::Translational => "force",
             Domain::Rotational => "torque",
+            Domain::Thermal => "heat flow",
         }
     }
     /// What `ground` means in this domain.
@@ -126,6 +139,7 @@ impl Domain {
             Domain::Electrical => "electrical ground",
             Domain::Translational => "the inertial frame",
             Domain::Rotational => "the fixed housing",
+            Domain::Thermal => "absolute zero (0 K)",
         }
     }
     /// Units printed for an across value in this domain (rad/s rather than 1/s).
@@ -134,6 +148,7 @@ impl Domain {
             Domain::Electrical => "V",
             Domain::Translational => "m/s",
             Domain::Rotational => "rad/s",
+            Domain::Thermal => "K",
         }
     }
 }
@@ -718,19 +733,6 @@ pub(crate) fn build_inductive(
     let di = b.der(&i);
     b.equation(v, mul(l, di), why);
     i
-}
-
-/// `across = R * through`: resistor, damper (R = 1/c).
-pub(crate) fn build_resistive_through(
-    b: &mut Builder,
-    r: Expr,
-    through_name: &'static str,
-    across_name: &'static str,
-    through_dim: DimSpec,
-    why: &'static str,
-) {
-    let (v, i) = two_terminal(b, through_name, across_name, through_dim);
-    b.equation(v, mul(r, i), why);
 }
 
 /// `through = c * across`: a damper written with its damping coefficient.

@@ -1,4 +1,6 @@
 //! `resistor`: across = R * through. In a mechanical domain, a damper of coefficient 1/R.
+//! With `alpha`, the resistance follows a temperature, R*(1 + alpha*(T - T_ref)): the heat
+//! port's when it is connected (the loss then flows into the thermal network), else `T`.
 
 use super::*;
 
@@ -13,8 +15,22 @@ pub static KIND: ComponentKind = ComponentKind {
     family: Family::Generic,
     summary:
         "Linear resistor: v = R*i. On a mechanical node it is a viscous damper of coefficient 1/R.",
-    ports: PN_GENERIC,
-    params: &[ParamDef::new("R", R, "resistance (across/through)").positive()],
+    ports: &[
+        PN_GENERIC[0],
+        PN_GENERIC[1],
+        PortDef {
+            name: "heat",
+            domain: PortDomain::Fixed(Domain::Thermal),
+            optional: Some(Absent::Unconnected),
+            doc: "heat port: the loss v*i flows out of it into a thermal network, and its temperature sets the resistance (not connected when left out)",
+        },
+    ],
+    params: &[
+        ParamDef::new("R", R, "resistance (across/through) at the temperature T_ref").positive(),
+        ParamDef::new("alpha", DimSpec::fixed(Dim([0, 0, 0, 0, -1])), "temperature coefficient: R*(1 + alpha*(T - T_ref))").default("0"),
+        ParamDef::new("T_ref", DimSpec::fixed(Dim::TEMPERATURE), "reference temperature of R").default("300.15 K"),
+        ParamDef::new("T", DimSpec::fixed(Dim::TEMPERATURE), "operating temperature when the heat port is not connected (T_ref when left out)").optional(),
+    ],
     one_of: &[],
     variables: &[
         VarDef {
@@ -30,7 +46,12 @@ pub static KIND: ComponentKind = ComponentKind {
         VarDef {
             name: "power",
             dim: POWER,
-            doc: "power dissipated",
+            doc: "power dissipated (Modelica's LossPower)",
+        },
+        VarDef {
+            name: "LossPower",
+            dim: POWER,
+            doc: "the same as `power`, by Modelica's name",
         },
     ],
     analogy: Analogy {
@@ -55,7 +76,28 @@ pub static KIND: ComponentKind = ComponentKind {
         ),
     },
     build: |b| {
-        let r = b.param("R");
-        build_resistive_through(b, r, "i", "v", THROUGH, "Ohm's law: v = R*i");
+        let mut r = b.param("R");
+        let alpha = b.param("alpha");
+        let heated = b.connected("heat");
+        let temperature = if heated {
+            Some(b.across("heat"))
+        } else if b.has_param("T") {
+            Some(b.param("T"))
+        } else {
+            None
+        };
+        if let (Some(t), false) = (
+            temperature,
+            crate::equations::symbolic::as_num(&alpha) == Some(0.0),
+        ) {
+            let rise = mul(alpha, sub(t, b.param("T_ref")));
+            r = mul(r, add(Expr::num(1.0), rise));
+        }
+        let (v, i) = two_terminal(b, "i", "v", THROUGH);
+        b.equation(v.clone(), mul(r, i.clone()), "Ohm's law: v = R*i");
+        b.observe("LossPower", mul(v.clone(), i.clone()));
+        if heated {
+            b.through("heat", neg(mul(v, i)));
+        }
     },
 };

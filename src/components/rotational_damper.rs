@@ -10,7 +10,7 @@ pub static KIND: ComponentKind = ComponentKind {
     ports: PN_ROTATIONAL,
     params: &[ParamDef::new(
         "b",
-        DimSpec::fixed(Dim([1, 2, -1, 0])),
+        DimSpec::fixed(Dim([1, 2, -1, 0, 0])),
         "damping coefficient",
     )
     .non_negative()],

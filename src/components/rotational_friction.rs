@@ -14,7 +14,7 @@ pub static KIND: ComponentKind = ComponentKind {
     params: &[
         ParamDef::new("law", DimSpec::fixed(Dim::NONE), "friction law: \"hybrid\" sticks and slips (stuck/sliding modes with events, as Modelica), \"smooth\" replaces sgn(v) by tanh(v/v_th) and cannot stick").choice(&["hybrid", "smooth"]).default_matters("hybrid"),
         ParamDef::new("Tc", TORQUE, "Coulomb friction torque; may depend on model variables").non_negative().accepts(Accepts::Variables),
-        ParamDef::new("b", DimSpec::fixed(Dim([1, 2, -1, 0])), "viscous coefficient").optional().non_negative(),
+        ParamDef::new("b", DimSpec::fixed(Dim([1, 2, -1, 0, 0])), "viscous coefficient").optional().non_negative(),
         ParamDef::new("Tbrk", TORQUE, "breakaway torque; none when left out").optional().non_negative(),
         ParamDef::new("w_brk", SPEED, "breakaway angular velocity (with Tbrk)").default_matters("0.1 rad/s").positive(),
         ParamDef::new("w_th", SPEED, "smoothing angular velocity of law \"smooth\": tanh(w/w_th) stands for sgn(w)").default_matters("0.01 rad/s").positive().only_with("law", "smooth"),

@@ -9,7 +9,7 @@ pub static KIND: ComponentKind = ComponentKind {
     summary: "Linear translational spring: der(f) = k*(v(p) - v(n)); f is the tension carried from p to n.",
     ports: PN_TRANSLATIONAL,
     params: &[
-        ParamDef::new("k", DimSpec::fixed(Dim([1, 0, -2, 0])), "stiffness").non_negative(),
+        ParamDef::new("k", DimSpec::fixed(Dim([1, 0, -2, 0, 0])), "stiffness").non_negative(),
         ParamDef::new("f0", DimSpec::fixed(Dim::FORCE), "initial force (preload)").optional(),
         ParamDef::new("x0", DimSpec::fixed(Dim::LENGTH), "initial deflection (f0 = k*x0)").optional(),
     ],

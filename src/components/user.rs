@@ -102,6 +102,20 @@ pub fn build(b: &mut Builder) {
     if !u.variables.iter().any(|(n, _)| *n == "power") {
         let mut power = Expr::num(0.0);
         for (port, through) in u.ports.iter().zip(&throughs) {
+            // A thermal port is a pseudo-bond: temperature times heat flow is no power.
+            let domain = b
+                .instance
+                .kind
+                .port(port.name)
+                .and_then(|d| match d.domain {
+                    PortDomain::Fixed(d) => Some(d),
+                    PortDomain::Group(g) => {
+                        b.instance.group_domains.get(g as usize).copied().flatten()
+                    }
+                });
+            if domain.is_some_and(|d| !d.carries_power()) {
+                continue;
+            }
             power = add(power, mul(b.across(port.name), through.clone()));
         }
         if b.instance.kind.is_source() {

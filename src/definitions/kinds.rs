@@ -12,6 +12,7 @@ pub(super) fn port_names(domain: Option<Domain>) -> (&'static str, &'static str)
         Some(Domain::Electrical) => ("v", "i"),
         Some(Domain::Translational) => ("v", "f"),
         Some(Domain::Rotational) => ("w", "tau"),
+        Some(Domain::Thermal) => ("T", "Q_flow"),
         None => ("across", "through"),
     }
 }

@@ -485,6 +485,7 @@ fn differentiate(e: &Expr, wrt: Wrt, done: &mut FxHashMap<usize, Expr>) -> Expr 
                 Func::Log => div(da, a),
                 Func::Sqrt => div(da, mul(num(2.0), call(Func::Sqrt, vec![a]))),
                 Func::Abs => mul(call(Func::Sign, vec![a]), da),
+                Func::NoEvent => call(Func::NoEvent, vec![da]),
                 Func::Floor | Func::Step | Func::Sign | Func::Mode => num(0.0),
                 Func::Min | Func::Max => {
                     let b = args.get(1).cloned().unwrap_or_else(|| num(0.0));

@@ -437,6 +437,16 @@ impl Compiler<'_> {
                 let a = self.expr(&args[0])?;
                 self.push(Inst::Locked(Func::Mode, mode as u32, a, a))
             }
+            // The argument compiled without modes: its kinks are never events.
+            Expr::Call(Func::NoEvent, args) => {
+                let Some(inner) = args.first() else {
+                    return Err("noEvent without an argument".into());
+                };
+                let modes = self.modes.take();
+                let r = self.expr(inner);
+                self.modes = modes;
+                r?
+            }
             Expr::Call(f, args)
                 if self.modes.is_some()
                     && matches!(

@@ -107,6 +107,11 @@ fn pairs(d: Domain) -> (&'static str, &'static str, &'static str) {
             "torque = voltage, angular velocity = current",
             "effort = torque, flow = angular velocity",
         ),
+        Domain::Thermal => (
+            "temperature = voltage, heat flow = current",
+            "temperature = voltage, heat flow = current (no mechanical reading: the thermal analog is the same in both)",
+            "pseudo-bond: effort = temperature, flow = heat flow, their product is not a power",
+        ),
     }
 }
 

@@ -269,6 +269,7 @@ fn node_label(scene: &Scene, u: usize, style: Style) -> String {
         (Domain::Electrical, _) => "v",
         (Domain::Translational, _) => "v",
         (Domain::Rotational, _) => "w",
+        (Domain::Thermal, _) => "T",
     };
     format!("{} ({var})", n.name)
 }
@@ -647,6 +648,7 @@ fn ground_rails(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
             Domain::Electrical => "electrical ground",
             Domain::Translational => "frame (v = 0)",
             Domain::Rotational => "housing (w = 0)",
+            Domain::Thermal => "0 K",
         };
         if text_width(what, SMALL) < x1 - x0 {
             svg.text_styled((cx, BOTTOM + 28.0), what, SMALL, "middle", FAINT, "");
