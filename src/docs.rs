@@ -113,6 +113,7 @@ pub fn components_md() -> String {
             let _ = writeln!(out);
         }
     }
+    shipped_md(&mut out);
     let _ = writeln!(out, "## Waveforms (source values)\n");
     let _ = writeln!(out, "A source's value may be a constant, an expression of `t`, or an object `{{ \"waveform\": NAME, ... }}`. The solver stops at each breakpoint, so steps are not smeared.\n");
     let _ = writeln!(out, "| waveform | fields | meaning |\n| --- | --- | --- |");
@@ -222,4 +223,127 @@ pub fn errors_md() -> String {
         let _ = writeln!(out, "| {code} | {} |", meaning.replace('|', "\\|"));
     }
     out
+}
+
+/// The shipped definitions (`library/*.json`), as written there.
+fn shipped_md(out: &mut String) {
+    use crate::model::ValueSrc;
+    let _ = writeln!(out, "## Shipped definitions (thermal, diodes, machines)\n");
+    let _ = writeln!(
+        out,
+        "These kinds are written in bondsim's own definition language (`library/*.json`, compiled into \
+         the binary) and used by name without an import; a model's own definition of the same name takes \
+         a shipped one's place. The thermal domain's across variable is the temperature `T` [K] and its \
+         through variable the heat flow `Q_flow` [W]; a thermal port is a pseudo-bond, which no power \
+         balance counts. The built-in simple kinds above are still Rust; `docs/model-format.md` says how \
+         definitions work.\n"
+    );
+    let mut report = crate::diagnostics::Report::default();
+    for d in crate::definitions::shipped::definitions(&mut report) {
+        let file = d
+            .loc
+            .file
+            .as_ref()
+            .map(|f| f.name.trim_start_matches("bondsim:").to_string())
+            .unwrap_or_default();
+        let _ = writeln!(out, "### `{}` ({file})\n", d.name.value);
+        if let Some(text) = &d.description {
+            let _ = writeln!(out, "{}\n", text.value);
+        }
+        let meta: Vec<String> = d
+            .analogy
+            .iter()
+            .map(|(k, v)| format!("{}: {}", k.value.replace('_', " "), v.value))
+            .collect();
+        if !meta.is_empty() {
+            let _ = writeln!(out, "Analogs: {}.\n", meta.join("; "));
+        }
+        let _ = writeln!(out, "| port | domain | |\n| --- | --- | --- |");
+        for p in &d.ports {
+            let _ = writeln!(
+                out,
+                "| `{}`{} | {} | {} |",
+                p.name.value,
+                if p.optional {
+                    " (optional: ground)"
+                } else {
+                    ""
+                },
+                p.domain.value,
+                p.description
+                    .as_ref()
+                    .map(|x| x.value.as_str())
+                    .unwrap_or("")
+            );
+        }
+        let value = |v: &Option<crate::model::Spanned<ValueSrc>>| match v.as_ref().map(|v| &v.value)
+        {
+            Some(ValueSrc::Number(x)) => format!("`{}`", crate::expr::format_number(*x)),
+            Some(ValueSrc::Text(t)) => format!("`{t}`"),
+            Some(ValueSrc::Waveform(_)) => "a waveform".to_string(),
+            None => String::new(),
+        };
+        let unit = |q: &crate::model::DefQuantityDecl| {
+            q.unit
+                .as_ref()
+                .map(|u| u.value.clone())
+                .unwrap_or_else(|| "1".into())
+        };
+        if !d.parameters.is_empty() {
+            let _ = writeln!(
+                out,
+                "\n| parameter | unit | default | |\n| --- | --- | --- | --- |"
+            );
+            for p in &d.parameters {
+                let default = match value(&p.value) {
+                    v if !v.is_empty() => v,
+                    _ => "required".to_string(),
+                };
+                let _ = writeln!(
+                    out,
+                    "| `{}` | {} | {} | {} |",
+                    p.name.value,
+                    unit(p),
+                    default,
+                    p.description
+                        .as_ref()
+                        .map(|x| x.value.as_str())
+                        .unwrap_or("")
+                );
+            }
+        }
+        if !d.variables.is_empty() {
+            let _ = writeln!(
+                out,
+                "\n| variable | unit | start | |\n| --- | --- | --- | --- |"
+            );
+            for v in &d.variables {
+                let _ = writeln!(
+                    out,
+                    "| `{}` | {} | {} | {} |",
+                    v.name.value,
+                    unit(v),
+                    value(&v.value),
+                    v.description
+                        .as_ref()
+                        .map(|x| x.value.as_str())
+                        .unwrap_or("")
+                );
+            }
+        }
+        if !d.equations.is_empty() {
+            let _ = writeln!(out, "\nEquations:\n\n```");
+            for e in &d.equations {
+                let _ = writeln!(out, "{}", e.value);
+            }
+            let _ = writeln!(out, "```");
+        }
+        if !d.components.is_empty() {
+            let _ = writeln!(out, "\nParts:\n");
+            for c in &d.components {
+                let _ = writeln!(out, "- `{}`: `{}`", c.name.value, c.type_name.value);
+            }
+        }
+        let _ = writeln!(out);
+    }
 }

@@ -51,6 +51,7 @@ pub fn read_model(source: ModelText, report: &mut Report) -> Option<model::Model
     if !m.imports.is_empty() {
         definitions::import(&mut m, source.dir, report);
     }
+    definitions::shipped::add_needed(&mut m, report);
     Some(m)
 }
 

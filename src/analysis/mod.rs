@@ -167,6 +167,14 @@ impl Prepared {
         let yp = vec![0.0; n];
         let mut set = vec![false; n];
         let mut warnings = Vec::new();
+        // Absolute temperatures start near the room's, not at 0 K, where laws such as a
+        // diode's thermal voltage k*T/q divide by zero. Only a first guess: the start point is
+        // made consistent from it, and states with start values are set below.
+        for (i, &k) in r.y_vars.iter().enumerate() {
+            if r.dae.variables[k].dim == Some(crate::units::Dim::TEMPERATURE) {
+                y[i] = ROOM_TEMPERATURE;
+            }
+        }
         for ini in &self.reduced.dae.initial {
             let e = r.substitute_aliases(&ini.expr);
             let states: Vec<(usize, usize)> = sym::vars_of(&e)
@@ -242,6 +250,9 @@ impl Prepared {
         StartPoint { y, yp, warnings }
     }
 }
+
+/// The first guess for an absolute temperature without a start value, K.
+pub const ROOM_TEMPERATURE: f64 = 293.15;
 
 /// Where a component's start value is written: its first given `*0` parameter (`v0`, `x0`,
 /// `angle0`), else its name.

@@ -34,6 +34,7 @@ use std::sync::{Arc, Mutex};
 
 mod flatten;
 mod kinds;
+pub mod shipped;
 mod text;
 
 use flatten::Flattener;

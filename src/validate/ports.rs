@@ -130,11 +130,17 @@ impl Validator<'_> {
                 .copied()
                 .find(|k| k.type_name == c.type_name.value);
             let Some(kind) = user.or_else(|| components::lookup(&c.type_name.value)) else {
-                let types: Vec<&str> = components::REGISTRY
+                let shipped = crate::definitions::shipped::names();
+                let mut types: Vec<&str> = components::REGISTRY
                     .iter()
                     .chain(self.user_kinds.iter())
                     .map(|k| k.type_name)
                     .collect();
+                for n in &shipped {
+                    if !types.contains(&n.as_str()) {
+                        types.push(n);
+                    }
+                }
                 let mut d = Diagnostic::error(
                     Code::UnknownType,
                     format!(
@@ -384,6 +390,21 @@ impl Validator<'_> {
                 if c.group_domains[g].is_none() {
                     c.group_domains[g] = Some(Domain::Electrical);
                 }
+            }
+            // The built-in generic kinds treat across times through as a power, which it is
+            // not on a thermal pseudo-bond; the thermal kinds are definitions of their own.
+            if c.kind.user.is_none() && c.group_domains.contains(&Some(Domain::Thermal)) {
+                let d = Diagnostic::error(
+                    Code::DomainConflict,
+                    format!(
+                        "`{}` ({}) is connected to thermal nodes, where it does not apply",
+                        c.decl.name.value, c.kind.type_name
+                    ),
+                )
+                .at_loc(&c.decl.name.loc)
+                .with_note("across times through is a power for the generic kinds; on a thermal node it is temperature times heat flow")
+                .help("in a thermal network use `heat_capacitor`, `thermal_conductor`, `thermal_resistor`, `convection`, `fixed_temperature` or `heat_flow_source`");
+                self.push(d);
             }
         }
         nodes

@@ -773,6 +773,12 @@ pub fn draw(scene: &Scene) -> Svg {
             names.join(", ")
         ),
     };
+    let mut note = note;
+    if scene.nodes.iter().any(|n| !n.domain.carries_power()) {
+        note.push_str(
+            "; thermal bonds are pseudo-bonds: temperature times heat flow is not a power",
+        );
+    }
     svg.text_styled((0.0, top), &note, SMALL, "start", FAINT, "");
     svg
 }
