@@ -665,11 +665,11 @@ fn modelicas_backlash_written_with_definitions_matches_an_independent_solution()
 #[test]
 fn a_kink_held_at_zero_by_the_other_branch_of_an_if_does_not_stop_the_run() {
     // Modelica's PreLoad example with four elasto-gaps: out of contact a gap's `min(..., -f_c)`
-    // has an argument held at exactly zero, and IDA refused to go on after such a root ("root
+    // had an argument held at exactly zero, and IDA refused to go on after such a root ("root
     // found at and very near"), stopping at t = 25 s. A restart from the same point sets the
-    // function aside. (Its velocities differ from Modelica's by 6 % of their range where the
-    // plates rest on their stops: Modelica evaluates the capped damping with noEvent.)
-    let p = compile("tests/data/preload-close-roots.json", None, &[]);
+    // function aside. (The cap is now evaluated with noEvent, as Modelica does; the restart
+    // still guards any other kink held at zero.)
+    let p = compile("models/msl/PreLoad.json", None, &[]);
     let o = run(&p, &["innerContactA.s_rel", "innerContactB.s_rel"]);
     assert_eq!(*o.times.last().unwrap(), 100.0);
     against_msl_reference(
