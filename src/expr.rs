@@ -543,6 +543,8 @@ enum Tok {
     Op(char),
     LParen,
     RParen,
+    LBracket,
+    RBracket,
     Comma,
 }
 
@@ -554,6 +556,8 @@ impl Tok {
             Tok::Op(c) => format!("`{c}`"),
             Tok::LParen => "`(`".into(),
             Tok::RParen => "`)`".into(),
+            Tok::LBracket => "`[`".into(),
+            Tok::RBracket => "`]`".into(),
             Tok::Comma => "`,`".into(),
         }
     }
@@ -636,6 +640,8 @@ fn lex(text: &str) -> Result<Vec<Token>, ExprError> {
                 '·' => Tok::Op('*'),
                 '(' => Tok::LParen,
                 ')' => Tok::RParen,
+                '[' => Tok::LBracket,
+                ']' => Tok::RBracket,
                 ',' => Tok::Comma,
                 _ => {
                     return Err(ExprError {
@@ -808,6 +814,10 @@ impl Parser {
         match tok.kind {
             Tok::Number(v) => self.maybe_unit(v),
             Tok::Ident(name) => {
+                if name == "table" && self.peek() == Some(&Tok::LParen) {
+                    self.pos += 1;
+                    return self.table(tok.span);
+                }
                 if let Some(Tok::LParen) = self.peek() {
                     let Some(func) = Func::from_name(&name) else {
                         return Err(ExprError {
@@ -888,6 +898,118 @@ impl Parser {
                 })
             }
         }
+    }
+
+    /// `table(x, [[x0, y0], [x1, y1], ...])` after `table(`: linear interpolation of x through
+    /// constant points with units, rewritten at once into kinks of `max` and `step`
+    /// ([`crate::waveform::piecewise_linear`]). Points without a unit are pure numbers.
+    fn table(&mut self, span: Range<usize>) -> Result<Expr, ExprError> {
+        let x = self.nested(|p| p.expr(0))?;
+        let expect = |p: &mut Parser, tok: Tok, what: &str| -> Result<(), ExprError> {
+            if p.peek() == Some(&tok) {
+                p.pos += 1;
+                Ok(())
+            } else {
+                Err(p.end_error(what))
+            }
+        };
+        expect(
+            self,
+            Tok::Comma,
+            "`,` and the table's points `[[x0, y0], [x1, y1], ...]`",
+        )?;
+        expect(
+            self,
+            Tok::LBracket,
+            "the table's points `[[x0, y0], [x1, y1], ...]`",
+        )?;
+        let mut points: Vec<[(f64, Option<Dim>); 2]> = Vec::new();
+        loop {
+            let start = self.span_here();
+            expect(self, Tok::LBracket, "a point `[x, y]`")?;
+            let mut pair = [(0.0, None); 2];
+            for (k, slot) in pair.iter_mut().enumerate() {
+                let at = self.span_here();
+                let e = self.nested(|p| p.expr(0))?;
+                let (Some(v), Ok(d)) = (e.eval(&mut |_| None), infer_dim(&e, &mut |_| None)) else {
+                    return Err(ExprError {
+                        limit: None,
+                        message: format!(
+                            "a table's {} must be a constant number",
+                            if k == 0 { "abscissa" } else { "value" }
+                        ),
+                        span: at.start..self.span_here().start,
+                        help: Some(
+                            "write numbers with their units: `[[0 m/s, 0.5], [1 m/s, 0.3]]`".into(),
+                        ),
+                    });
+                };
+                *slot = (v, d.known());
+                if k == 0 {
+                    expect(self, Tok::Comma, "`,` between a point's x and y")?;
+                }
+            }
+            expect(self, Tok::RBracket, "`]` to close the point")?;
+            points.push(pair);
+            if points.len() > MAX_TOKENS {
+                return Err(ExprError {
+                    limit: Some(Limit::Size),
+                    message: "a table has too many points".into(),
+                    span: start,
+                    help: None,
+                });
+            }
+            match self.peek() {
+                Some(Tok::Comma) => self.pos += 1,
+                _ => break,
+            }
+        }
+        expect(self, Tok::RBracket, "`]` to close the table's points")?;
+        expect(self, Tok::RParen, "`)` to close `table(`")?;
+        // One dimension per column: the first unit written, and every other must agree.
+        let column = |k: usize| -> Result<Dim, ExprError> {
+            let mut found: Option<Dim> = None;
+            for p in &points {
+                if let Some(d) = p[k].1 {
+                    match found {
+                        Some(f) if f != d => {
+                            return Err(ExprError {
+                                limit: None,
+                                message: format!(
+                                    "the table's {} mix {} and {}",
+                                    if k == 0 { "abscissae" } else { "values" },
+                                    f.describe(),
+                                    d.describe()
+                                ),
+                                span: span.clone(),
+                                help: None,
+                            })
+                        }
+                        _ => found = Some(d),
+                    }
+                }
+            }
+            Ok(found.unwrap_or(Dim::NONE))
+        };
+        let (xdim, ydim) = (column(0)?, column(1)?);
+        let data: Vec<(f64, f64)> = points.iter().map(|p| (p[0].0, p[1].0)).collect();
+        let number = |v: f64, role: crate::waveform::TableConstant| {
+            use crate::waveform::TableConstant::*;
+            Expr::Num {
+                value: v,
+                dim: Some(match role {
+                    X => xdim,
+                    Y => ydim,
+                    Slope => ydim.div(xdim),
+                }),
+            }
+        };
+        crate::waveform::piecewise_linear(x, &data, &number).map_err(|message| ExprError {
+            limit: None,
+            message,
+            span,
+            help: None,
+        })
     }
 
     /// After a number: a unit term `sym ([*/] sym)*` with optional integer powers, when the next
@@ -1176,6 +1298,10 @@ mod tests {
         );
         assert_eq!(dim("0.0072 V*s/rad"), DimOf::Known(Dim([1, 2, -2, -1, 0])));
         assert_eq!(dim("1e-3 1/K"), DimOf::Known(Dim([0, 0, 0, 0, -1])));
+        assert_eq!(
+            dim("table(2, [[0, 0 N], [1, 10 N]])"),
+            DimOf::Known(Dim::FORCE)
+        );
         assert_eq!(value("2 1/ms"), 2000.0);
         assert_eq!(dim("5 W/m^2/K^4"), DimOf::Known(Dim([1, 0, -3, 0, -4])));
         assert_eq!(dim("2*pi"), DimOf::Free);
@@ -1185,6 +1311,35 @@ mod tests {
             Some(DimOf::Known(Dim::MASS))
         });
         assert!(bad.unwrap_err().message.contains("cannot add mass [kg]"));
+    }
+
+    #[test]
+    fn tables_interpolate_jump_and_hold() {
+        let at = |x: f64| {
+            value(&format!(
+                "table({x} m/s, [[-1 m/s, 2 N], [0 m/s, 0 N], [1 m/s, 0 N], [1 m/s, 5 N], [3 m/s, 9 N]])"
+            ))
+        };
+        for (x, y) in [
+            (-5.0, 2.0),
+            (-0.5, 1.0),
+            (0.5, 0.0),
+            (1.0, 5.0),
+            (2.0, 7.0),
+            (9.0, 9.0),
+        ] {
+            assert!((at(x) - y).abs() < 1e-12, "x = {x}: {}", at(x));
+        }
+        for bad in [
+            "table(1, [[0, 1], [0, 2], [0, 3]])",
+            "table(1, [[1, 1], [0, 2]])",
+            "table(1 m, [[0 m, 1], [1 s, 2]])",
+            "table(1, [[x, 1]])",
+            "table(1, [[0, 1]",
+            "table(1, [])",
+        ] {
+            assert!(parse(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

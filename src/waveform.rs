@@ -124,6 +124,189 @@ fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
     Expr::bin(op, a, b)
 }
 
+/// What a constant of [`piecewise_linear`] measures: an abscissa, an ordinate, or a slope.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableConstant {
+    X,
+    Y,
+    Slope,
+}
+
+/// Linear interpolation of `x` through `points` [(x0, y0), ...], held at y0 before x0 and at the
+/// last y after the last x (Modelica's LinearSegments with HoldLastPoint). Two points at the
+/// same x are a jump, which takes the second value from that x on; the x must not decrease, and
+/// no three points share one. `number(value, role)` makes the constants, so that a caller can
+/// give them units. Written as y0 + sum of slope changes times max(x - x_k, 0) and of jumps times
+/// step(x - x_k): the derivative is the segment's slope, and each kink is a kink of max or step.
+pub fn piecewise_linear(
+    x: Expr,
+    points: &[(f64, f64)],
+    number: &dyn Fn(f64, TableConstant) -> Expr,
+) -> Result<Expr, String> {
+    let Some(&(_, y0)) = points.first() else {
+        return Err("a table needs at least one point".into());
+    };
+    if points.iter().any(|p| !p.0.is_finite() || !p.1.is_finite()) {
+        return Err("every point of a table must be a finite number".into());
+    }
+    if points.windows(2).any(|w| w[1].0 < w[0].0) {
+        return Err("the abscissae of a table must not decrease".into());
+    }
+    if points.windows(3).any(|w| w[0].0 == w[2].0) {
+        return Err("at most two points of a table may share an abscissa (a jump)".into());
+    }
+    let since = |xk: f64| bin(BinOp::Sub, x.clone(), number(xk, TableConstant::X));
+    let mut e = number(y0, TableConstant::Y);
+    let mut prev_slope = 0.0;
+    for (k, &(xk, yk)) in points.iter().enumerate() {
+        let slope = match points.get(k + 1) {
+            Some(&(xn, yn)) if xn == xk => {
+                if yn != yk {
+                    let jump = bin(
+                        BinOp::Mul,
+                        number(yn - yk, TableConstant::Y),
+                        Expr::Call(Func::Step, thin_vec![since(xk)]),
+                    );
+                    e = bin(BinOp::Add, e, jump);
+                }
+                continue;
+            }
+            Some(&(xn, yn)) => (yn - yk) / (xn - xk),
+            None => 0.0,
+        };
+        let change = slope - prev_slope;
+        if change != 0.0 {
+            let ramp = Expr::Call(
+                Func::Max,
+                thin_vec![since(xk), number(0.0, TableConstant::X)],
+            );
+            e = bin(
+                BinOp::Add,
+                e,
+                bin(BinOp::Mul, number(change, TableConstant::Slope), ramp),
+            );
+        }
+        prev_slope = slope;
+    }
+    Ok(e)
+}
+
+/// Where an expression of time alone has a kink or a jump: the roots of the arguments of its
+/// `abs`, `sign`, `step`, `min` and `max` (outside `noEvent`) that are piecewise linear in `t`
+/// (a step at `t - 5 s`, a ramp `min(max((t - a)/b, 0), 1)`, a `table(t, ...)`). Sorted and
+/// unique. The solver stops and restarts there as at a waveform's breakpoints, instead of
+/// stepping across the jump. Kinks of other functions of time (`sin(t) > 0`) are not found.
+pub fn time_kinks(e: &Expr) -> Vec<f64> {
+    let mut out = kinks_within(e);
+    out.retain(|t| t.is_finite());
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
+fn only_time(e: &Expr) -> bool {
+    match e {
+        Expr::Num { .. } | Expr::Time => true,
+        Expr::Neg(a) => only_time(a),
+        Expr::Bin(_, ab) => only_time(&ab[0]) && only_time(&ab[1]),
+        Expr::Call(_, args) => args.iter().all(only_time),
+        Expr::Shared(s) => only_time(s),
+        _ => false,
+    }
+}
+
+fn at_time(e: &Expr, t: f64) -> Option<f64> {
+    e.eval(&mut |leaf| matches!(leaf, Expr::Time).then_some(t))
+}
+
+/// The kinks inside `e`, found bottom-up: a kink's argument is linear between the kinks of its
+/// own arguments, so each of those pieces has at most one root, found from two samples.
+fn kinks_within(e: &Expr) -> Vec<f64> {
+    match e {
+        Expr::Call(Func::NoEvent, _) => Vec::new(),
+        Expr::Call(f, args) => {
+            let mut inner: Vec<f64> = args.iter().flat_map(kinks_within).collect();
+            let kink = matches!(
+                f,
+                Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
+            );
+            if kink && args.iter().all(only_time) {
+                let decider = match (f, args.get(1)) {
+                    (Func::Min | Func::Max, Some(b)) => bin(BinOp::Sub, args[0].clone(), b.clone()),
+                    _ => args[0].clone(),
+                };
+                let mut edges = inner.clone();
+                edges.retain(|t| t.is_finite());
+                edges.sort_by(f64::total_cmp);
+                edges.dedup();
+                inner.extend(roots_between(&decider, &edges));
+            }
+            inner
+        }
+        Expr::Neg(a) => kinks_within(a),
+        Expr::Bin(_, ab) => {
+            let mut v = kinks_within(&ab[0]);
+            v.extend(kinks_within(&ab[1]));
+            v
+        }
+        Expr::Shared(s) => kinks_within(s),
+        _ => Vec::new(),
+    }
+}
+
+/// The roots of `g`, linear on each piece between `edges` (sorted), one per piece at most.
+fn roots_between(g: &Expr, edges: &[f64]) -> Vec<f64> {
+    let mut pieces: Vec<(f64, f64)> = Vec::new();
+    let scale = |t: f64| t.abs().max(1.0);
+    match (edges.first(), edges.last()) {
+        (Some(&lo), Some(&hi)) => {
+            pieces.push((lo - scale(lo), lo));
+            pieces.extend(edges.windows(2).map(|w| (w[0], w[1])));
+            pieces.push((hi, hi + scale(hi)));
+        }
+        _ => pieces.push((0.0, 1.0)),
+    }
+    let unbounded_low = edges.first().copied();
+    let unbounded_high = edges.last().copied();
+    let mut out = Vec::new();
+    for (k, &(l, u)) in pieces.iter().enumerate() {
+        if u <= l {
+            continue;
+        }
+        let (a, b) = (l + (u - l) / 3.0, l + 2.0 * (u - l) / 3.0);
+        let (Some(ga), Some(gb)) = (at_time(g, a), at_time(g, b)) else {
+            continue;
+        };
+        if ga == gb || !ga.is_finite() || !gb.is_finite() {
+            continue;
+        }
+        let slope = (gb - ga) / (b - a);
+        let mut root = a - ga / slope;
+        // Polish the last bits: the two samples' line loses a few ulps.
+        for _ in 0..3 {
+            match at_time(g, root) {
+                Some(v) if v != 0.0 && v.is_finite() => root -= v / slope,
+                _ => break,
+            }
+        }
+        // The end pieces reach to infinity on their outer side; every piece holds its root on
+        // the side of each edge it has.
+        let first = k == 0 && unbounded_low.is_some();
+        let last = k == pieces.len() - 1 && unbounded_high.is_some();
+        let within_low = edges.is_empty() || first || root >= l;
+        let within_high = edges.is_empty() || last || root <= u;
+        if !(within_low && within_high) {
+            continue;
+        }
+        // Linear indeed: the function vanishes there (not a curve extrapolated).
+        match at_time(g, root) {
+            Some(v) if v.abs() <= 1e-9 * (ga.abs() + gb.abs()) => out.push(root),
+            _ => {}
+        }
+    }
+    out
+}
+
 /// Builds the waveform; `field` gives each field's SI value (defaults already applied). Returns
 /// an error text for inconsistent values (a ramp that ends before it starts).
 pub fn build(
@@ -222,34 +405,7 @@ pub fn build(
             )
         }
         "pwl" => {
-            if points.is_empty() {
-                return Err("a pwl waveform needs at least one point in `points`".into());
-            }
-            if points.windows(2).any(|w| w[1].0 <= w[0].0) {
-                return Err("the times in `points` must increase strictly".into());
-            }
-            // y(t) = y0 + sum_k (s_k - s_{k-1}) * max(t - t_k, 0), slopes 0 before and after.
-            let mut e = num(points[0].1);
-            let mut prev_slope = 0.0;
-            for (k, &(tk, _)) in points.iter().enumerate() {
-                let slope = match points.get(k + 1) {
-                    Some(&(tn, yn)) => (yn - points[k].1) / (tn - tk),
-                    None => 0.0,
-                };
-                let change = slope - prev_slope;
-                if change != 0.0 {
-                    e = bin(
-                        BinOp::Add,
-                        e,
-                        bin(
-                            BinOp::Mul,
-                            num(change),
-                            Expr::Call(Func::Max, thin_vec![since(tk), num(0.0)]),
-                        ),
-                    );
-                }
-                prev_slope = slope;
-            }
+            let e = piecewise_linear(Expr::Time, points, &|v, _| num(v))?;
             (e, points.iter().map(|p| p.0).collect())
         }
         other => return Err(format!("unknown waveform `{other}`")),
@@ -294,7 +450,36 @@ mod tests {
         for (t, y) in [(0.0, 0.0), (1.5, 5.0), (2.0, 10.0), (3.0, 5.0), (9.0, 0.0)] {
             assert!((at(&b, t) - y).abs() < 1e-12, "t = {t}");
         }
-        assert!(build(def, &|_| 0.0, &[(1.0, 0.0), (1.0, 1.0)]).is_err());
+        // Two points at one time are a jump, taken at that time.
+        let b = build(def, &|_| 0.0, &[(1.0, 0.0), (1.0, 1.0), (2.0, 3.0)]).unwrap();
+        for (t, y) in [(0.5, 0.0), (0.999, 0.0), (1.0, 1.0), (1.5, 2.0), (5.0, 3.0)] {
+            assert!((at(&b, t) - y).abs() < 1e-12, "t = {t}");
+        }
+        assert!(build(def, &|_| 0.0, &[(1.0, 0.0), (1.0, 1.0), (1.0, 2.0)]).is_err());
+        assert!(build(def, &|_| 0.0, &[(2.0, 0.0), (1.0, 1.0)]).is_err());
+    }
+
+    #[test]
+    fn kinks_of_time_are_found_where_their_arguments_vanish() {
+        let e = |text: &str| {
+            crate::expr::parse(text).unwrap().substitute(&mut |n| {
+                matches!(n, Expr::Name(s) if s.as_str() == "t").then_some(Expr::Time)
+            })
+        };
+        assert_eq!(time_kinks(&e("step(t - 1.5)")), vec![1.5]);
+        assert_eq!(
+            time_kinks(&e("100*min(max((t - 0.2)/0.8, 0), 1)")),
+            vec![0.2, 1.0]
+        );
+        assert_eq!(time_kinks(&e("abs(2*t + 4)")), vec![-2.0]);
+        assert_eq!(
+            time_kinks(&e(
+                "table(t, [[0 s, 0], [5 s, 0], [5 s, 5.6], [10.8 s, 5.6], [10.8 s, 1]])"
+            )),
+            vec![5.0, 10.8]
+        );
+        assert!(time_kinks(&e("sin(t)*step(sin(t))")).is_empty());
+        assert!(time_kinks(&e("noEvent(step(t - 1))")).is_empty());
     }
 
     #[test]

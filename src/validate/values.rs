@@ -439,13 +439,14 @@ impl Validator<'_> {
                 Ok(DimOf::Free) => {}
             }
         }
+        let breakpoints = crate::waveform::time_kinks(&folded);
         Some(CParam {
             name: def.name,
             value: PValue::Expr(folded),
             text,
             defaulted,
             loc: Some(src.loc.clone()),
-            breakpoints: vec![],
+            breakpoints,
         })
     }
 
