@@ -746,8 +746,24 @@ pub fn run_request(
         };
         while t < tout {
             let stop_at = stops.get(next_stop).copied().filter(|&(b, _)| b <= tout);
-            ida.set_stop_time(stop_at.map(|x| x.0).unwrap_or(s.stop));
-            let reached = match ida.solve_until(tout) {
+            // The stop time is the next breakpoint even beyond this landing: IDA steps past
+            // `tout` and interpolates back, and a stop time set later, once the breakpoint is
+            // the landing, would be behind its internal time already.
+            let next_breakpoint = stops.get(next_stop).map(|x| x.0).unwrap_or(s.stop);
+            ida.set_stop_time(next_breakpoint.min(s.stop));
+            // An event a rounding error before the landing (a clutch's release just before the
+            // breakpoint that causes it): IDA cannot step that little, and the states are those
+            // of the landing already.
+            let landing = tout.min(next_breakpoint);
+            let solved = if landing - t <= 4.0 * f64::EPSILON * (t.abs() + landing.abs()) {
+                Ok(crate::solver::ida::Reached {
+                    t: landing,
+                    root: false,
+                })
+            } else {
+                ida.solve_until(tout)
+            };
+            let reached = match solved {
                 Ok(reached) => {
                     close_roots = 0;
                     reached
