@@ -47,6 +47,7 @@ pub fn components_md() -> String {
                     None => "",
                     Some(Absent::Ground) => " (optional: ground)",
                     Some(Absent::Unconnected) => " (optional)",
+                    Some(Absent::Free) => " (optional: free)",
                 };
                 let _ = writeln!(out, "| `{}`{} | {} | {} |", p.name, opt, dom, p.doc);
             }
@@ -264,10 +265,10 @@ fn shipped_md(out: &mut String) {
                 out,
                 "| `{}`{} | {} | {} |",
                 p.name.value,
-                if p.optional {
-                    " (optional: ground)"
-                } else {
-                    ""
+                match (p.optional, p.free) {
+                    (true, true) => " (optional: free)",
+                    (true, false) => " (optional: ground)",
+                    _ => "",
                 },
                 p.domain.value,
                 p.description

@@ -319,6 +319,10 @@ pub fn check(m: &Checked, net: &Network, declared_nodes: &[String], report: &mut
             let on_node = |pc: &&crate::validate::PortConn| pc.node == NodeRef::Node(i);
             let port = c.ports.iter().find(on_node).map_or("?", |pc| pc.port);
             let comp = &c.name;
+            // A free port's own node (`"optional": "free"`) is an open end by design.
+            if node.name == format!("{comp}.{port}") {
+                continue;
+            }
             report.push(
                 Diagnostic::warning(Code::DanglingNode, format!("node `{}` is connected only to `{comp}.{port}`: an open end", node.name))
                     .at_loc(&node.loc)

@@ -24,6 +24,7 @@ mod gyrator;
 mod inductor;
 mod inertia;
 mod mass;
+mod one_way_clutch;
 mod resistor;
 mod rotational_damper;
 mod rotational_friction;
@@ -54,6 +55,7 @@ pub static REGISTRY: &[&ComponentKind] = &[
     &torsion_spring::KIND,
     &rotational_damper::KIND,
     &rotational_friction::KIND,
+    &one_way_clutch::KIND,
     &torque_source::KIND,
     &speed_source::KIND,
     &dc_motor::KIND,
@@ -175,6 +177,8 @@ pub struct PortDef {
 pub enum Absent {
     Ground,
     Unconnected,
+    /// A node of its own, which nothing else touches: a free flange (`"optional": "free"`).
+    Free,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

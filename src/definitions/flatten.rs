@@ -264,7 +264,9 @@ impl Flattener<'_, '_> {
             if port_map.contains_key(&p.name.value) {
                 continue;
             }
-            if p.optional {
+            if p.optional && p.free {
+                port_map.insert(p.name.value.clone(), format!("{iname}.{}", p.name.value));
+            } else if p.optional {
                 port_map.insert(p.name.value.clone(), crate::validate::GROUND.to_string());
             } else {
                 let loc = inst.ports_loc.clone().unwrap_or_else(|| inst.loc.clone());

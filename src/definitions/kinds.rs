@@ -174,7 +174,9 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
                 Some(dom) => PortDomain::Fixed(dom),
                 None => PortDomain::Group(0),
             },
-            optional: p.optional.then_some(Absent::Ground),
+            optional: p
+                .optional
+                .then_some(if p.free { Absent::Free } else { Absent::Ground }),
             doc: leak(
                 p.description
                     .as_ref()

@@ -26,6 +26,8 @@ pub struct DefPortDecl {
     pub name: Spanned<String>,
     pub domain: Spanned<String>,
     pub optional: bool,
+    /// `"optional": "free"`: left out, the port has a node of its own (a free flange).
+    pub free: bool,
     pub description: Option<Spanned<String>>,
 }
 
@@ -201,6 +203,7 @@ impl Reader<'_> {
                             name,
                             domain,
                             optional: false,
+                            free: false,
                             description: None,
                         });
                     }
@@ -208,13 +211,22 @@ impl Reader<'_> {
                 Value::Object(po) => {
                     let mut domain = None;
                     let mut optional = false;
+                    let mut free = false;
                     let mut description = None;
                     for f in self.props(po, &ppath) {
                         let fpath = join(&ppath, f.name.as_str());
                         match (f.name.as_str(), &f.value) {
                             ("domain", v) => domain = self.string(v, &fpath),
                             ("optional", Value::BooleanLit(b)) => optional = b.value,
-                            ("optional", other) => self.wrong_type(other, &fpath, "true or false"),
+                            ("optional", Value::StringLit(s)) if s.value == "free" => {
+                                optional = true;
+                                free = true;
+                            }
+                            ("optional", other) => self.wrong_type(
+                                other,
+                                &fpath,
+                                "true (tied to ground when left out) or \"free\" (a node of its own)",
+                            ),
                             ("description", v) => description = self.string(v, &fpath),
                             _ => self.unknown_key(
                                 f,
@@ -229,6 +241,7 @@ impl Reader<'_> {
                             name,
                             domain,
                             optional,
+                            free,
                             description,
                         }),
                         None => {

@@ -215,6 +215,21 @@ impl Validator<'_> {
                         loc: None,
                     }),
                     Some(Absent::Unconnected) => {}
+                    Some(Absent::Free) => {
+                        // Named after the port it serves, which tells the network stage that
+                        // its open end is meant.
+                        let own = format!("{name}.{}", def.name);
+                        let next = node_index.len() + extra_nodes.len();
+                        let i = *index.entry(own.clone()).or_insert_with(|| {
+                            extra_nodes.push((own, None, c.loc.clone(), false));
+                            next
+                        });
+                        ports.push(PortConn {
+                            port: def.name,
+                            node: NodeRef::Node(i),
+                            loc: None,
+                        });
+                    }
                     None => {
                         let loc = c.ports_loc.clone().unwrap_or_else(|| c.loc.clone());
                         self.push(
