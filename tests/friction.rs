@@ -196,3 +196,75 @@ fn a_motor_below_its_breakaway_torque_stays_at_rest_and_above_it_runs_to_its_clo
         }
     }
 }
+
+/// A freewheel (a one-way clutch left disengaged) transmits only pushing torque: driven
+/// forward, the input carries the output with it (both accelerate as one body); when the
+/// torque turns, the input slows and the output coasts on at the speed it had. Engaged, the
+/// clutch drags the coasting output with its sliding torque until the two turn together.
+#[test]
+fn a_one_way_clutch_pushes_forward_freewheels_backward_and_drags_when_engaged() {
+    let model = |engaged: f64| {
+        format!(
+            r#"{{ "format": "bondsim/1", "name": "freewheel",
+          "nodes": {{ "in": "rotational", "out": "rotational" }},
+          "components": [
+            {{ "name": "drive", "type": "torque_source", "ports": {{ "p": "in" }}, "T": "2 N*m*(1 - 2*step(t - 1 s))" }},
+            {{ "name": "input", "type": "inertia", "ports": {{ "p": "in" }}, "J": "1 kg*m^2" }},
+            {{ "name": "clutch", "type": "one_way_clutch", "ports": {{ "p": "out", "n": "in" }}, "fn_max": "1 N", "f_normalized": {engaged}, "peak": 2 }},
+            {{ "name": "output", "type": "inertia", "ports": {{ "p": "out" }}, "J": "3 kg*m^2" }}
+          ],
+          "analyses": [ {{ "name": "run", "type": "transient", "stop": "2 s", "step": "10 ms",
+            "outputs": ["input.w", "output.w", "clutch.w_rel", "clutch.tau"] }} ] }}"#
+        )
+    };
+    let run = |src: &str| {
+        let c = bondsim::compile_source(src, None, &[]);
+        assert!(!c.report.has_errors(), "{}", c.report.render("m", src));
+        let p = c.prepared.unwrap();
+        let a = p.model.analyses[0].clone();
+        let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+        assert!(o.failure.is_none(), "{:?}", o.failure);
+        o
+    };
+    // Disengaged: 2 N*m on 4 kg*m^2 up to 1 s (w = t/2 for both), then -2 N*m on the input
+    // alone (w_in = 0.5 - 2*(t - 1)) while the output keeps 0.5 rad/s.
+    let o = run(&model(0.0));
+    for (t, row) in o.times.iter().zip(&o.rows) {
+        let (w_in, w_out, w_rel) = (row[0], row[1], row[2]);
+        let (exact_in, exact_out) = if *t <= 1.0 {
+            (t / 2.0, t / 2.0)
+        } else {
+            (0.5 - 2.0 * (t - 1.0), 0.5)
+        };
+        assert!(
+            (w_in - exact_in).abs() < 1e-5,
+            "t = {t}: input {w_in} against {exact_in}"
+        );
+        assert!(
+            (w_out - exact_out).abs() < 1e-5,
+            "t = {t}: output {w_out} against {exact_out}"
+        );
+        assert!(
+            w_rel >= -1e-9,
+            "t = {t}: the output fell behind the input ({w_rel})"
+        );
+    }
+    // Engaged (sliding torque 0.5 N*m, static 1 N*m): the braked input drags the output at
+    // 0.5 N*m while they slip, w_out = 0.5 - 0.5*(t - 1)/3.
+    let o = run(&model(1.0));
+    for (t, row) in o.times.iter().zip(&o.rows) {
+        if *t > 1.01 && *t < 1.4 {
+            let exact_out = 0.5 - 0.5 * (t - 1.0) / 3.0;
+            assert!(
+                (row[1] - exact_out).abs() < 1e-5,
+                "t = {t}: {} against {exact_out}",
+                row[1]
+            );
+            assert!(
+                (row[3] - 0.5).abs() < 1e-6,
+                "t = {t}: slipping torque {}",
+                row[3]
+            );
+        }
+    }
+}
