@@ -268,3 +268,38 @@ fn a_one_way_clutch_pushes_forward_freewheels_backward_and_drags_when_engaged() 
         }
     }
 }
+
+/// A brake (a clutch with its input at the housing) engaged at 0.5 s: a constant sliding torque
+/// cgeo*mu*fn_max = 5 N*m stops a 2 kg*m^2 wheel spinning at 10 rad/s by 4.5 s, and it stays
+/// stopped (stuck, holding nothing); disengaged, the wheel spins on.
+#[test]
+fn a_brake_engaged_by_a_signal_stops_a_wheel_at_the_closed_form_time_and_holds_it() {
+    let src = r#"{ "format": "bondsim/1", "name": "brake",
+      "nodes": { "hub": "rotational" },
+      "components": [
+        { "name": "wheel", "type": "inertia", "ports": { "p": "hub" }, "J": "2 kg*m^2", "w0": "10 rad/s" },
+        { "name": "brake", "type": "clutch", "ports": { "p": "hub" }, "fn_max": "10 N", "mu": 0.5, "cgeo": "1 m", "peak": 1.2,
+          "f_normalized": "step(t - 0.5 s)" }
+      ],
+      "analyses": [ { "name": "run", "type": "transient", "stop": "6 s", "step": "10 ms", "outputs": ["wheel.w", "brake.tau"] } ] }"#;
+    let c = bondsim::compile_source(src, None, &[]);
+    assert!(!c.report.has_errors(), "{}", c.report.render("m", src));
+    let p = c.prepared.unwrap();
+    let a = p.model.analyses[0].clone();
+    let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{:?}", o.failure);
+    for (t, row) in o.times.iter().zip(&o.rows) {
+        let exact = if *t <= 0.5 {
+            10.0
+        } else {
+            (10.0 - 2.5 * (t - 0.5)).max(0.0)
+        };
+        assert!((row[0] - exact).abs() < 1e-6, "t = {t}: {} against {exact}", row[0]);
+        if *t > 0.51 && *t < 4.49 {
+            assert!((row[1] - 5.0).abs() < 1e-9, "t = {t}: sliding torque {}", row[1]);
+        }
+        if *t > 4.51 {
+            assert!(row[1].abs() < 1e-9, "t = {t}: a stopped wheel needs no torque");
+        }
+    }
+}

@@ -14,6 +14,7 @@ use crate::expr::Expr;
 use crate::units::Dim;
 
 mod capacitor;
+mod clutch;
 mod current_source;
 mod damper;
 mod dc_motor;
@@ -24,7 +25,6 @@ mod gyrator;
 mod inductor;
 mod inertia;
 mod mass;
-mod one_way_clutch;
 mod resistor;
 mod rotational_damper;
 mod rotational_friction;
@@ -55,7 +55,8 @@ pub static REGISTRY: &[&ComponentKind] = &[
     &torsion_spring::KIND,
     &rotational_damper::KIND,
     &rotational_friction::KIND,
-    &one_way_clutch::KIND,
+    &clutch::CLUTCH,
+    &clutch::ONE_WAY,
     &torque_source::KIND,
     &speed_source::KIND,
     &dc_motor::KIND,
