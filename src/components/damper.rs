@@ -7,7 +7,7 @@ pub static KIND: ComponentKind = ComponentKind {
     user: None,
     family: Family::Translational,
     summary: "Linear viscous damper: f = c*(v(p) - v(n)).",
-    ports: PN_TRANSLATIONAL,
+    ports: PN_TRANSLATIONAL_HEAT,
     params: &[ParamDef::new(
         "c",
         DimSpec::fixed(Dim([1, 0, -1, 0, 0])),

@@ -14,6 +14,7 @@ pub static KIND: ComponentKind = ComponentKind {
         PortDef { name: "p", domain: PortDomain::Fixed(Domain::Electrical), optional: None, doc: "positive electrical terminal" },
         PortDef { name: "n", domain: PortDomain::Fixed(Domain::Electrical), optional: Some(Absent::Ground), doc: "negative electrical terminal (ground when left out)" },
         PortDef { name: "shaft", domain: PortDomain::Fixed(Domain::Rotational), optional: None, doc: "the rotor's node; the stator is the fixed housing" },
+        PortDef { name: "heat", domain: PortDomain::Fixed(Domain::Thermal), optional: Some(Absent::Unconnected), doc: "heat port: the winding's copper loss R*i^2 and the rotor's friction loss flow out of it into a thermal network (not connected when left out)" },
     ],
     params: &[
         ParamDef::new("R", DimSpec::fixed(Dim([1, 2, -3, -2, 0])), "winding resistance").non_negative(),
@@ -97,7 +98,9 @@ pub static KIND: ComponentKind = ComponentKind {
         b.equation(tau.clone(), sub(sub(mul(k, i.clone()), mul(j, dw)), friction.clone()), "rotor: tau = K*i - J*der(w) - tau_f, tau_f = B*w + the Coulomb torque");
         b.observe("tau_f", friction.clone());
         b.observe("p_copper", mul(b.param("R"), mul(i.clone(), i.clone())));
-        b.observe("p_friction", mul(friction, w.clone()));
+        b.observe("p_friction", mul(friction.clone(), w.clone()));
+        let losses = add(mul(b.param("R"), mul(i.clone(), i.clone())), mul(friction, w.clone()));
+        send_loss_to_heat_port(b, losses);
         b.observe("v", v.clone());
         b.observe("w", w.clone());
         b.observe("power", sub(mul(v, i.clone()), mul(w.clone(), tau)));

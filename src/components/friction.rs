@@ -10,7 +10,7 @@ pub static KIND: ComponentKind = ComponentKind {
     user: None,
     family: Family::Translational,
     summary: "Translational friction: sliding, f = sgn(v)*(Fc + (Fbrk - Fc)*exp(-(v/(sqrt(2)*v_brk))^2)) + c*v (Simscape's Translational Friction), with Fc = mu*normal or given; with law \"hybrid\" (the default) it sticks while the force needed stays within Fbrk (else Fc), as Modelica's friction; with law \"smooth\" tanh(v/v_th) stands for sgn(v) and it never sticks.",
-    ports: PN_TRANSLATIONAL,
+    ports: PN_TRANSLATIONAL_HEAT,
     params: &[
         ParamDef::new("law", DimSpec::fixed(Dim::NONE), "friction law: \"hybrid\" sticks and slips (stuck/sliding modes with events, as Modelica), \"smooth\" replaces sgn(v) by tanh(v/v_th) and cannot stick").choice(&["hybrid", "smooth"]).default_matters("hybrid"),
         ParamDef::new("mu", DimSpec::fixed(Dim::NONE), "Coulomb coefficient (with `normal`)").optional().non_negative(),

@@ -750,7 +750,24 @@ pub(crate) fn build_conductive(
     why: &'static str,
 ) {
     let (v, i) = two_terminal(b, through_name, across_name, through_dim);
-    b.equation(i, mul(c, v), why);
+    b.equation(i.clone(), mul(c, v.clone()), why);
+    send_loss_to_heat_port(b, mul(v, i));
+}
+
+/// An optional heat port: the element's loss flows out of it into a thermal node.
+pub(crate) const HEAT_PORT: PortDef = PortDef {
+    name: "heat",
+    domain: PortDomain::Fixed(Domain::Thermal),
+    optional: Some(Absent::Unconnected),
+    doc: "heat port: the element's loss flows out of it into a thermal network (not connected when left out)",
+};
+
+/// Where the heat port is connected, the loss leaves through it: what flows into the element
+/// there is minus the loss.
+pub(crate) fn send_loss_to_heat_port(b: &mut Builder, loss: Expr) {
+    if b.connected("heat") {
+        b.through("heat", neg(loss));
+    }
 }
 
 /// Coulomb friction with optional Stribeck breakaway and viscous part (Simscape's Translational
@@ -768,6 +785,7 @@ pub(crate) fn build_friction(b: &mut Builder, coulomb: Expr, names: FrictionName
     use crate::expr::Func;
     let smooth = crate::equations::symbolic::as_num(&b.param("law")) == Some(1.0);
     let (v, f) = two_terminal(b, names.through, names.across, names.through_dim);
+    send_loss_to_heat_port(b, mul(v.clone(), f.clone()));
     let mut level = coulomb.clone();
     let mut limit = coulomb.clone();
     if b.has_param(names.brk) {
@@ -908,6 +926,9 @@ pub(crate) const PN_ROTATIONAL: &[PortDef] = &[
         doc: "second flange (the fixed housing when left out)",
     },
 ];
+pub(crate) const PN_TRANSLATIONAL_HEAT: &[PortDef] =
+    &[PN_TRANSLATIONAL[0], PN_TRANSLATIONAL[1], HEAT_PORT];
+pub(crate) const PN_ROTATIONAL_HEAT: &[PortDef] = &[PN_ROTATIONAL[0], PN_ROTATIONAL[1], HEAT_PORT];
 
 /// `"k = 1184 N/m"` style text for summaries.
 pub(crate) fn show(inst: &Instance, p: &str) -> String {

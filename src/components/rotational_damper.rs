@@ -7,7 +7,7 @@ pub static KIND: ComponentKind = ComponentKind {
     user: None,
     family: Family::Rotational,
     summary: "Linear rotational damper: tau = b*(w(p) - w(n)).",
-    ports: PN_ROTATIONAL,
+    ports: PN_ROTATIONAL_HEAT,
     params: &[ParamDef::new(
         "b",
         DimSpec::fixed(Dim([1, 2, -1, 0, 0])),

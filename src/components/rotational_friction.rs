@@ -10,7 +10,7 @@ pub static KIND: ComponentKind = ComponentKind {
     user: None,
     family: Family::Rotational,
     summary: "Rotational friction: sliding, tau = sgn(w)*(Tc + (Tbrk - Tc)*exp(-(w/(sqrt(2)*w_brk))^2)) + b*w (Simscape's Rotational Friction); with law \"hybrid\" (the default) it sticks while the torque needed stays within Tbrk (else Tc), as Modelica's friction; with law \"smooth\" tanh(w/w_th) stands for sgn(w) and it never sticks.",
-    ports: PN_ROTATIONAL,
+    ports: PN_ROTATIONAL_HEAT,
     params: &[
         ParamDef::new("law", DimSpec::fixed(Dim::NONE), "friction law: \"hybrid\" sticks and slips (stuck/sliding modes with events, as Modelica), \"smooth\" replaces sgn(v) by tanh(v/v_th) and cannot stick").choice(&["hybrid", "smooth"]).default_matters("hybrid"),
         ParamDef::new("Tc", TORQUE, "Coulomb friction torque; may depend on model variables").non_negative().accepts(Accepts::Variables),
