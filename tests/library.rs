@@ -45,11 +45,14 @@ fn coupled_inductors_induce_m_di1_dt_in_an_open_secondary_and_share_flux_when_lo
     for (k, t) in o.times.iter().enumerate() {
         let i1 = column(&o, "k.i1")[k];
         assert!((i1 - (2.0 * t).sin()).abs() < 1e-8, "t = {t}: i1 {i1}");
-        let exact =
-            -(2.0 * m / l2) * (a * (2.0 * t).cos() + 2.0 * (2.0 * t).sin() - a * (-a * t).exp())
-                / (a * a + 4.0);
+        let exact = -(2.0 * m / l2)
+            * (a * (2.0 * t).cos() + 2.0 * (2.0 * t).sin() - a * (-a * t).exp())
+            / (a * a + 4.0);
         let i2 = column(&o, "k.i2")[k];
-        assert!((i2 - exact).abs() < 1e-7, "t = {t}: i2 {i2} against {exact}");
+        assert!(
+            (i2 - exact).abs() < 1e-7,
+            "t = {t}: i2 {i2} against {exact}"
+        );
         // The load's current is the secondary's, and its voltage the secondary's.
         assert!((column(&o, "load.i")[k] + i2).abs() < 1e-9);
         assert!((column(&o, "k.v2")[k] + r * i2).abs() < 1e-7);
@@ -78,7 +81,10 @@ fn a_magnetized_transformer_divides_the_voltage_and_draws_its_magnetizing_curren
         assert!((column(&o, "tr.im1")[k] - im).abs() < 1e-7, "t = {t}");
         let load = v1 / 2.0 / 4.0;
         assert!((column(&o, "load.i")[k] - load).abs() < 1e-9, "t = {t}");
-        assert!((column(&o, "tr.i1")[k] - (im + load / 2.0)).abs() < 1e-7, "t = {t}");
+        assert!(
+            (column(&o, "tr.i1")[k] - (im + load / 2.0)).abs() < 1e-7,
+            "t = {t}"
+        );
     }
 }
 
@@ -101,6 +107,46 @@ fn a_swept_sine_integrates_its_frequency_into_its_phase() {
         let v = 3.0 * phi.sin();
         assert!((column(&o, "sweep.v")[k] - v).abs() < 1e-5, "t = {t}");
         // A source's power is what it delivers: v^2/R into the load.
-        assert!((column(&o, "sweep.power")[k] - v * v).abs() < 1e-4, "t = {t}");
+        assert!(
+            (column(&o, "sweep.power")[k] - v * v).abs() < 1e-4,
+            "t = {t}"
+        );
+    }
+}
+
+#[test]
+fn a_saturating_inductor_follows_its_flux_law_and_a_diode_its_exponential_and_linear_branches() {
+    // i = 2 A/s * t through the inductor: v = (Linf + (Lzer - Linf)/(1 + (i/Ipar)^2))*di/dt.
+    // The diode across 0..1 V: i = Ids*(exlin(v/Vt) - 1) + v/R, exlin linear above Maxexp.
+    let o = run(
+        r#"{ "format": "bondsim/1", "name": "nonlinear",
+      "components": [
+        { "name": "ramp", "type": "current_source", "ports": { "p": "a" }, "I": "2 A/s*t" },
+        { "name": "choke", "type": "saturating_inductor", "ports": { "p": "a" }, "Lzer": "2 H", "Linf": "0.5 H", "Ipar": "1 A" },
+        { "name": "sweep", "type": "voltage_source", "ports": { "p": "b" }, "V": "1 V/s*t" },
+        { "name": "d", "type": "diode", "ports": { "p": "b" } }
+      ],
+      "analyses": [ { "name": "run", "type": "transient", "stop": "1 s", "step": "10 ms", "rtol": 1e-10, "atol": 1e-12,
+        "outputs": ["choke.v", "choke.i", "d.i"] } ] }"#,
+        &["choke.v", "choke.i", "d.i"],
+    );
+    let (ids, vt, maxexp, r) = (1e-6f64, 0.04f64, 15.0f64, 1e8f64);
+    for (k, t) in o.times.iter().enumerate() {
+        let i = 2.0 * t;
+        let v = (0.5 + 1.5 / (1.0 + i * i)) * 2.0;
+        let got = column(&o, "choke.v")[k];
+        assert!((got - v).abs() < 1e-6, "t = {t}: {got} against {v}");
+        let x = t / vt;
+        let exlin = if x <= maxexp {
+            x.exp()
+        } else {
+            maxexp.exp() * (1.0 + x - maxexp)
+        };
+        let id = ids * (exlin - 1.0) + t / r;
+        let got = column(&o, "d.i")[k];
+        assert!(
+            (got - id).abs() < 1e-9 * id.abs().max(1e-6),
+            "t = {t}: {got} against {id}"
+        );
     }
 }
