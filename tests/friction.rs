@@ -294,12 +294,23 @@ fn a_brake_engaged_by_a_signal_stops_a_wheel_at_the_closed_form_time_and_holds_i
         } else {
             (10.0 - 2.5 * (t - 0.5)).max(0.0)
         };
-        assert!((row[0] - exact).abs() < 1e-6, "t = {t}: {} against {exact}", row[0]);
+        assert!(
+            (row[0] - exact).abs() < 1e-6,
+            "t = {t}: {} against {exact}",
+            row[0]
+        );
         if *t > 0.51 && *t < 4.49 {
-            assert!((row[1] - 5.0).abs() < 1e-9, "t = {t}: sliding torque {}", row[1]);
+            assert!(
+                (row[1] - 5.0).abs() < 1e-9,
+                "t = {t}: sliding torque {}",
+                row[1]
+            );
         }
         if *t > 4.51 {
-            assert!(row[1].abs() < 1e-9, "t = {t}: a stopped wheel needs no torque");
+            assert!(
+                row[1].abs() < 1e-9,
+                "t = {t}: a stopped wheel needs no torque"
+            );
         }
     }
 }
