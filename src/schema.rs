@@ -57,7 +57,7 @@ pub fn schema() -> Value {
     let mut components = components;
     components.push(json!({
         "type": "object",
-        "description": "an instance of a definition of the model's `definitions` (or of an imported library)",
+        "description": "an instance of a definition of the model's `definitions`, of an imported library, or of the library shipped inside bondsim (heat_capacitor, ideal_diode, dc_pm_machine, ...: docs/components.md)",
         "properties": {
             "name": { "type": "string" },
             "type": { "type": "string", "not": { "enum": builtin } },
@@ -89,15 +89,17 @@ pub fn schema() -> Value {
         "properties": {
             "description": { "type": "string" },
             "ports": { "type": "object", "additionalProperties": { "oneOf": [
-                { "enum": ["electrical", "translational", "rotational", "any"] },
+                { "enum": ["electrical", "translational", "rotational", "thermal", "any"] },
                 { "type": "object", "additionalProperties": false, "required": ["domain"], "properties": {
-                    "domain": { "enum": ["electrical", "translational", "rotational", "any"] },
-                    "optional": { "type": "boolean", "description": "tied to ground when an instance leaves it out" },
+                    "domain": { "enum": ["electrical", "translational", "rotational", "thermal", "any"] },
+                    "optional": { "oneOf": [
+                        { "type": "boolean", "description": "true: tied to ground when an instance leaves it out" },
+                        { "const": "free", "description": "a node of its own when an instance leaves it out (a free flange)" } ] },
                     "description": { "type": "string" } } }
             ] } },
             "parameters": { "type": "object", "additionalProperties": quantity("default", "the value used when an instance leaves the parameter out") },
             "variables": { "type": "object", "additionalProperties": quantity("start", "its initial value (a fixed initial condition)") },
-            "equations": { "type": "array", "items": { "type": "string", "description": "lhs = rhs, over parameters, variables, port variables (p.v, p.i, p.f, p.w, p.tau, p.across, p.through), t and der(...)" } },
+            "equations": { "type": "array", "items": { "type": "string", "description": "lhs = rhs, over parameters, variables, port variables (p.v, p.i, p.f, p.w, p.tau, p.T, p.Q_flow, p.across, p.through), t and der(...)" } },
             "events": { "type": "array", "items": { "type": "object", "additionalProperties": false, "required": ["when"], "properties": {
                 "when": { "type": "string" }, "reinit": { "type": "object", "additionalProperties": { "type": "string" } } } } },
             "nodes": { "type": "object", "additionalProperties": { "enum": ["electrical", "translational", "rotational"] } },
