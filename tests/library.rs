@@ -150,3 +150,57 @@ fn a_saturating_inductor_follows_its_flux_law_and_a_diode_its_exponential_and_li
         );
     }
 }
+
+#[test]
+fn prescribed_positions_angles_and_accelerations_move_masses_as_written_and_report_the_force() {
+    // x = 0.1 m*sin(2 t) on a 2 kg mass: the source's force is m*x'' = -0.8 N*sin(2 t).
+    // der(w) = 3 rad/s^2 from 1 rad/s on a 0.5 kg*m^2 inertia: w = 1 + 3 t, torque 1.5 N*m.
+    let o = run(
+        r#"{ "format": "bondsim/1", "name": "prescribed",
+      "nodes": { "x": "translational", "r": "rotational", "x2": "translational", "r2": "rotational" },
+      "components": [
+        { "name": "shaker", "type": "position_source", "ports": { "p": "x" }, "s": "0.1 m*sin(2 rad/s*t)" },
+        { "name": "body", "type": "mass", "ports": { "p": "x" }, "m": "2 kg" },
+        { "name": "spin", "type": "angular_acceleration_source", "ports": { "p": "r" }, "a": "3 rad/s^2", "w0": "1 rad/s" },
+        { "name": "wheel", "type": "inertia", "ports": { "p": "r" }, "J": "0.5 kg*m^2" },
+        { "name": "push", "type": "acceleration_source", "ports": { "p": "x2" }, "a": "-2 m/s^2", "v0": "4 m/s" },
+        { "name": "cart", "type": "mass", "ports": { "p": "x2" }, "m": "1 kg" },
+        { "name": "turn", "type": "angle_source", "ports": { "p": "r2" }, "phi_ref": "0.5 rad/s^2*t^2" },
+        { "name": "rotor", "type": "inertia", "ports": { "p": "r2" }, "J": "2 kg*m^2" }
+      ],
+      "analyses": [ { "name": "run", "type": "transient", "stop": "3 s", "step": "10 ms", "rtol": 1e-10, "atol": 1e-12,
+        "outputs": ["shaker.x", "body.v", "shaker.f", "wheel.w", "spin.tau", "cart.v", "push.f", "rotor.w", "turn.tau"] } ] }"#,
+        &[
+            "shaker.x", "body.v", "shaker.f", "wheel.w", "spin.tau", "cart.v", "push.f", "rotor.w",
+            "turn.tau",
+        ],
+    );
+    for (k, t) in o.times.iter().enumerate() {
+        assert!(
+            (column(&o, "shaker.x")[k] - 0.1 * (2.0 * t).sin()).abs() < 1e-9,
+            "t = {t}"
+        );
+        assert!(
+            (column(&o, "body.v")[k] - 0.2 * (2.0 * t).cos()).abs() < 1e-7,
+            "t = {t}"
+        );
+        let f = column(&o, "shaker.f")[k];
+        assert!(
+            (f + 0.8 * (2.0 * t).sin()).abs() < 1e-5,
+            "t = {t}: force {f}"
+        );
+        assert!(
+            (column(&o, "wheel.w")[k] - (1.0 + 3.0 * t)).abs() < 1e-7,
+            "t = {t}"
+        );
+        assert!((column(&o, "spin.tau")[k] - 1.5).abs() < 1e-7, "t = {t}");
+        // v = 4 - 2 t on 1 kg (force -2 N); phi = t^2/2 on 2 kg*m^2 (w = t, torque 2 N*m).
+        assert!(
+            (column(&o, "cart.v")[k] - (4.0 - 2.0 * t)).abs() < 1e-7,
+            "t = {t}"
+        );
+        assert!((column(&o, "push.f")[k] + 2.0).abs() < 1e-7, "t = {t}");
+        assert!((column(&o, "rotor.w")[k] - t).abs() < 1e-7, "t = {t}");
+        assert!((column(&o, "turn.tau")[k] - 2.0).abs() < 1e-6, "t = {t}");
+    }
+}

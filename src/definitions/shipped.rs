@@ -20,6 +20,10 @@ pub const FILES: &[(&str, &str)] = &[
         "bondsim:library/machines.json",
         include_str!("../../library/machines.json"),
     ),
+    (
+        "bondsim:library/mechanics.json",
+        include_str!("../../library/mechanics.json"),
+    ),
 ];
 
 /// Every shipped definition, in file order. A mistake in a shipped file is a bug of bondsim;
