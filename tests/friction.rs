@@ -197,6 +197,18 @@ fn a_motor_below_its_breakaway_torque_stays_at_rest_and_above_it_runs_to_its_clo
     }
 }
 
+/// The first analysis of a model text with its outputs in the file's order; errors and
+/// failures fail the test.
+fn run(src: &str) -> transient::Outcome {
+    let c = bondsim::compile_source(src, None, &[]);
+    assert!(!c.report.has_errors(), "{}", c.report.render("m", src));
+    let p = c.prepared.unwrap();
+    let a = p.model.analyses[0].clone();
+    let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{:?}", o.failure);
+    o
+}
+
 /// A freewheel (a one-way clutch left disengaged) transmits only pushing torque: driven
 /// forward, the input carries the output with it (both accelerate as one body); when the
 /// torque turns, the input slows and the output coasts on at the speed it had. Engaged, the
@@ -216,15 +228,6 @@ fn a_one_way_clutch_pushes_forward_freewheels_backward_and_drags_when_engaged() 
           "analyses": [ {{ "name": "run", "type": "transient", "stop": "2 s", "step": "10 ms",
             "outputs": ["input.w", "output.w", "clutch.w_rel", "clutch.tau"] }} ] }}"#
         )
-    };
-    let run = |src: &str| {
-        let c = bondsim::compile_source(src, None, &[]);
-        assert!(!c.report.has_errors(), "{}", c.report.render("m", src));
-        let p = c.prepared.unwrap();
-        let a = p.model.analyses[0].clone();
-        let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
-        assert!(o.failure.is_none(), "{:?}", o.failure);
-        o
     };
     // Disengaged: 2 N*m on 4 kg*m^2 up to 1 s (w = t/2 for both), then -2 N*m on the input
     // alone (w_in = 0.5 - 2*(t - 1)) while the output keeps 0.5 rad/s.
@@ -282,12 +285,7 @@ fn a_brake_engaged_by_a_signal_stops_a_wheel_at_the_closed_form_time_and_holds_i
           "f_normalized": "step(t - 0.5 s)" }
       ],
       "analyses": [ { "name": "run", "type": "transient", "stop": "6 s", "step": "10 ms", "outputs": ["wheel.w", "brake.tau"] } ] }"#;
-    let c = bondsim::compile_source(src, None, &[]);
-    assert!(!c.report.has_errors(), "{}", c.report.render("m", src));
-    let p = c.prepared.unwrap();
-    let a = p.model.analyses[0].clone();
-    let o = transient::run_analysis(&p, &a, &Settings::of(&a), true, &mut |_| {}).unwrap();
-    assert!(o.failure.is_none(), "{:?}", o.failure);
+    let o = run(src);
     for (t, row) in o.times.iter().zip(&o.rows) {
         let exact = if *t <= 0.5 {
             10.0

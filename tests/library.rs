@@ -1,26 +1,12 @@
 //! The electrical kinds shipped inside the binary (`library/electrical.json`) against closed
 //! forms: coupled inductors, a transformer with magnetizing inductance, a swept sine.
 
-use bondsim::analysis::transient::{self, Outcome, Settings};
+mod common;
+use bondsim::analysis::transient::Outcome;
+use common::column;
 
 fn run(source: &str, outputs: &[&str]) -> Outcome {
-    let c = bondsim::compile_source(source, None, &[]);
-    assert!(
-        !c.report.has_errors(),
-        "{}",
-        c.report.render("model", source)
-    );
-    let p = c.prepared.unwrap();
-    let s = Settings::of(&p.model.analyses[0]);
-    let outputs: Vec<String> = outputs.iter().map(|s| s.to_string()).collect();
-    let o = transient::run(&p, &s, &outputs, &[], &mut |_| {}).unwrap();
-    assert!(o.failure.is_none(), "{:?}", o.failure);
-    o
-}
-
-fn column(o: &Outcome, name: &str) -> Vec<f64> {
-    let c = o.columns.iter().position(|x| x == name).unwrap();
-    o.rows.iter().map(|r| r[c]).collect()
+    common::run_first(&common::compile_text(source), outputs)
 }
 
 #[test]

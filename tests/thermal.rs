@@ -1,30 +1,13 @@
 //! The thermal domain and the kinds shipped inside the binary: closed forms, the heat balance
 //! across the electro-thermal pseudo-bond, and `noEvent`.
 
-use bondsim::analysis::transient::{self, Outcome, Settings};
+mod common;
+use bondsim::analysis::transient::Outcome;
 use bondsim::analysis::Prepared;
-
-fn compile_text(source: &str) -> Prepared {
-    let c = bondsim::compile_source(source, None, &[]);
-    assert!(
-        !c.report.has_errors(),
-        "{}",
-        c.report.render("model", source)
-    );
-    c.prepared.unwrap()
-}
+use common::{column, compile_text};
 
 fn run(p: &Prepared, outputs: &[&str]) -> Outcome {
-    let s = Settings::of(&p.model.analyses[0]);
-    let outputs: Vec<String> = outputs.iter().map(|s| s.to_string()).collect();
-    let o = transient::run(p, &s, &outputs, &[], &mut |_| {}).unwrap();
-    assert!(o.failure.is_none(), "{:?}", o.failure);
-    o
-}
-
-fn column(o: &Outcome, name: &str) -> Vec<f64> {
-    let c = o.columns.iter().position(|x| x == name).unwrap();
-    o.rows.iter().map(|r| r[c]).collect()
+    common::run_first(p, outputs)
 }
 
 #[test]

@@ -56,6 +56,8 @@ pub struct UserEvent {
 #[derive(Debug)]
 pub struct UserKind {
     pub definition: &'static str,
+    /// Whether it comes from the library shipped inside bondsim (`library/*.json`).
+    pub shipped: bool,
     pub params: Vec<&'static str>,
     pub variables: Vec<(&'static str, Dim)>,
     pub ports: Vec<UserPort>,
@@ -231,13 +233,13 @@ pub fn describe(inst: &Instance) -> String {
         .filter(|p| inst.has(p.name))
         .map(|p| show(inst, p.name))
         .collect();
+    let origin = match inst.kind.user {
+        Some(u) if u.shipped => "shipped definition",
+        _ => "user-defined",
+    };
     if params.is_empty() {
-        format!("{} (user-defined)", inst.kind.type_name)
+        format!("{} ({origin})", inst.kind.type_name)
     } else {
-        format!(
-            "{} (user-defined): {}",
-            inst.kind.type_name,
-            params.join(", ")
-        )
+        format!("{} ({origin}): {}", inst.kind.type_name, params.join(", "))
     }
 }

@@ -752,6 +752,11 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
     }
     let user = UserKind {
         definition: leak(dname),
+        shipped: d
+            .loc
+            .file
+            .as_ref()
+            .is_some_and(|f| f.name.starts_with("bondsim:")),
         params: parts.params.iter().map(|p| p.name).collect(),
         variables,
         ports: parts.user_ports,

@@ -259,6 +259,7 @@ fn round_numbers(e: &Expr) -> Expr {
 fn node_var_name(domain: Domain, node: &str) -> String {
     match domain {
         Domain::Rotational => format!("w({node})"),
+        Domain::Thermal => format!("T({node})"),
         _ => format!("v({node})"),
     }
 }

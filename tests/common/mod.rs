@@ -28,3 +28,33 @@ pub fn model_files() -> Vec<String> {
     out.sort();
     out
 }
+
+/// Compiles a model text, failing the test with the rendered diagnostics on any error.
+pub fn compile_text(source: &str) -> bondsim::analysis::Prepared {
+    let c = bondsim::compile_source(source, None, &[]);
+    assert!(
+        !c.report.has_errors(),
+        "{}",
+        c.report.render("model", source)
+    );
+    c.prepared.unwrap()
+}
+
+/// Runs the model's first analysis (a transient) with `outputs`; a failure fails the test.
+pub fn run_first(
+    p: &bondsim::analysis::Prepared,
+    outputs: &[&str],
+) -> bondsim::analysis::transient::Outcome {
+    use bondsim::analysis::transient::{self, Settings};
+    let s = Settings::of(&p.model.analyses[0]);
+    let outputs: Vec<String> = outputs.iter().map(|s| s.to_string()).collect();
+    let o = transient::run(p, &s, &outputs, &[], &mut |_| {}).unwrap();
+    assert!(o.failure.is_none(), "{:?}", o.failure);
+    o
+}
+
+/// One output's samples.
+pub fn column(o: &bondsim::analysis::transient::Outcome, name: &str) -> Vec<f64> {
+    let c = o.columns.iter().position(|x| x == name).unwrap();
+    o.rows.iter().map(|r| r[c]).collect()
+}

@@ -308,6 +308,7 @@ fn elements_of(
             let n = &model_nodes[i];
             Some(match n.domain {
                 Domain::Rotational => format!("w({})", n.name),
+                Domain::Thermal => format!("T({})", n.name),
                 _ => format!("v({})", n.name),
             })
         }
