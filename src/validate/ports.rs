@@ -152,7 +152,29 @@ impl Validator<'_> {
                 d = d.help(
                     match did_you_mean(&c.type_name.value, types.iter().copied()) {
                         Some(h) => h,
-                        None => format!("component types: {}", types.join(" ")),
+                        None => {
+                            // Grouped as docs/components.md lists them.
+                            let built_in: Vec<&str> =
+                                components::REGISTRY.iter().map(|k| k.type_name).collect();
+                            let own: Vec<&str> = self
+                                .user_kinds
+                                .iter()
+                                .map(|k| k.type_name)
+                                .filter(|t| !shipped.iter().any(|s| s == t))
+                                .collect();
+                            let mut text = format!(
+                                "built-in kinds: {}; shipped definitions: {}",
+                                built_in.join(" "),
+                                shipped.join(" ")
+                            );
+                            if !own.is_empty() {
+                                text.push_str(&format!(
+                                    "; this model's definitions: {}",
+                                    own.join(" ")
+                                ));
+                            }
+                            text + " (docs/components.md)"
+                        }
                     },
                 );
                 self.push(d);
