@@ -81,6 +81,7 @@ codes! {
     UnusedNode = "W303", "a node declared in `nodes` that no port uses";
     InitialValueIgnored = "W501", "a start value that the reduced equations cannot honour";
     DefaultUsed = "N001", "a default that changes results was used";
+    VariantDropsReader = "N002", "an output or measure left out of a variant that removes the component it reads";
 }
 
 /// Where a diagnostic points: a JSON path and the byte range in the file; `file` is set for a

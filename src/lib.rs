@@ -30,19 +30,79 @@ use diagnostics::Report;
 
 /// A model's text and the folder it was read from (where its `import`s are found; the current
 /// folder when None).
-#[derive(Clone, Copy, Debug)]
+/// `edits` are the command line's changes (`--remove`, `--sweep`, `--stop`...), made wherever
+/// the model is compiled (every point of a study too).
+#[derive(Clone, Copy, Debug, Default)]
 pub struct ModelText<'a> {
     pub text: &'a str,
     pub dir: Option<&'a std::path::Path>,
+    pub edits: Option<&'a model::edits::ModelEdits>,
 }
 
 impl<'a, T: AsRef<str> + ?Sized> From<&'a T> for ModelText<'a> {
     fn from(text: &'a T) -> ModelText<'a> {
         ModelText {
             text: text.as_ref(),
-            dir: None,
+            ..ModelText::default()
         }
     }
+}
+
+/// The model with a variant applied (`None` or `base`: the model as written), then the
+/// command line's removals; None when either has errors (in the report).
+pub fn select_variant(
+    model: model::Model,
+    variant: Option<&str>,
+    removals: &[String],
+    report: &mut Report,
+) -> Option<model::Model> {
+    let mut m = match variant.filter(|v| *v != model::BASE_VARIANT) {
+        Some(v) => {
+            if !model.variants.iter().any(|x| x.name.value == v) {
+                let known: Vec<String> = std::iter::once(format!("`{}`", model::BASE_VARIANT))
+                    .chain(model.variants.iter().map(|x| format!("`{}`", x.name.value)))
+                    .collect();
+                report.push(
+                    diagnostics::Diagnostic::error(
+                        diagnostics::Code::UnknownComponentRef,
+                        format!("the model has no variant `{v}`"),
+                    )
+                    .help(format!(
+                        "its variants: {} (`base` is the model as written)",
+                        known.join(", ")
+                    )),
+                );
+                return None;
+            }
+            validate::apply_variant(&model, v, report)?
+        }
+        None => model,
+    };
+    if !removals.is_empty() {
+        let name = format!("--remove {}", removals.join(","));
+        m.variants.push(model::Variant {
+            name: model::Spanned {
+                value: name.clone(),
+                loc: diagnostics::Location::new(name.clone(), 0..0),
+            },
+            remove: removals
+                .iter()
+                .map(|r| model::Spanned {
+                    value: r.clone(),
+                    loc: diagnostics::Location::new(format!("--remove {r}"), 0..0),
+                })
+                .collect(),
+            add: Vec::new(),
+            set: Vec::new(),
+            description: None,
+        });
+        m = validate::apply_variant(&m, &name, report)?;
+        m.variants.pop();
+    }
+    if report.has_errors() {
+        return None;
+    }
+    Some(m)
 }
 
 /// Reads a model and the definitions of the libraries it imports.
@@ -52,6 +112,9 @@ pub fn read_model(source: ModelText, report: &mut Report) -> Option<model::Model
         definitions::import(&mut m, source.dir, report);
     }
     definitions::shipped::add_needed(&mut m, report);
+    if let Some(e) = source.edits {
+        model::edits::apply(&mut m, e, report);
+    }
     Some(m)
 }
 
@@ -162,33 +225,13 @@ pub fn compile_source<'a>(
     };
     lap("read (JSON, spans)", &mut timings);
     let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
-    let mut m = match variant {
-        Some(v) => {
-            if !model.variants.iter().any(|x| x.name.value == v) {
-                let known: Vec<String> = model
-                    .variants
-                    .iter()
-                    .map(|x| format!("`{}`", x.name.value))
-                    .collect();
-                report.push(
-                    diagnostics::Diagnostic::error(
-                        diagnostics::Code::UnknownComponentRef,
-                        format!("the model has no variant `{v}`"),
-                    )
-                    .help(if known.is_empty() {
-                        "this model declares no variants".to_string()
-                    } else {
-                        format!("its variants: {}", known.join(", "))
-                    }),
-                );
-                return done(report);
-            }
-            match validate::apply_variant(&model, v, &mut report) {
-                Some(m) => m,
-                None => return done(report),
-            }
-        }
-        None => model,
+    let Some(mut m) = select_variant(
+        model,
+        variant,
+        source.edits.map_or(&[][..], |e| &e.removals),
+        &mut report,
+    ) else {
+        return done(report);
     };
     for (name, value) in sets {
         if !validate::set_parameter(&mut m, name, value) {
@@ -209,6 +252,7 @@ pub fn compile_source<'a>(
     if report.has_errors() {
         return done(report);
     }
+    let variant = variant.filter(|v| *v != model::BASE_VARIANT);
     let Some(checked) = validate::validate(&m, variant, &mut report) else {
         return done(report);
     };

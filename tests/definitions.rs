@@ -21,6 +21,7 @@ fn compile(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> Prepared
     let text = bondsim::ModelText {
         text: &source,
         dir: Path::new(path).parent(),
+        edits: None,
     };
     let c = bondsim::compile_source(text, variant, &sets);
     assert!(

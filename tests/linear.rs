@@ -18,6 +18,7 @@ fn file(path: &str) -> bondsim::analysis::Prepared {
         bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(path).parent(),
+            edits: None,
         },
         None,
         &[],

@@ -20,6 +20,7 @@ fn prepare_variant(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> 
         bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
+            edits: None,
         },
         variant,
         &sets,
@@ -315,6 +316,7 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
                 bondsim::check_source(bondsim::ModelText {
                     text: &source,
                     dir: std::path::Path::new(&path).parent(),
+                    edits: None,
                 })
                 .variants
                 .iter()

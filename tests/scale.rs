@@ -16,6 +16,7 @@ fn sparse_and_dense_solvers_agree_on_every_model() {
             bondsim::ModelText {
                 text: &source,
                 dir: std::path::Path::new(&path).parent(),
+                edits: None,
             },
             None,
             &[],

@@ -14,6 +14,7 @@ fn every_model_before_and_after_index_reduction() {
         let checked = bondsim::check_source(bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
+            edits: None,
         });
         let variants: Vec<Option<String>> = std::iter::once(None)
             .chain(checked.variants.iter().map(|v| v.variant.clone()))
@@ -24,6 +25,7 @@ fn every_model_before_and_after_index_reduction() {
                 bondsim::ModelText {
                     text: &source,
                     dir: std::path::Path::new(&path).parent(),
+                    edits: None,
                 },
                 v.as_deref(),
                 &[],

@@ -294,6 +294,7 @@ pub fn model_text<'a>(source: &'a str, path: &'a std::path::Path) -> bondsim::Mo
     bondsim::ModelText {
         text: source,
         dir: Some(dir),
+        edits: None,
     }
 }
 

@@ -70,6 +70,7 @@ pub fn verify(
             bondsim::ModelText {
                 text: &hybrid_source,
                 dir: source.dir,
+                edits: source.edits,
             },
             variant,
             sets,

@@ -10,10 +10,16 @@ use crate::diagnostics::{did_you_mean, Code, Diagnostic, Location, Report};
 use jsonc_parser::ast::{Object, ObjectProp, Value};
 use std::ops::Range;
 
+pub mod edits;
+
 mod definitions;
 pub use definitions::*;
 
 pub const FORMAT: &str = "bondsim/1";
+
+/// The name of the unmodified model wherever a variant is named (`--variant base`, a sweep's
+/// `variants`); no variant may take it.
+pub const BASE_VARIANT: &str = "base";
 
 /// A value with where it came from.
 #[derive(Clone, Debug, PartialEq)]
@@ -717,6 +723,16 @@ impl Reader<'_> {
             value: q.name.as_str().to_string(),
             loc: self.loc(vpath.clone(), key_range(q)),
         };
+        if name.value == BASE_VARIANT {
+            self.err(
+                Diagnostic::error(
+                    Code::DuplicateName,
+                    "a variant may not be called `base`: `base` names the unmodified model",
+                )
+                .at_loc(&name.loc)
+                .help("give this variant another name; `base` already selects the model as written, everywhere a variant is named"),
+            );
+        }
         let o = self.object(&q.value, &vpath)?;
         let mut v = Variant {
             name,

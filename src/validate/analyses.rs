@@ -319,13 +319,16 @@ impl Validator<'_> {
             Some((_, items)) => items
                 .iter()
                 .map(|v| {
+                    if v.value == crate::model::BASE_VARIANT {
+                        return None;
+                    }
                     if !m.variants.iter().any(|x| x.name.value == v.value) {
                         ok = false;
                         let known: Vec<&str> = m.variants.iter().map(|x| x.name.value.as_str()).collect();
                         self.push(
                             Diagnostic::error(Code::UnknownComponentRef, format!("analysis `{name}` names variant `{}`, which the model does not have", v.value))
                                 .at_loc(&v.loc)
-                                .help(if known.is_empty() { "this model declares no variants".to_string() } else { format!("variants: {}", list(&known)) }),
+                                .help(if known.is_empty() { "this model declares no variants".to_string() } else { format!("variants: `base` (the model as written), {}", list(&known)) }),
                         );
                     }
                     Some(v.value.clone())

@@ -442,7 +442,147 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
         }
     }
     out.components.extend(v.add.iter().cloned());
+    let removed: Vec<&str> = v
+        .remove
+        .iter()
+        .map(|r| r.value.as_str())
+        .filter(|r| {
+            m.components.iter().any(|c| c.name.value == *r)
+                && !v.add.iter().any(|c| c.name.value == *r)
+        })
+        .collect();
+    if !removed.is_empty() && !drop_readers_of_removed(&mut out, name, &removed, report) {
+        return None;
+    }
     Some(out)
+}
+
+/// The component a reference (`springs.power`, `t1.l.i`) reads, when it is one of `removed`.
+fn removed_in<'r>(text: &str, removed: &[&'r str]) -> Option<&'r str> {
+    text.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.'))
+        .filter_map(|word| word.split('.').next().filter(|_| word.contains('.')))
+        .find_map(|comp| removed.iter().find(|r| **r == comp).copied())
+}
+
+/// Leaves out, with a note, the outputs and measures that read a component the variant
+/// removes: they have no meaning for that variant. A measure that a target or a sweep needs,
+/// or a `periodic` angle, cannot be left out: an error naming the variant, the reader and the
+/// component. False when there was such an error.
+fn drop_readers_of_removed(
+    out: &mut Model,
+    variant: &str,
+    removed: &[&str],
+    report: &mut Report,
+) -> bool {
+    let mut ok = true;
+    let needed: Vec<(String, String)> = out
+        .analyses
+        .iter()
+        .flat_map(|a| {
+            let by_target = a
+                .settings
+                .iter()
+                .filter(|p| p.name.value == "measure")
+                .filter_map(|p| match &p.value.value {
+                    ValueSrc::Text(t) => Some(t.clone()),
+                    _ => None,
+                });
+            let by_sweep = a
+                .lists
+                .iter()
+                .filter(|l| l.0.value == "measures")
+                .flat_map(|l| l.1.iter().map(|x| x.value.clone()));
+            by_target
+                .chain(by_sweep)
+                .map(|m| (m, a.name.value.clone()))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    for a in &mut out.analyses {
+        let analysis = a.name.value.clone();
+        a.outputs.retain(|o| match removed_in(&o.value, removed) {
+            Some(comp) => {
+                report.push(
+                    Diagnostic::note(
+                        Code::VariantDropsReader,
+                        format!(
+                            "variant `{variant}` removes `{comp}`: output `{}` of `{analysis}` is left out for it",
+                            o.value
+                        ),
+                    )
+                    .at_loc(&o.loc),
+                );
+                false
+            }
+            None => true,
+        });
+        let mut kept = Vec::with_capacity(a.measures.len());
+        for ms in std::mem::take(&mut a.measures) {
+            let reads = ms.fields.iter().find_map(|f| match &f.value.value {
+                ValueSrc::Text(t) => removed_in(t, removed),
+                _ => None,
+            });
+            let Some(comp) = reads else {
+                kept.push(ms);
+                continue;
+            };
+            match needed.iter().find(|(m, _)| *m == ms.name.value) {
+                Some((_, by)) => {
+                    ok = false;
+                    report.push(
+                        Diagnostic::error(
+                            Code::UnknownComponentRef,
+                            format!(
+                                "variant `{variant}` removes `{comp}`, which measure `{}` of `{analysis}` reads, and `{by}` needs that measure",
+                                ms.name.value
+                            ),
+                        )
+                        .at_loc(&ms.loc)
+                        .help(format!(
+                            "leave variant `{variant}` out of `{by}`, or give `{by}` a measure that every variant has"
+                        )),
+                    );
+                    kept.push(ms);
+                }
+                None => {
+                    report.push(
+                        Diagnostic::note(
+                            Code::VariantDropsReader,
+                            format!(
+                                "variant `{variant}` removes `{comp}`: measure `{}` of `{analysis}` is left out for it",
+                                ms.name.value
+                            ),
+                        )
+                        .at_loc(&ms.name.loc),
+                    );
+                }
+            }
+        }
+        a.measures = kept;
+        if let Some(per) = &a.periodic {
+            for f in &per.fields {
+                if let ValueSrc::Text(t) = &f.value.value {
+                    if let Some(comp) = removed_in(t, removed) {
+                        ok = false;
+                        report.push(
+                            Diagnostic::error(
+                                Code::UnknownComponentRef,
+                                format!(
+                                    "variant `{variant}` removes `{comp}`, which the `periodic` {} of `{analysis}` reads",
+                                    f.name.value
+                                ),
+                            )
+                            .at_loc(&f.value.loc)
+                            .help(format!(
+                                "`{analysis}` cannot run without `{comp}`: keep it in variant `{variant}`, or run the variant with another analysis"
+                            )),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    ok
 }
 
 /// Overrides a top-level parameter (`--set m="5 g"`); false when there is no such parameter.
