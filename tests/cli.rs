@@ -76,7 +76,10 @@ fn run_prints_a_table_writes_csv_and_reports_json_with_measures() {
     );
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,C1.v,R1.i,source.power"));
+    assert_eq!(
+        lines.next(),
+        Some("t [s],C1.v [V],R1.i [A],source.power [W]")
+    );
     assert_eq!(lines.count(), 201, "0 to 10 ms every 0.05 ms");
 
     let (code, stdout, _) = bondsim(&[

@@ -22,6 +22,9 @@ pub struct Args {
     /// Where to write the SVG (`-` for standard output).
     #[arg(long)]
     svg: PathBuf,
+    /// Also write the picture as PNG beside the SVG (`x.svg` -> `x.png`).
+    #[arg(long)]
+    png: bool,
     #[arg(long)]
     variant: Option<String>,
     /// Override a top-level parameter: `--set m="5 g"`. Repeatable.
@@ -52,13 +55,28 @@ pub fn run(args: Args) -> ExitCode {
     };
     let svg = bondsim::output::draw::draw(&p, view);
     if args.svg.as_os_str() == "-" {
+        if args.png {
+            errln!("error: --png writes a file beside the SVG; with `--svg -` there is none");
+            return ExitCode::from(2);
+        }
         out!("{svg}");
         return ExitCode::SUCCESS;
     }
-    if let Err(e) = bondsim::output::files::write_atomic(&args.svg, svg.as_bytes()) {
-        errln!("error: cannot write {}: {e}", args.svg.display());
+    if args.png && args.svg.extension().is_none_or(|e| e != "svg") {
+        errln!(
+            "error: --png writes the picture beside the SVG with `.png` for `.svg`; name the SVG `{}.svg`",
+            args.svg.display()
+        );
+        return ExitCode::from(2);
+    }
+    bondsim::output::png::also_write_png(args.png);
+    if let Err(e) = bondsim::output::files::write_svg(&args.svg, &svg) {
+        errln!("error: {e}");
         return ExitCode::from(2);
     }
     errln!("wrote {}", args.svg.display());
+    if args.png {
+        errln!("wrote {}", args.svg.with_extension("png").display());
+    }
     ExitCode::SUCCESS
 }

@@ -5,6 +5,7 @@ use bondsim::analysis::study::{self, SweepRow, TargetResult};
 use bondsim::analysis::transient::{self, MeasureValue, Outcome, Settings};
 use bondsim::analysis::Prepared;
 use bondsim::output::plot::{line_plot, Series};
+use bondsim::output::metadata::{header_cell, Column, Provenance};
 use bondsim::output::{format_si, format_sig, json_f64, json_measure};
 use bondsim::validate::Analysis;
 use rayon::prelude::*;
@@ -21,10 +22,36 @@ pub struct Args {
     /// Which of the model's analyses to run (default: the first).
     #[arg(long)]
     analysis: Option<String>,
-    /// Build this variant of the model instead of the base (for a target or a sweep: run only
-    /// this variant).
+    /// Build this variant of the model instead of the base (`base`: the model as written).
+    /// Repeatable: a transient runs each and, with --out, overlays them on one plot per output;
+    /// a target or a sweep runs these variants instead of its own list.
+    #[arg(long = "variant", value_name = "NAME")]
+    variants: Vec<String>,
+    /// Remove a component for this run (after the variant), as a variant's `remove` does.
+    /// Repeatable.
+    #[arg(long = "remove", value_name = "COMPONENT")]
+    removals: Vec<String>,
+    /// Sweep the analysis over a parameter: `NAME=FROM..TO:STEP`, `NAME=FROM..TO:N points` or
+    /// `NAME=[V1, V2, ...]`, with units (`--sweep "f_drive=50 Hz..150 Hz:5 Hz"`). Repeatable:
+    /// the grid of every combination.
+    #[arg(long = "sweep", value_name = "NAME=RANGE")]
+    sweeps: Vec<String>,
+    /// The end time of the transient that runs (with its unit: `--stop "2 s"`).
+    #[arg(long, value_name = "TIME")]
+    stop: Option<String>,
+    /// The output step of the transient that runs (`--step "0.1 ms"`).
+    #[arg(long, value_name = "TIME")]
+    step: Option<String>,
+    /// The relative tolerance of the transient that runs (`--rtol 1e-6`).
+    #[arg(long, value_name = "RTOL")]
+    rtol: Option<String>,
+    /// Also write every SVG plot as PNG beside it (with --out).
     #[arg(long)]
-    variant: Option<String>,
+    png: bool,
+    /// CSV headers without units (`supply.power` instead of `supply.power [W]`), for tools
+    /// that match columns by name.
+    #[arg(long)]
+    plain_header: bool,
     /// Override a top-level parameter, with units: `--set m="5 g"`. Repeatable.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
@@ -69,12 +96,21 @@ pub fn run(args: Args) -> ExitCode {
             }
         }
     }
-    // A target or sweep runs its own variants; the base model is what is checked here.
-    let compiled = bondsim::compile_source(
-        super::model_text(&source, &args.model),
-        args.variant.as_deref(),
-        &sets,
-    );
+    let (edits, sweep_name) = match command_line_edits(&args, &source) {
+        Ok(e) => e,
+        Err(e) => {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let text = bondsim::ModelText {
+        edits: Some(&edits),
+        ..super::model_text(&source, &args.model)
+    };
+    // A target or sweep runs its own variants; the base model (or the first variant named) is
+    // what is checked here.
+    let compiled =
+        bondsim::compile_source(text, args.variants.first().map(String::as_str), &sets);
     if !compiled.report.items.is_empty() {
         err!("{}", compiled.report.render(&file, &source));
     }
@@ -86,7 +122,7 @@ pub fn run(args: Args) -> ExitCode {
             return code;
         }
     }
-    let analysis = match &args.analysis {
+    let analysis = match sweep_name.as_ref().or(args.analysis.as_ref()) {
         Some(name) => p.model.analyses.iter().find(|a| &a.name == name),
         None => p.model.analyses.first(),
     };
@@ -108,6 +144,11 @@ pub fn run(args: Args) -> ExitCode {
         }
         return ExitCode::from(2);
     };
+    if args.png && args.out.is_none() {
+        errln!("error: --png writes PNG files beside the SVG plots of --out DIR; give --out DIR");
+        return ExitCode::from(2);
+    }
+    bondsim::output::png::also_write_png(args.png);
     if let Some(dir) = &args.out {
         if let Err(e) = bondsim::output::files::ensure_dir(dir) {
             errln!("error: {e}");
@@ -116,10 +157,11 @@ pub fn run(args: Args) -> ExitCode {
     }
     let ctx = Context {
         model_name: &p.model.name,
-        source: super::model_text(&source, &args.model),
+        source: text,
         file: &file,
         sets: &sets,
         args: &args,
+        provenance: provenance(&args, &file, &source, &p.model.name, &analysis.name, &sets),
     };
     // A flag that does not apply to the chosen analysis is an error, never ignored.
     if analysis.kind != "transient" && args.csv.is_some() {
@@ -163,6 +205,18 @@ pub fn run(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     }
+    if args.variants.len() > 1 && analysis.kind == "transient" {
+        for (flag, given) in [("--csv FILE", args.csv.is_some()), ("--verify", args.verify)] {
+            if given {
+                errln!(
+                    "error: {flag} applies to one run; {} variants were named: use --out DIR for each variant's table and the overlaid plots",
+                    args.variants.len()
+                );
+                return ExitCode::from(2);
+            }
+        }
+        return overlay_run(&ctx, &analysis);
+    }
     if analysis.target.is_some() {
         target(&ctx, &p, &analysis)
     } else if analysis.sweep.is_some() {
@@ -170,6 +224,149 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         transient_run(&ctx, &p, &analysis)
     }
+}
+
+/// The model changes the flags ask for (`--remove`, `--sweep`, `--stop`, `--step`, `--rtol`),
+/// and the name of the analysis a `--sweep` becomes.
+fn command_line_edits(
+    args: &Args,
+    source: &str,
+) -> Result<(bondsim::model::edits::ModelEdits, Option<String>), String> {
+    use bondsim::model::edits::{parse_sweep, ModelEdits};
+    let mut edits = ModelEdits {
+        removals: args.removals.clone(),
+        ..ModelEdits::default()
+    };
+    let settings = [("stop", &args.stop), ("step", &args.step), ("rtol", &args.rtol)];
+    if args.sweeps.is_empty() && settings.iter().all(|s| s.1.is_none()) {
+        return Ok((edits, None));
+    }
+    let mut report = bondsim::diagnostics::Report::default();
+    // A model that does not read is reported by the compile that follows.
+    let Some(m) = bondsim::model::read(source, &mut report) else {
+        return Ok((edits, None));
+    };
+    let chosen = match &args.analysis {
+        Some(a) => m.analyses.iter().find(|x| &x.name.value == a),
+        None => m.analyses.first(),
+    };
+    let Some(chosen) = chosen else {
+        return Ok((edits, None));
+    };
+    // The transient that finally runs: a sweep runs a target or a transient, a target a transient.
+    let mut transient = chosen;
+    for _ in 0..m.analyses.len() {
+        if transient.kind.value == "transient" {
+            break;
+        }
+        let inner = transient
+            .settings
+            .iter()
+            .find(|p| p.name.value == "analysis")
+            .and_then(|p| match &p.value.value {
+                bondsim::model::ValueSrc::Text(t) => m.analyses.iter().find(|a| &a.name.value == t),
+                _ => None,
+            });
+        match inner {
+            Some(i) => transient = i,
+            None => break,
+        }
+    }
+    for (key, value) in settings {
+        if let Some(v) = value {
+            if transient.kind.value != "transient" {
+                return Err(format!(
+                    "--{key} sets a transient's `{key}`; `{}` runs no transient",
+                    chosen.name.value
+                ));
+            }
+            edits
+                .settings
+                .push((transient.name.value.clone(), key.to_string(), v.clone()));
+        }
+    }
+    if args.sweeps.is_empty() {
+        return Ok((edits, None));
+    }
+    if chosen.kind.value == "sweep" {
+        return Err(format!(
+            "--sweep sweeps a transient or a target; `{}` is a sweep already: name its inner analysis with --analysis",
+            chosen.name.value
+        ));
+    }
+    for flag in &args.sweeps {
+        edits.sweeps.push(parse_sweep(flag)?);
+    }
+    edits.sweep_of = Some(chosen.name.value.clone());
+    edits.sweep_variants = args.variants.clone();
+    let name = edits.sweep_name(&m);
+    Ok((edits, name))
+}
+
+fn provenance(
+    args: &Args,
+    file: &str,
+    source: &str,
+    model: &str,
+    analysis: &str,
+    sets: &[(String, String)],
+) -> Provenance {
+    let mut p = Provenance::new(file, source, model, analysis);
+    p.variants = if args.variants.is_empty() {
+        vec![bondsim::model::BASE_VARIANT.to_string()]
+    } else {
+        args.variants.clone()
+    };
+    p.set = sets.to_vec();
+    p.remove = args.removals.clone();
+    p.sweep = args.sweeps.clone();
+    for (flag, v) in [("stop", &args.stop), ("step", &args.step), ("rtol", &args.rtol)] {
+        if let Some(v) = v {
+            p.settings.push((flag.to_string(), v.clone()));
+        }
+    }
+    p
+}
+
+/// A table's columns and units, as its header shows them (without units under --plain-header).
+fn header(ctx: &Context, columns: &[Column]) -> Vec<String> {
+    columns
+        .iter()
+        .map(|c| {
+            if ctx.args.plain_header {
+                c.name.clone()
+            } else {
+                header_cell(&c.name, &c.unit)
+            }
+        })
+        .collect()
+}
+
+/// Writes a table's metadata (`FILE.meta.json`) beside it.
+fn write_meta(
+    ctx: &Context,
+    table: &Path,
+    settings: serde_json::Value,
+    columns: &[Column],
+) -> Result<(), String> {
+    let path = bondsim::output::metadata::sidecar(table);
+    bondsim::output::metadata::write(&path, &ctx.provenance.json(settings, columns))
+}
+
+fn column(name: &str, unit: &str) -> Column {
+    Column {
+        name: name.to_string(),
+        unit: unit.to_string(),
+    }
+}
+
+/// A transient's table: `t` and each output, with units.
+fn transient_columns(o: &Outcome, units: &[String]) -> Vec<Column> {
+    std::iter::once(column("t", "s"))
+        .chain(o.columns.iter().enumerate().map(|(c, name)| {
+            column(name, units.get(c).map(String::as_str).unwrap_or(""))
+        }))
+        .collect()
 }
 
 fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) -> Result<(), ExitCode> {
@@ -188,6 +385,8 @@ struct Context<'a> {
     file: &'a str,
     sets: &'a [(String, String)],
     args: &'a Args,
+    /// How the results are made, written beside every table.
+    provenance: Provenance,
 }
 
 fn set_map(sets: &[(String, String)]) -> serde_json::Map<String, serde_json::Value> {
@@ -271,13 +470,13 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     let audit = args.audit.then(|| {
         let periods = window_periods(analysis, &outcome);
         let mut a = bondsim::analysis::audit::audit(p, &mut outcome, periods);
-        a.variant = args.variant.clone();
+        a.variant = first_variant(args);
         a
     });
     // Without --variant, the audit covers every variant too: where the power goes with and
     // without each change.
     let mut audits: Vec<bondsim::analysis::audit::Audit> = audit.iter().cloned().collect();
-    if args.audit && args.variant.is_none() {
+    if args.audit && args.variants.is_empty() {
         for name in variant_names(ctx.source.text) {
             match audit_variant(ctx, &name, &analysis.name) {
                 Ok(a) if same_audit(&a, &audits[0]) => {
@@ -290,31 +489,21 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
             }
         }
     }
+    let units = output_units(p, analysis);
     if let Some(path) = &args.csv {
-        if let Err(e) = write_csv(path, &outcome) {
-            errln!("error: cannot write {}: {e}", path.display());
-            return ExitCode::from(2);
-        }
-    }
-    let units: Vec<String> = outputs
-        .iter()
-        .map(|o| {
-            let (comp, var) = bondsim::validate::split_ref(o, |n| p.model.component(n).is_some())
-                .unwrap_or((o, ""));
-            let dim = p
-                .model
-                .component(comp)
-                .and_then(|(_, c)| c.variable_dim(var));
-            bondsim::output::unit_of(dim)
-        })
-        .collect();
-    if let Some(dir) = &args.out {
-        if let Err(e) = transient_files(dir, &p.model.name, &outcome, &units) {
+        if let Err(e) = write_csv(ctx, path, &outcome, &units, &settings, analysis) {
             errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
-    let variant = args.variant.as_deref();
+    if let Some(dir) = &args.out {
+        if let Err(e) = transient_files(ctx, dir, &outcome, &units, &settings, analysis) {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let variant = first_variant(args);
+    let variant = variant.as_deref();
     let checks = if args.verify && outcome.failure.is_none() {
         super::verify::verify(
             p, analysis, &settings, &outcome, ctx.source, variant, ctx.sets,
@@ -335,6 +524,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         if audits.len() > 1 {
             report["audits"] = serde_json::to_value(&audits).unwrap_or_default();
         }
+        report["provenance"] = ctx.provenance.json(serde_json::Value::Null, &[]);
         out_json!(&report);
     } else {
         let text = text_report(
@@ -574,21 +764,41 @@ fn audit_plot(
     )
 }
 
-fn write_csv(path: &Path, o: &Outcome) -> std::io::Result<()> {
+/// A transient's samples as CSV, and its metadata beside it.
+fn write_csv(
+    ctx: &Context,
+    path: &Path,
+    o: &Outcome,
+    units: &[String],
+    settings: &Settings,
+    analysis: &Analysis,
+) -> Result<(), String> {
     use bondsim::output::csv::{Cell, Writer};
+    let columns = transient_columns(o, units);
+    let names = header(ctx, &columns);
     bondsim::output::files::write_atomic_with(path, |w| {
         let mut w = Writer::new(w);
-        w.header(std::iter::once("t").chain(o.columns.iter().map(String::as_str)))?;
+        w.header(names.iter().map(String::as_str))?;
         for (t, row) in o.times.iter().zip(&o.rows) {
             w.row(std::iter::once(Cell::Num(*t)).chain(row.iter().map(|v| Cell::Num(*v))))?;
         }
         w.finish()
     })
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    write_meta(ctx, path, analysis_json(analysis, settings), &columns)
 }
 
-fn transient_files(dir: &Path, model: &str, o: &Outcome, units: &[String]) -> Result<(), String> {
+fn transient_files(
+    ctx: &Context,
+    dir: &Path,
+    o: &Outcome,
+    units: &[String],
+    settings: &Settings,
+    analysis: &Analysis,
+) -> Result<(), String> {
+    let model = ctx.model_name;
     let csv = dir.join("outputs.csv");
-    write_csv(&csv, o).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    write_csv(ctx, &csv, o, units, settings, analysis)?;
     for (c, name) in o.columns.iter().enumerate() {
         let points: Vec<(f64, f64)> = o
             .times
@@ -799,10 +1009,257 @@ fn text_report(
 // ----- target -----
 
 fn variants_of(ctx: &Context, listed: &[Option<String>]) -> Vec<Option<String>> {
-    match &ctx.args.variant {
-        Some(v) => vec![Some(v.clone())],
-        None => listed.to_vec(),
+    if ctx.args.variants.is_empty() {
+        return listed.to_vec();
     }
+    ctx.args.variants.iter().map(|v| as_variant(v)).collect()
+}
+
+/// A variant's name as the studies take it: `base` is the model as written (None).
+fn as_variant(name: &str) -> Option<String> {
+    (name != bondsim::model::BASE_VARIANT).then(|| name.to_string())
+}
+
+fn first_variant(args: &Args) -> Option<String> {
+    args.variants.first().and_then(|v| as_variant(v))
+}
+
+/// Label of a run's variant in reports, plots and file names.
+fn variant_label(v: Option<&str>) -> &str {
+    v.unwrap_or(bondsim::model::BASE_VARIANT)
+}
+
+// ----- several variants of one transient -----
+
+/// One transient of each variant named, run in parallel: each one's report, and with --out
+/// each one's table (`outputs_VARIANT.csv`) and one plot per output with a curve per variant
+/// on a shared time axis.
+fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
+    let args = ctx.args;
+    struct VariantRun {
+        variant: Option<String>,
+        model: String,
+        analysis: Analysis,
+        settings: Settings,
+        units: Vec<String>,
+        outcome: Result<Outcome, String>,
+        audit: Option<bondsim::analysis::audit::Audit>,
+        wall: Duration,
+        /// What compiling this variant said (the first variant's was printed already).
+        diagnostics: String,
+    }
+    let runs: Vec<VariantRun> = args
+        .variants
+        .par_iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let variant = as_variant(name);
+            let started = Instant::now();
+            let c = bondsim::compile_source(ctx.source, variant.as_deref(), ctx.sets);
+            let diagnostics = if i > 0 && !c.report.items.is_empty() {
+                c.report.render(ctx.file, ctx.source.text)
+            } else {
+                String::new()
+            };
+            let failed = |e: String| VariantRun {
+                variant: variant.clone(),
+                model: ctx.model_name.to_string(),
+                analysis: analysis.clone(),
+                settings: Settings::of(analysis),
+                units: Vec::new(),
+                outcome: Err(e),
+                audit: None,
+                wall: started.elapsed(),
+                diagnostics: diagnostics.clone(),
+            };
+            let Some(p) = c.prepared else {
+                let first = c.report.items.iter().find(|d| d.is_error());
+                return failed(first.map_or("it does not compile".into(), |d| d.message.clone()));
+            };
+            let Some(an) = p.model.analyses.iter().find(|a| a.name == analysis.name) else {
+                return failed(format!("it has no analysis `{}`", analysis.name));
+            };
+            let settings = Settings::of(an);
+            let mut with_audit = an.clone();
+            if args.audit {
+                with_audit
+                    .measures
+                    .extend(bondsim::analysis::audit::measures(&p));
+            }
+            let mut outcome = transient::run_analysis(&p, &with_audit, &settings, true, &mut |_| {});
+            let audit = match (&mut outcome, args.audit) {
+                (Ok(o), true) if o.failure.is_none() => {
+                    let periods = window_periods(an, o);
+                    let mut a = bondsim::analysis::audit::audit(&p, o, periods);
+                    a.variant = variant.clone();
+                    Some(a)
+                }
+                _ => None,
+            };
+            VariantRun {
+                variant: variant.clone(),
+                model: p.model.name.clone(),
+                analysis: an.clone(),
+                settings,
+                units: output_units(&p, an),
+                outcome: outcome.map_err(|e| e.to_string()),
+                audit,
+                wall: started.elapsed(),
+                diagnostics,
+            }
+        })
+        .collect();
+    let mut code = ExitCode::SUCCESS;
+    let mut reports = Vec::new();
+    for r in &runs {
+        err!("{}", r.diagnostics);
+        match &r.outcome {
+            Ok(o) => {
+                if args.json {
+                    reports.push(json_report(ctx, &r.analysis, &r.settings, r.variant.as_deref(), o, r.wall));
+                } else {
+                    out!(
+                        "{}\n",
+                        text_report(&r.model, &r.analysis, &r.settings, r.variant.as_deref(), o, &r.units, r.wall)
+                    );
+                    if let Some(a) = &r.audit {
+                        out!("{}\n", audit_text(a));
+                    }
+                }
+                if let Some(f) = &o.failure {
+                    errln!(
+                        "error[E502]: the run of `{}` for variant `{}` stopped early: {f}",
+                        r.analysis.name,
+                        variant_label(r.variant.as_deref())
+                    );
+                    code = ExitCode::from(1);
+                }
+                for w in &o.warnings {
+                    errln!("warning: variant `{}`: {w}", variant_label(r.variant.as_deref()));
+                }
+            }
+            Err(e) => {
+                errln!(
+                    "error: variant `{}` could not be run: {e}",
+                    variant_label(r.variant.as_deref())
+                );
+                code = ExitCode::from(1);
+            }
+        }
+    }
+    if args.json {
+        out_json!(&serde_json::json!({
+            "provenance": ctx.provenance.json(serde_json::Value::Null, &[]),
+            "runs": reports,
+        }));
+    }
+    if let Some(dir) = &args.out {
+        let done: Vec<OverlaidRun> = runs
+            .iter()
+            .filter_map(|r| {
+                Some(OverlaidRun {
+                    variant: variant_label(r.variant.as_deref()),
+                    outcome: r.outcome.as_ref().ok()?,
+                    units: &r.units,
+                    settings: &r.settings,
+                    analysis: &r.analysis,
+                })
+            })
+            .collect();
+        if let Err(e) = overlay_files(ctx, dir, &analysis.name, &done) {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+        let audits: Vec<bondsim::analysis::audit::Audit> =
+            runs.iter().filter_map(|r| r.audit.clone()).collect();
+        if !audits.is_empty() {
+            if let Err(e) = audit_plot(dir, ctx.model_name, &audits) {
+                errln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    code
+}
+
+/// Each variant's samples as `outputs_VARIANT.csv`, and one SVG per output (`COMP_VAR.svg`)
+/// with a curve per variant that has that output.
+struct OverlaidRun<'a> {
+    variant: &'a str,
+    outcome: &'a Outcome,
+    units: &'a [String],
+    settings: &'a Settings,
+    analysis: &'a Analysis,
+}
+
+fn overlay_files(
+    ctx: &Context,
+    dir: &Path,
+    analysis: &str,
+    runs: &[OverlaidRun],
+) -> Result<(), String> {
+    use bondsim::output::files::file_in;
+    let model = ctx.model_name;
+    for r in runs {
+        let csv = file_in(dir, &["outputs", r.variant], "csv")?;
+        write_csv(ctx, &csv, r.outcome, r.units, r.settings, r.analysis)?;
+    }
+    let mut columns: Vec<(String, String)> = Vec::new();
+    for OverlaidRun { outcome: o, units, .. } in runs {
+        for (c, name) in o.columns.iter().enumerate() {
+            if !columns.iter().any(|x| &x.0 == name) {
+                columns.push((name.clone(), units.get(c).cloned().unwrap_or_default()));
+            }
+        }
+    }
+    for (name, unit) in &columns {
+        let series: Vec<Series> = runs
+            .iter()
+            .filter_map(|r| {
+                let o = r.outcome;
+                let c = o.columns.iter().position(|x| x == name)?;
+                Some(Series {
+                    label: r.variant.to_string(),
+                    points: o.times.iter().zip(&o.rows).map(|(t, r)| (*t, r[c])).collect(),
+                })
+            })
+            .collect();
+        let file = file_in(dir, &[&name.replace('.', "_")], "svg")?;
+        line_plot(
+            &file,
+            &format!("{model}, `{analysis}`: {name}"),
+            "t [s]",
+            &axis_label(name, unit),
+            &series,
+            false,
+        )?;
+    }
+    Ok(())
+}
+
+fn axis_label(name: &str, unit: &str) -> String {
+    if unit.is_empty() {
+        name.to_string()
+    } else {
+        format!("{name} [{unit}]")
+    }
+}
+
+/// The unit of each of the analysis's outputs.
+fn output_units(p: &Prepared, analysis: &Analysis) -> Vec<String> {
+    analysis
+        .outputs
+        .iter()
+        .map(|o| {
+            let (comp, var) = bondsim::validate::split_ref(&o.0, |n| p.model.component(n).is_some())
+                .unwrap_or((&o.0, ""));
+            let dim = p
+                .model
+                .component(comp)
+                .and_then(|(_, c)| c.variable_dim(var));
+            bondsim::output::unit_of(dim)
+        })
+        .collect()
 }
 
 fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
@@ -832,8 +1289,24 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
                 return ExitCode::from(2);
             }
         };
-        if let Err(e) = write_target_csv(&path, &results) {
+        let measure_unit = results
+            .iter()
+            .flat_map(|r| &r.measures)
+            .find(|m| m.name == spec.measure)
+            .map(|m| m.unit.clone())
+            .unwrap_or_default();
+        let columns = [
+            column("variant", ""),
+            column("iteration", ""),
+            column("parameter", &unit_of_param),
+            column("measure", &measure_unit),
+        ];
+        if let Err(e) = write_target_csv(&path, &header(ctx, &columns), &results) {
             errln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+        if let Err(e) = write_meta(ctx, &path, serde_json::json!({ "name": a.name, "type": "target" }), &columns) {
+            errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
@@ -864,6 +1337,8 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             "measures": measures,
             "targets": results,
         });
+        let mut v = v;
+        v["provenance"] = ctx.provenance.json(serde_json::Value::Null, &[]);
         out_json!(&v);
     } else {
         out!("{}", target_text(p, a, &results, &unit_of_param, wall));
@@ -987,11 +1462,15 @@ fn target_text(
     out
 }
 
-fn write_target_csv(path: &Path, results: &[TargetResult]) -> std::io::Result<()> {
+fn write_target_csv(
+    path: &Path,
+    header: &[String],
+    results: &[TargetResult],
+) -> std::io::Result<()> {
     use bondsim::output::csv::{Cell, Writer};
     bondsim::output::files::write_atomic_with(path, |w| {
         let mut w = Writer::new(w);
-        w.header(["variant", "iteration", "parameter", "measure"])?;
+        w.header(header.iter().map(String::as_str))?;
         for r in results {
             for (i, it) in r.iterations.iter().enumerate() {
                 w.row([
@@ -1043,7 +1522,7 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     };
     let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
     if let Some(dir) = &ctx.args.out {
-        if let Err(e) = sweep_files(dir, p, a, &spec, &rows, &wanted, target_param.as_deref()) {
+        if let Err(e) = sweep_files(ctx, dir, p, a, &spec, &rows, &wanted, target_param.as_deref()) {
             errln!("error: {e}");
             return ExitCode::from(2);
         }
@@ -1073,6 +1552,8 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
                 })
             }).collect::<Vec<_>>(),
         });
+        let mut v = v;
+        v["provenance"] = ctx.provenance.json(serde_json::Value::Null, &[]);
         out_json!(&v);
     } else {
         out!(
@@ -1191,7 +1672,9 @@ fn sweep_text(
 
 /// CSV of the table; one SVG per measure against the first swept parameter, one curve per
 /// variant; with two or more variants also the change of each against the first (the saving).
+#[allow(clippy::too_many_arguments)]
 fn sweep_files(
+    ctx: &Context,
     dir: &Path,
     p: &Prepared,
     a: &Analysis,
@@ -1208,13 +1691,33 @@ fn sweep_files(
         .map(|t| vec![t.to_string()])
         .unwrap_or_default();
     cols.extend(wanted.iter().cloned());
+    let unit_of_parameter = |name: &str| {
+        p.model
+            .parameters
+            .iter()
+            .find(|x| x.name == name)
+            .and_then(|x| x.dim.known())
+            .map(|d| bondsim::output::unit_of(Some(d)))
+            .unwrap_or_default()
+    };
+    let columns: Vec<Column> = std::iter::once(column("variant", ""))
+        .chain(pnames.iter().map(|n| column(n, &unit_of_parameter(n))))
+        .chain(cols.iter().map(|c| {
+            let unit = if Some(c.as_str()) == target_param {
+                unit_of_parameter(c)
+            } else {
+                rows.iter()
+                    .find_map(|r| row_value(r, c, target_param))
+                    .map(|v| v.1)
+                    .unwrap_or_default()
+            };
+            column(c, &unit)
+        }))
+        .collect();
+    let names = header(ctx, &columns);
     bondsim::output::files::write_atomic_with(&path, |w| {
         let mut w = Writer::new(w);
-        let header = pnames
-            .iter()
-            .copied()
-            .chain(cols.iter().map(String::as_str));
-        w.header(std::iter::once("variant").chain(header))?;
+        w.header(names.iter().map(String::as_str))?;
         for r in rows {
             let ps = r.parameters.iter().map(|x| Cell::Num(x.1));
             let cs = cols.iter().map(|c| match row_value(r, c, target_param) {
@@ -1227,6 +1730,12 @@ fn sweep_files(
         w.finish()
     })
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    write_meta(
+        ctx,
+        &path,
+        serde_json::json!({ "name": a.name, "type": "sweep", "runs": spec.analysis }),
+        &columns,
+    )?;
     let Some((xname, _)) = spec.parameters.first() else {
         return Ok(());
     };

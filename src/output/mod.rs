@@ -8,7 +8,9 @@ pub mod draw;
 pub mod equations;
 pub mod explain;
 pub mod files;
+pub mod metadata;
 pub mod plot;
+pub mod png;
 
 /// A number for a JSON report. JSON has no NaN or infinity: those are written as the strings
 /// "NaN", "inf" and "-inf", so that a reader can tell them from `null` (a value that does not

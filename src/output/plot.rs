@@ -56,8 +56,7 @@ pub fn stacked_bars(
 
 /// The file, whole, or an error naming it.
 fn write_svg(path: &Path, svg: &str) -> Result<(), String> {
-    super::files::write_atomic(path, svg.as_bytes())
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    super::files::write_svg(path, svg)
 }
 
 fn draw_bars(
