@@ -31,6 +31,7 @@ done
 "$BONDSIM" generate chain --n 3 --out "$OUT/draw/chain-3.json"
 "$BONDSIM" draw "$OUT/draw/chain-3.json" --view mechanical --svg "$OUT/draw/chain-3-mechanical.svg" 2>/dev/null
 "$BONDSIM" draw "$OUT/draw/chain-3.json" --view bondgraph --svg "$OUT/draw/chain-3-bondgraph.svg" 2>/dev/null
-"$BONDSIM" response models/rlc.json --input source --output C1.v --from 10 --to 1000 --svg "$OUT/draw/rlc-bode.svg" > /dev/null
+"$BONDSIM" response models/rlc.json --input source --output C1.v --from 10 --to 1000 --svg "$OUT/draw/rlc-bode.svg" \
+  --nyquist "$OUT/draw/rlc-nyquist.svg" --step "$OUT/draw/rlc-step.svg" > /dev/null
 "$BONDSIM" run models/clipper/ch5.json --analysis steady --audit --out "$OUT/draw/audit" > "$OUT/draw/audit.txt" 2>/dev/null
 echo "figures written to $OUT"

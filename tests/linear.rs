@@ -224,3 +224,345 @@ fn every_model_has_modes_and_a_frequency_response() {
         }
     }
 }
+
+const DRIVEN_MSD: &str = r#"{ "format": "bondsim/1", "name": "driven-msd",
+  "parameters": { "m": "10 g", "k": "1000 N/m", "c": "0.2 N*s/m" },
+  "nodes": { "body": "translational" },
+  "components": [
+    { "name": "push", "type": "force_source", "ports": { "p": "body" }, "F": "1 N" },
+    { "name": "body", "type": "mass", "ports": { "p": "body" }, "m": "m" },
+    { "name": "spring", "type": "spring", "ports": { "p": "body" }, "k": "k" },
+    { "name": "damper", "type": "damper", "ports": { "p": "body" }, "c": "c" } ],
+  "variants": { "stiff": { "set": { "k": "4000 N/m" } } } }"#;
+
+/// Natural frequency, zeta, Q and the energy normalisation of the mass-spring-damper's mode;
+/// its state-space model's transfer function and step response against their closed forms.
+#[test]
+fn the_mass_spring_dampers_state_space_model_is_its_closed_form() {
+    use bondsim::analysis::statespace::{self, Excitation};
+    let p = prepared(DRIVEN_MSD);
+    let op = linear::start_point(&p).unwrap();
+    let (m, k, c) = (0.01f64, 1000.0f64, 0.2f64);
+    let wn = (k / m).sqrt();
+    let zeta = c / (2.0 * (k * m).sqrt());
+    let modes = linear::modes(&p, &op).unwrap();
+    assert_eq!(modes.len(), 1);
+    let mode = &modes[0];
+    assert!((mode.natural_hz * 2.0 * std::f64::consts::PI / wn - 1.0).abs() < 1e-9);
+    assert!((mode.damping_ratio / zeta - 1.0).abs() < 1e-9);
+    let q = mode.quality_factor.unwrap();
+    assert!((q - 1.0 / (2.0 * zeta)).abs() < 1e-9 * q, "Q = {q}");
+    // The peak kinetic energy of the mode is 1 J: 1/2 m |v|^2.
+    assert_eq!(mode.normalised, linear::Normalisation::KineticEnergy);
+    let v = mode
+        .amplitudes
+        .iter()
+        .find(|a| a.component == "body")
+        .unwrap();
+    assert_eq!((v.variable.as_str(), v.unit.as_str()), ("v", "m/s"));
+    assert!((0.5 * m * v.magnitude.powi(2) - 1.0).abs() < 1e-9);
+    // The spring's force: f = k x, x = v / (j lambda): |f| = k |v| / |lambda| = k |v| / wn.
+    let f = mode
+        .amplitudes
+        .iter()
+        .find(|a| a.component == "spring")
+        .unwrap();
+    assert_eq!(f.unit, "N");
+    assert!((f.magnitude / (k * v.magnitude / wn) - 1.0).abs() < 1e-9);
+
+    let ss = statespace::state_space(
+        &p,
+        &op,
+        &["push".into()],
+        &["body.v".into(), "spring.f".into()],
+    )
+    .unwrap();
+    assert_eq!(ss.states.len(), 2);
+    assert_eq!(ss.inputs[0].name, "push.f");
+    // H(jw) = C (jw - A)^-1 B + D for body.v: jw / (k - m w^2 + j c w), magnitude and phase.
+    for hz in [1.0, 10.0, 50.0, 200.0] {
+        let w = 2.0 * std::f64::consts::PI * hz;
+        let exact = faer::c64::new(0.0, w) / faer::c64::new(k - m * w * w, c * w);
+        let a = faer::Mat::<faer::c64>::from_fn(2, 2, |i, j| {
+            let d = if i == j {
+                faer::c64::new(0.0, w)
+            } else {
+                faer::c64::new(0.0, 0.0)
+            };
+            d - faer::c64::new(ss.a[i][j], 0.0)
+        });
+        use faer::linalg::solvers::Solve;
+        let mut x = faer::Mat::<faer::c64>::from_fn(2, 1, |i, _| faer::c64::new(ss.b[i][0], 0.0));
+        a.partial_piv_lu().solve_in_place(&mut x);
+        let h = (0..2).fold(faer::c64::new(ss.d[0][0], 0.0), |s, i| {
+            s + x[(i, 0)] * ss.c[0][i]
+        });
+        assert!(
+            (h.norm() / exact.norm() - 1.0).abs() < 1e-9,
+            "|H| at {hz} Hz"
+        );
+        assert!((h.arg() - exact.arg()).abs() < 1e-9, "phase at {hz} Hz");
+        // The Bode curve (the DAE's own frequency response) says the same.
+        let r = linear::frequency_response(&p, &op, "push", "body.v", &[hz]).unwrap();
+        assert!((r[0].magnitude / exact.norm() - 1.0).abs() < 1e-9);
+        assert!((r[0].phase_deg - exact.arg().to_degrees()).abs() < 1e-7);
+    }
+    // Step of 1 N from rest: v = e^(-zeta wn t) sin(wd t) / (m wd), f = k x =
+    // 1 - e^(-zeta wn t) (cos(wd t) + zeta / sqrt(1 - zeta^2) sin(wd t)).
+    let (until, samples) = statespace::default_span(&ss);
+    assert!((until - 5.0 / (zeta * wn)).abs() < 1e-9, "until {until}");
+    let r = statespace::time_response(&ss, 0, Excitation::Step, until, samples).unwrap();
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    for (i, &t) in r.times.iter().enumerate() {
+        let decay = (-zeta * wn * t).exp();
+        let v = decay * (wd * t).sin() / (m * wd);
+        let f = 1.0 - decay * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin());
+        assert!(
+            (r.values[0][i] - v).abs() < 1e-9,
+            "v at {t} s: {} vs {v}",
+            r.values[0][i]
+        );
+        assert!(
+            (r.values[1][i] - f).abs() < 1e-9,
+            "f at {t} s: {} vs {f}",
+            r.values[1][i]
+        );
+    }
+    // The impulse response is the step response's derivative: v = d/dt of the step's v.
+    let r = statespace::time_response(&ss, 0, Excitation::Impulse, 0.05, 500).unwrap();
+    for (i, &t) in r.times.iter().enumerate() {
+        let decay = (-zeta * wn * t).exp();
+        let v = decay * ((wd * t).cos() - zeta * wn / wd * (wd * t).sin()) / m;
+        assert!(
+            (r.values[0][i] - v).abs() < 1e-9 * 100.0,
+            "impulse v at {t} s"
+        );
+    }
+}
+
+/// A smooth Coulomb friction is linearized as the damper of its tanh's slope, Fc/v_th, and
+/// the report says so with that value; a stuck stick-slip friction is a rigid lock.
+#[test]
+fn the_linearization_report_names_what_became_of_each_friction() {
+    let src = |law: &str| {
+        format!(
+            r#"{{ "format": "bondsim/1", "name": "sliding",
+      "nodes": {{ "body": "translational" }},
+      "components": [
+        {{ "name": "push", "type": "force_source", "ports": {{ "p": "body" }}, "F": "0.5 N" }},
+        {{ "name": "body", "type": "mass", "ports": {{ "p": "body" }}, "m": "1 kg" }},
+        {{ "name": "f", "type": "friction", "ports": {{ "p": "body" }}, "Fc": "1.25 N", "law": "{law}"{} }} ] }}"#,
+            if law == "smooth" {
+                r#", "v_th": "10 mm/s""#
+            } else {
+                ""
+            }
+        )
+    };
+    let p = prepared(&src("smooth"));
+    let op = linear::start_point(&p).unwrap();
+    let notes = linear::linearization_notes(&p, &op).unwrap();
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert_eq!(notes[0].component, "f");
+    assert!(
+        notes[0].note.contains("smoothed by tanh") && notes[0].note.contains("= 125 N*s/m"),
+        "{}",
+        notes[0].note
+    );
+    // The mode agrees: a 1 kg mass on a 125 N*s/m damper decays at 125 1/s.
+    let m = linear::modes(&p, &op).unwrap();
+    assert!((m[0].re + 125.0).abs() < 1e-9, "{:?}", m[0]);
+    // Stick-slip: 0.5 N cannot break a 1.25 N friction loose: stuck, a rigid lock.
+    let p = prepared(&src("hybrid"));
+    let op = linear::start_point(&p).unwrap();
+    let notes = linear::linearization_notes(&p, &op).unwrap();
+    assert!(
+        notes[0].note.contains("stuck") && notes[0].note.contains("rigid lock"),
+        "{notes:?}"
+    );
+}
+
+/// The texts of an SVG's `<text>` elements, trimmed (plotters writes them on lines of their own).
+fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = &t[t.find('>')? + 1..];
+            Some(body[..body.find("</text>")?].trim().to_string())
+        })
+        .collect()
+}
+
+fn bondsim(args: &[&str]) -> (Option<i32>, String, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bondsim"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+/// Every new flag of `response` and `linearize` from the command line: the Bode figure has
+/// both panels, decade ticks, the units and a legend entry per variant; Nyquist, step and
+/// impulse files are written; wrong combinations are usage errors.
+#[test]
+fn response_and_linearize_from_the_command_line() {
+    let dir = std::env::temp_dir().join(format!("bondsim-freq-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("msd.json");
+    std::fs::write(&model, DRIVEN_MSD).unwrap();
+    let m = model.to_str().unwrap();
+    let file = |n: &str| dir.join(n).to_str().unwrap().to_string();
+    let (bode, nyq, step, imp) = (
+        file("bode.svg"),
+        file("nyq.svg"),
+        file("step.svg"),
+        file("imp.svg"),
+    );
+    let (code, out, err) = bondsim(&[
+        "response",
+        m,
+        "--input",
+        "push",
+        "--output",
+        "body.v",
+        "--variant",
+        "base",
+        "--variant",
+        "stiff",
+        "--svg",
+        &bode,
+        "--nyquist",
+        &nyq,
+        "--step",
+        &step,
+        "--impulse",
+        &imp,
+        "--until",
+        "0.2",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        out.contains("(variant stiff)") && out.contains("in (m/s)/N"),
+        "{out}"
+    );
+    let svg = texts(&std::fs::read_to_string(&bode).unwrap());
+    for text in [
+        "magnitude [dB re 1 (m/s)/N]",
+        "phase [deg]",
+        "frequency [Hz]",
+        "1",
+        "10",
+        "100",
+        "1k",
+        "base",
+        "stiff",
+    ] {
+        assert!(
+            svg.iter().any(|t| t == text),
+            "the Bode figure lacks {text}"
+        );
+    }
+    assert!(!dir.join("bode-phase.svg").exists());
+    let nyquist = std::fs::read_to_string(&nyq).unwrap();
+    let labels = texts(&nyquist);
+    assert!(nyquist.contains("<polygon") && labels.iter().any(|t| t == "Re [(m/s)/N]"));
+    // Not dimensionless: no -1 point.
+    assert!(!labels.iter().any(|t| t == "-1"));
+    for f in [&step, &imp] {
+        let s = std::fs::read_to_string(f).unwrap();
+        let labels = texts(&s);
+        assert!(
+            labels.iter().any(|t| t == "time [s]") && labels.iter().any(|t| t == "stiff"),
+            "{f}"
+        );
+    }
+    // A force per force is dimensionless: its Nyquist plot marks -1.
+    let (code, _, err) = bondsim(&[
+        "response",
+        m,
+        "--input",
+        "push",
+        "--output",
+        "spring.f",
+        "--nyquist",
+        &nyq,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(texts(&std::fs::read_to_string(&nyq).unwrap())
+        .iter()
+        .any(|t| t == "-1"));
+    // Wrong combinations.
+    let (code, _, err) = bondsim(&["response", m, "--output", "body.v", "--nyquist", &nyq]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--input"), "{err}");
+    let (code, _, err) = bondsim(&[
+        "response", m, "--input", "push", "--output", "body.v", "--until", "1",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("--until sets the span of --step or --impulse"),
+        "{err}"
+    );
+    let (code, _, err) = bondsim(&["response", m, "--input", "body", "--output", "body.v"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("is not a source; the model's sources are `push`"),
+        "{err}"
+    );
+
+    // linearize: the golden JSON of the mass-spring-damper (x' = A x + B u, the states out).
+    let (code, out, err) = bondsim(&["linearize", m]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v,
+        serde_json::json!({
+            "t": 0.0,
+            "states": [{"name": "v(body)", "unit": "m/s"}, {"name": "spring.f", "unit": "N"}],
+            "inputs": [{"name": "push.f", "unit": "N"}],
+            "outputs": [{"name": "v(body)", "unit": "m/s"}, {"name": "spring.f", "unit": "N"}],
+            "A": [[-20.0, -100.0], [1000.0, 0.0]],
+            "B": [[100.0], [0.0]],
+            "C": [[1.0, 0.0], [0.0, 1.0]],
+            "D": [[0.0], [0.0]],
+            "eliminated": 0,
+            "model": "driven-msd",
+            "linearization": []
+        })
+    );
+    let (code, out, err) = bondsim(&["linearize", m, "--format", "matlab", "--output", "body.v"]);
+    assert_eq!(code, Some(0), "{err}");
+    for line in [
+        "A = [-2e1 -1e2; 1e3 0e0];",
+        "B = [1e2; 0e0];",
+        "C = [1e0 0e0];",
+        "states = {'v(body)', 'spring.f'};",
+        "outputs = {'body.v'};",
+    ] {
+        assert!(out.contains(line), "{line} in\n{out}");
+    }
+    let (code, out, err) = bondsim(&["linearize", "models/msd.json", "--at", "0.1"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("\"t\": 0.1"), "{out}");
+    let (code, _, err) = bondsim(&["linearize", "models/msd.json", "--at", "1"]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("after the end of `free`"), "{err}");
+    let (code, _, err) = bondsim(&["linearize", "models/msd.json", "--at", "soon"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--at takes a time in seconds"), "{err}");
+    let (code, out, _) = bondsim(&[
+        "linearize",
+        "models/msd.json",
+        "--at",
+        "steady",
+        "--analysis",
+        "free",
+    ]);
+    assert_eq!(code, Some(0));
+    assert!(out.contains("\"t\": 0.2"), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -22,6 +22,44 @@ pub struct OperatingPoint {
     pub t: f64,
     pub y: Vec<f64>,
     pub yp: Vec<f64>,
+    /// Each stick-slip friction's mode there (-1, 0 stuck, 1): the linearization keeps it.
+    pub hybrid: Vec<f64>,
+}
+
+/// A compiled system at the operating point, every mode as the point has it: the branches of
+/// abs/sign/min/max from the signs of their arguments, the frictions' stick-slip modes from
+/// the point.
+pub(crate) fn compiled_at(p: &Prepared, op: &OperatingPoint) -> Result<CompiledDae, String> {
+    let mut sys = CompiledDae::new(&p.reduced, &[])?;
+    sys.init_modes(op.t, &op.y, &op.yp);
+    for (k, &m) in op.hybrid.iter().enumerate().take(sys.hybrid_count()) {
+        sys.set_hybrid_mode(k, m);
+    }
+    Ok(sys)
+}
+
+/// Decides the stick-slip modes at a point (as a run's start does) and makes it consistent.
+fn settled_point(
+    sys: &mut CompiledDae,
+    t: f64,
+    mut y: Vec<f64>,
+    mut yp: Vec<f64>,
+    what: &str,
+) -> Result<OperatingPoint, String> {
+    sys.init_modes(t, &y, &yp);
+    if sys.hybrid_count() > 0 {
+        // Stick-slip frictions decide their modes at a consistent point first.
+        let (mut y1, mut yp1) = (y.clone(), yp.clone());
+        if sys.project(t, &mut y1, &mut yp1).is_some() {
+            super::hybrid::start(sys, t, &y1, &yp1);
+        }
+    }
+    sys.project(t, &mut y, &mut yp)
+        .ok_or_else(|| format!("{what} could not be made consistent"))?;
+    let hybrid = (0..sys.hybrid_count())
+        .map(|k| sys.hybrid_mode(k))
+        .collect();
+    Ok(OperatingPoint { t, y, yp, hybrid })
 }
 
 /// The start point of the model (its components' start values, the rest at rest), made
@@ -29,24 +67,73 @@ pub struct OperatingPoint {
 pub fn start_point(p: &Prepared) -> Result<OperatingPoint, String> {
     let mut sys = CompiledDae::new(&p.reduced, &[])?;
     let s = p.start_point();
-    let (mut y, mut yp) = (s.y, s.yp);
     let t = p.model.analyses.first().map(|a| a.start).unwrap_or(0.0);
-    sys.init_modes(t, &y, &yp);
-    if sys.hybrid_count() > 0 {
-        // Stick-slip frictions decide their modes at a consistent point first.
-        let (mut y1, mut yp1) = (y.clone(), yp.clone());
-        if sys.project(t, &mut y1, &mut yp1).is_some() {
-            super::hybrid::start(&mut sys, t, &y1, &yp1);
-        }
-    }
-    sys.project(t, &mut y, &mut yp)
-        .ok_or("the start point could not be made consistent")?;
-    Ok(OperatingPoint { t, y, yp })
+    settled_point(&mut sys, t, s.y, s.yp, "the start point")
 }
 
 /// Where the analysis `name` (a transient) ends: at periodic steady state when it has a
 /// `periodic` spec, else at its stop time; made consistent there.
 pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
+    let a = transient_named(p, name)?;
+    let settings = super::transient::Settings::of(a);
+    let o = super::transient::run_analysis(p, a, &settings, true, &mut |_| {})?;
+    if let Some(f) = &o.failure {
+        return Err(format!("`{name}` stopped early: {f}"));
+    }
+    let t = o.times.last().copied().unwrap_or(settings.stop);
+    at_state(p, t, o.final_state.clone(), &format!("the end of `{name}`"))
+}
+
+/// The transient `name`'s state at time `at` (s): the run stopped there, made consistent.
+pub fn time_point(p: &Prepared, name: &str, at: f64) -> Result<OperatingPoint, String> {
+    let a = transient_named(p, name)?;
+    let mut settings = super::transient::Settings::of(a);
+    if !(at.is_finite() && at >= a.start) {
+        return Err(format!(
+            "--at {at} s is before the start of `{name}` ({} s)",
+            a.start
+        ));
+    }
+    if at > settings.stop {
+        return Err(format!(
+            "--at {at} s is after the end of `{name}` ({} s): use `--at steady`, or a time within the run",
+            settings.stop
+        ));
+    }
+    if at == a.start {
+        return start_point(p);
+    }
+    settings.stop = at;
+    // A periodic analysis's settling stop is not wanted here: the run goes to `at`, no further.
+    let req = super::transient::Request {
+        outputs: &[],
+        events: &[],
+        measures: &[],
+        periodic: None,
+        keep_samples: false,
+        warm_start: None,
+        revolutions: None,
+        starts_on_section: false,
+        sample_states: false,
+    };
+    let o = super::transient::run_request(p, &settings, &req, &mut |_| {})?;
+    if let Some(f) = &o.failure {
+        return Err(format!("`{name}` stopped early: {f}"));
+    }
+    at_state(p, at, o.final_state.clone(), &format!("`{name}` at {at} s"))
+}
+
+fn at_state(p: &Prepared, t: f64, y: Vec<f64>, what: &str) -> Result<OperatingPoint, String> {
+    let mut sys = CompiledDae::new(&p.reduced, &[])?;
+    let yp = vec![0.0; y.len()];
+    settled_point(&mut sys, t, y, yp, what)
+}
+
+/// The model's analysis `name`, which must be a transient (not a study).
+pub fn transient_named<'a>(
+    p: &'a Prepared,
+    name: &str,
+) -> Result<&'a crate::validate::Analysis, String> {
     let a = p
         .model
         .analyses
@@ -73,34 +160,55 @@ pub fn end_point(p: &Prepared, name: &str) -> Result<OperatingPoint, String> {
             "`{name}` is a study; linearize about a transient analysis"
         ));
     }
-    let settings = super::transient::Settings::of(a);
-    let o = super::transient::run_analysis(p, a, &settings, true, &mut |_| {})?;
-    if let Some(f) = &o.failure {
-        return Err(format!("`{name}` stopped early: {f}"));
-    }
-    let t = o.times.last().copied().unwrap_or(settings.stop);
-    let mut sys = CompiledDae::new(&p.reduced, &[])?;
-    let mut y = o.final_state.clone();
-    let mut yp = vec![0.0; y.len()];
-    sys.init_modes(t, &y, &yp);
-    sys.project(t, &mut y, &mut yp)
-        .ok_or_else(|| format!("the end of `{name}` could not be made consistent"))?;
-    Ok(OperatingPoint { t, y, yp })
+    Ok(a)
 }
 
-/// One mode: an eigenvalue `lambda` of the linearized model, and its shape over the states.
+/// One mode: an eigenvalue `lambda` of the linearized model, and its shape.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Mode {
     pub re: f64,
     pub im: f64,
     /// |lambda| / (2 pi): the undamped natural frequency of an oscillating mode [Hz].
     pub natural_hz: f64,
-    /// -Re(lambda) / |lambda|.
+    /// zeta = -Re(lambda) / |lambda|.
     pub damping_ratio: f64,
+    /// Q = 1 / (2 zeta) of an oscillating mode; None for a real mode and an undamped one
+    /// (infinite).
+    pub quality_factor: Option<f64>,
     /// Im(lambda) / (2 pi) [Hz]; 0 for a real (non-oscillating) mode.
     pub damped_hz: f64,
-    /// The shape: (variable, magnitude relative to the largest, phase in rad), largest first.
+    /// The shape: (state, magnitude relative to the largest, phase in rad), largest first.
     pub shape: Vec<(String, f64, f64)>,
+    /// What [`Mode::amplitudes`] are scaled to: [`Normalisation`].
+    pub normalised: Normalisation,
+    /// The shape per energy-storing component, in its own units, scaled as `normalised` says.
+    pub amplitudes: Vec<Amplitude>,
+}
+
+/// How a mode's amplitudes are scaled.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Normalisation {
+    /// The peak kinetic energy of the mobility analog's capacitors (masses, inertias,
+    /// capacitors), 1/2 sum C |v|^2, is 1 J.
+    KineticEnergy,
+    /// No capacitor moves in the mode (a real mode of springs and dampers): the peak potential
+    /// energy of the inductors (springs, inductors), 1/2 sum L |i|^2, is 1 J.
+    PotentialEnergy,
+    /// No storage element shows in the mode: the largest amplitude is 1.
+    Largest,
+}
+
+/// A component's amplitude in a mode: its storage variable (a mass's or an inertia's velocity,
+/// a spring's force, a capacitor's voltage, an inductor's current).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Amplitude {
+    pub component: String,
+    pub variable: String,
+    pub unit: String,
+    pub magnitude: f64,
+    /// Relative to the component with the largest energy in the mode [deg].
+    pub phase_deg: f64,
 }
 
 /// The most unknowns `modes` takes: its matrices are dense, n*n (32 MB at 2000), and its work
@@ -126,29 +234,34 @@ fn dense_size_allowed(p: &Prepared) -> Result<(), String> {
 
 fn dense_parts(p: &Prepared, op: &OperatingPoint) -> Result<(usize, Vec<f64>, Vec<f64>), String> {
     dense_size_allowed(p)?;
-    let mut sys = CompiledDae::new(&p.reduced, &[])?;
-    sys.init_modes(op.t, &op.y, &op.yp);
+    let mut sys = compiled_at(p, op)?;
     let n = p.reduced.y_vars.len();
     let (mut dy, mut dyp) = (vec![0.0; n * n], vec![0.0; n * n]);
     sys.jacobian_dense_parts(op.t, &op.y, &op.yp, &mut dy, &mut dyp);
     Ok((n, dy, dyp))
 }
 
-/// The modes at an operating point, oscillating ones once each (Im > 0), sorted by frequency.
+/// The linearized DAE solved for the states' derivatives and the algebraic unknowns.
 ///
 /// The derivatives appear only in the states' columns, and at an index-1 system the matrix
 /// `M = [dF/dy' of the states | dF/dy of the algebraic unknowns]` is nonsingular (it is the
 /// one the consistent-point projection factors). So `F_y dy + F_y' dy' = 0` gives
-/// `[dx'; da] = -M^-1 F_x dx`, and the modes are the eigenvalues of the states' block of
-/// `-M^-1 F_x`: a standard eigenproblem on the states alone.
-pub fn modes(p: &Prepared, op: &OperatingPoint) -> Result<Vec<Mode>, String> {
+/// `[dx'; da] = -M^-1 F_x dx`: `per_state` is that n x ns matrix (row i: unknown i's
+/// derivative when it is a state, else its value).
+pub(crate) struct Reduction {
+    pub n: usize,
+    /// The `y` index of each state, in order.
+    pub states: Vec<usize>,
+    pub per_state: faer::Mat<f64>,
+    /// M's factors, for the sources' columns.
+    pub lu: faer::linalg::solvers::PartialPivLu<f64>,
+}
+
+pub(crate) fn reduction(p: &Prepared, op: &OperatingPoint) -> Result<Reduction, String> {
     let (n, dy, dyp) = dense_parts(p, op)?;
     let r = &p.reduced;
     let states: Vec<usize> = (0..n).filter(|&i| r.differential[i]).collect();
     let ns = states.len();
-    if ns == 0 {
-        return Ok(Vec::new());
-    }
     let m = faer::Mat::<f64>::from_fn(n, n, |i, j| {
         if r.differential[j] {
             dyp[j * n + i]
@@ -156,19 +269,100 @@ pub fn modes(p: &Prepared, op: &OperatingPoint) -> Result<Vec<Mode>, String> {
             dy[j * n + i]
         }
     });
-    let mut rhs = faer::Mat::<f64>::from_fn(n, ns, |i, k| -dy[states[k] * n + i]);
-    m.partial_piv_lu().solve_in_place(&mut rhs);
-    let a = faer::Mat::<f64>::from_fn(ns, ns, |i, k| rhs[(states[i], k)]);
-    if (0..ns).any(|i| (0..ns).any(|k| !a[(i, k)].is_finite())) {
+    let lu = m.partial_piv_lu();
+    let mut per_state = faer::Mat::<f64>::from_fn(n, ns, |i, k| -dy[states[k] * n + i]);
+    lu.solve_in_place(&mut per_state);
+    if (0..n).any(|i| (0..ns).any(|k| !per_state[(i, k)].is_finite())) {
         return Err(
             "the linearized model is singular at this point (its algebraic part cannot be solved)"
                 .into(),
         );
     }
+    Ok(Reduction {
+        n,
+        states,
+        per_state,
+        lu,
+    })
+}
+
+/// An expression's gradient at the point: (slot, d expr / d slot) per variable it reads.
+pub(crate) fn gradient(
+    p: &Prepared,
+    op: &OperatingPoint,
+    e: &crate::expr::Expr,
+) -> Result<Vec<(Slot, f64)>, String> {
+    use crate::equations::symbolic::{diff, vars_of, Wrt};
+    let r = &p.reduced;
+    let slot_of = |j: usize| r.slots.get(j).copied().unwrap_or(Slot::Const(f64::NAN));
+    let mut grad = Vec::new();
+    for k in vars_of(e) {
+        let d = diff(e, Wrt::Var(k));
+        let mut tape = Tape::compile(&[d], &slot_of)?;
+        let mut v = [0.0];
+        tape.eval(op.t, &op.y, &op.yp, &mut v);
+        grad.push((r.slots.get(k).copied().unwrap_or(Slot::Const(0.0)), v[0]));
+    }
+    Ok(grad)
+}
+
+/// The energy-storage parameter and variable of a component, as the mobility analogy sees
+/// it: (true for a capacitor, false for an inductor, the variable, C or L).
+fn storage(c: &crate::validate::Component) -> Option<(bool, &'static str, f64)> {
+    let constant = |name: &str| match c.param(name).map(|x| &x.value) {
+        Some(crate::validate::PValue::Const(v)) => Some(*v),
+        _ => None,
+    };
+    let has = |v: &str| c.kind.variable(v).is_some();
+    let mobility = c.kind.analogy.mobility;
+    if mobility.starts_with("capacitor") {
+        let value = ["m", "J", "C"].iter().find_map(|n| constant(n))?;
+        let var = ["v", "w"].into_iter().find(|v| has(v))?;
+        Some((true, var, value))
+    } else if mobility.starts_with("inductor") {
+        let var = ["f", "tau", "i"].into_iter().find(|v| has(v))?;
+        let inductance = constant("L").or_else(|| constant("k").map(|k| 1.0 / k))?;
+        Some((false, var, inductance))
+    } else {
+        None
+    }
+}
+
+/// The modes at an operating point, oscillating ones once each (Im > 0), sorted by frequency:
+/// the eigenvalues of the states' block of [`Reduction::per_state`], a standard eigenproblem
+/// on the states alone. Each mode's shape is also given per energy-storing component, with
+/// every unknown of the eigenvector (the algebraic ones from `per_state`), scaled to 1 J.
+pub fn modes(p: &Prepared, op: &OperatingPoint) -> Result<Vec<Mode>, String> {
+    let r = &p.reduced;
+    if !r.differential.iter().any(|&d| d) {
+        return Ok(Vec::new());
+    }
+    let red = reduction(p, op)?;
+    let ns = red.states.len();
+    let a = faer::Mat::<f64>::from_fn(ns, ns, |i, k| red.per_state[(red.states[i], k)]);
     let eig = std::panic::catch_unwind(|| a.eigen())
         .map_err(|_| "the eigensolver failed".to_string())?
         .map_err(|e| format!("the eigensolver failed: {e:?}"))?;
     let (vals, vecs) = (eig.S(), eig.U());
+    // Each storage component's variable as a gradient over the unknowns.
+    let mut stores = Vec::new();
+    for c in &p.model.components {
+        let Some((capacitor, var, value)) = storage(c) else {
+            continue;
+        };
+        let Ok(e) = p.expr_of(&format!("{}.{var}", c.name)) else {
+            continue;
+        };
+        let unit = crate::output::unit_of(c.variable_dim(var));
+        stores.push((
+            c.name.clone(),
+            var,
+            unit,
+            capacitor,
+            value,
+            gradient(p, op, &e)?,
+        ));
+    }
     let mut out = Vec::new();
     for k in 0..ns {
         let lambda = vals[k];
@@ -185,22 +379,101 @@ pub fn modes(p: &Prepared, op: &OperatingPoint) -> Result<Vec<Mode>, String> {
         let mut shape: Vec<(String, f64, f64)> = (0..ns)
             .filter(|&i| col[i].norm() > 1e-6 * biggest)
             .map(|i| {
-                let name = r.dae.variables[r.y_vars[states[i]]].name.clone();
+                let name = r.dae.variables[r.y_vars[red.states[i]]].name.clone();
                 (name, col[i].norm() / biggest, col[i].arg())
             })
             .collect();
         shape.sort_by(|x, y| y.1.total_cmp(&x.1));
+        // Every unknown's amplitude, and every state derivative's (lambda times the state).
+        let full: Vec<c64> = (0..red.n)
+            .map(|i| {
+                (0..ns).fold(c64::new(0.0, 0.0), |s, j| {
+                    s + col[j] * red.per_state[(i, j)]
+                })
+            })
+            .collect();
+        let value_of = |slot: &Slot| match *slot {
+            Slot::Y(i) if r.differential[i] => {
+                let pos = red.states.binary_search(&i).unwrap_or(0);
+                col[pos]
+            }
+            Slot::Y(i) => full[i],
+            Slot::Yp(i) if r.differential[i] => full[i],
+            _ => c64::new(0.0, 0.0),
+        };
+        let raw: Vec<c64> = stores
+            .iter()
+            .map(|s| {
+                s.5.iter().fold(c64::new(0.0, 0.0), |acc, (slot, g)| {
+                    acc + value_of(slot) * *g
+                })
+            })
+            .collect();
+        let energy = |capacitor: bool| -> f64 {
+            stores
+                .iter()
+                .zip(&raw)
+                .filter(|(s, _)| s.3 == capacitor)
+                .map(|(s, v)| 0.5 * s.4 * v.norm_sqr())
+                .sum()
+        };
+        let (kinetic, potential) = (energy(true), energy(false));
+        let largest = raw.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let (normalised, scale) = if kinetic > 1e-300 {
+            (Normalisation::KineticEnergy, 1.0 / kinetic.sqrt())
+        } else if potential > 1e-300 {
+            (Normalisation::PotentialEnergy, 1.0 / potential.sqrt())
+        } else {
+            (Normalisation::Largest, 1.0 / largest.max(1e-300))
+        };
+        // Phases relative to the component holding the most energy.
+        let reference = stores
+            .iter()
+            .zip(&raw)
+            .map(|(s, v)| 0.5 * s.4 * v.norm_sqr())
+            .enumerate()
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+            .map(|(i, _)| raw[i].arg())
+            .unwrap_or(0.0);
+        let amplitudes = stores
+            .iter()
+            .zip(&raw)
+            .filter(|(_, v)| v.norm() > 1e-9 * largest)
+            .map(|(s, v)| Amplitude {
+                component: s.0.clone(),
+                variable: s.1.to_string(),
+                unit: s.2.clone(),
+                magnitude: v.norm() * scale,
+                phase_deg: wrap_degrees((v.arg() - reference).to_degrees()),
+            })
+            .collect();
+        let zeta = if mag > 0.0 { -lambda.re / mag } else { 0.0 };
+        let oscillating = lambda.im > 0.0;
         out.push(Mode {
             re: lambda.re,
             im: lambda.im.max(0.0),
             natural_hz: mag / (2.0 * std::f64::consts::PI),
-            damping_ratio: if mag > 0.0 { -lambda.re / mag } else { 0.0 },
+            damping_ratio: zeta,
+            quality_factor: (oscillating && zeta > 0.0).then(|| 1.0 / (2.0 * zeta)),
             damped_hz: lambda.im.max(0.0) / (2.0 * std::f64::consts::PI),
             shape,
+            normalised,
+            amplitudes,
         });
     }
     out.sort_by(|x, y| x.natural_hz.total_cmp(&y.natural_hz));
     Ok(out)
+}
+
+/// An angle in (-180, 180] degrees; rounding noise near 0 shows as 0.
+fn wrap_degrees(d: f64) -> f64 {
+    let w = d - 360.0 * (d / 360.0).round();
+    let w = if w <= -180.0 { w + 360.0 } else { w };
+    if w.abs() < 1e-9 {
+        0.0
+    } else {
+        w
+    }
 }
 
 /// One point of a frequency response: the output's complex amplitude per unit input.
@@ -252,16 +525,7 @@ pub fn frequency_response_with(
     let sparse = sparse.unwrap_or(n >= SPARSE_RESPONSE_FROM);
     // The output as a linear combination of y and y' entries, from its gradient.
     let e = p.expr_of(output)?;
-    let mut grad = Vec::new();
-    for k in crate::equations::symbolic::vars_of(&e) {
-        let d = crate::equations::symbolic::diff(&e, crate::equations::symbolic::Wrt::Var(k));
-        let slot = r.slots.get(k).copied().unwrap_or(Slot::Const(0.0));
-        let slot_of = |j: usize| r.slots.get(j).copied().unwrap_or(Slot::Const(f64::NAN));
-        let mut tape = Tape::compile(&[d], &slot_of)?;
-        let mut v = [0.0];
-        tape.eval(op.t, &op.y, &op.yp, &mut v);
-        grad.push((slot, v[0]));
-    }
+    let grad = gradient(p, op, &e)?;
     let solutions = if sparse {
         sparse_solutions(p, op, row, hz)?
     } else {
@@ -323,8 +587,7 @@ fn sparse_solutions(
 ) -> Result<Vec<Vec<c64>>, String> {
     let r = &p.reduced;
     let n = r.y_vars.len();
-    let mut sys = CompiledDae::new(r, &[])?;
-    sys.init_modes(op.t, &op.y, &op.yp);
+    let mut sys = compiled_at(p, op)?;
     let entries = sys.jacobian_entries(op.t, &op.y, &op.yp);
     // Per column of the 2n form, its entries: (row, which value) with the value's kind
     // 0: a, 1: -w*b, 2: +w*b; columns 0..n take [A; wB], columns n..2n take [-wB; A].
@@ -369,4 +632,303 @@ fn sparse_solutions(
         out.push((0..n).map(|i| c64::new(x[i], x[n + i])).collect());
     }
     Ok(out)
+}
+
+/// What the linearization did to one component's non-smooth law, with the value it used.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Note {
+    pub component: String,
+    pub note: String,
+}
+
+/// Values of expressions over the DAE's variables at the point, with every non-smooth
+/// function on the branch the linearization takes: the modes set as [`compiled_at`] sets them
+/// (each from the sign of its argument, a zero argument leaving the function as written, and
+/// each friction's stick-slip mode from the point).
+fn eval_as_linearized(
+    p: &Prepared,
+    op: &OperatingPoint,
+    exprs: &[crate::expr::Expr],
+) -> Result<Vec<f64>, String> {
+    let r = &p.reduced;
+    let slot_of = |j: usize| r.slots.get(j).copied().unwrap_or(Slot::Const(f64::NAN));
+    let exprs: Vec<_> = exprs.iter().map(|e| r.substitute_aliases(e)).collect();
+    let mut table = crate::equations::tape::ModeTable::default();
+    let mut tape = Tape::compile_locked(&exprs, &slot_of, &mut table)?;
+    let mut args = vec![0.0; table.arguments.len()];
+    Tape::compile(&table.arguments, &slot_of)?.eval(op.t, &op.y, &op.yp, &mut args);
+    table.hybrid.resize(args.len(), None);
+    let modes: Vec<f64> = args
+        .iter()
+        .zip(&table.hybrid)
+        .map(|(&x, h)| match h {
+            Some(k) => op.hybrid.get(*k).copied().unwrap_or(1.0),
+            None => crate::expr::Func::Sign.apply(x, 0.0),
+        })
+        .collect();
+    let mut out = vec![0.0; exprs.len()];
+    tape.eval_in_modes(op.t, &op.y, &op.yp, &modes, &mut out);
+    Ok(out)
+}
+
+/// Every call of a non-smooth function (abs, sign, step, min, max) of unknowns in `e`, outside
+/// `noEvent`, and whether `e` reads a friction's mode or a tanh.
+fn kinks(e: &crate::expr::Expr, out: &mut Vec<crate::expr::Expr>, tanh: &mut bool) {
+    use crate::expr::{Expr, Func};
+    match e {
+        Expr::Neg(a) => kinks(a, out, tanh),
+        Expr::Bin(_, ab) => {
+            let [a, b] = &**ab;
+            kinks(a, out, tanh);
+            kinks(b, out, tanh);
+        }
+        Expr::Shared(s) => kinks(s, out, tanh),
+        Expr::Call(Func::NoEvent, _) => {}
+        Expr::Call(f, args) => {
+            let of_unknowns = args
+                .iter()
+                .any(|a| !crate::equations::symbolic::vars_of(a).is_empty());
+            if of_unknowns
+                && matches!(
+                    f,
+                    Func::Abs | Func::Sign | Func::Step | Func::Min | Func::Max
+                )
+                && !out.contains(e)
+            {
+                out.push(e.clone());
+            }
+            *tanh |= *f == Func::Tanh && of_unknowns;
+            args.iter().for_each(|a| kinks(a, out, tanh));
+        }
+        _ => {}
+    }
+}
+
+/// The incremental slope d(force)/d(velocity) of a component's law `R(force, velocity) = 0`
+/// at the point, as linearized: -(dR/dv) / (dR/df), over the first variable of each whose
+/// coefficient in it is positive.
+fn slope(
+    p: &Prepared,
+    op: &OperatingPoint,
+    residual: &crate::expr::Expr,
+    force: &crate::expr::Expr,
+    velocity: &crate::expr::Expr,
+) -> Option<(f64, String)> {
+    use crate::equations::symbolic::{diff, vars_of, Wrt};
+    let first_positive = |e: &crate::expr::Expr| -> Option<(usize, f64)> {
+        vars_of(e).into_iter().find_map(|k| {
+            let g = eval_as_linearized(p, op, &[diff(e, Wrt::Var(k))]).ok()?[0];
+            (g > 0.0).then_some((k, g))
+        })
+    };
+    let (kf, gf) = first_positive(force)?;
+    let (kv, gv) = first_positive(velocity)?;
+    let d = eval_as_linearized(
+        p,
+        op,
+        &[diff(residual, Wrt::Var(kf)), diff(residual, Wrt::Var(kv))],
+    )
+    .ok()?;
+    let value = -(d[1] / gv) / (d[0] / gf);
+    let vars = &p.reduced.dae.variables;
+    let unit = match (vars[kf].dim, vars[kv].dim) {
+        (Some(f), Some(v)) => crate::output::unit_of(Some(f.div(v))),
+        _ => String::new(),
+    };
+    value.is_finite().then_some((value, unit))
+}
+
+/// Per component, what the linearization made of its non-smooth or nonlinear-by-branch law:
+/// a stick-slip friction stuck (a rigid lock) or sliding (its Coulomb force constant, so a
+/// damper of its viscous and Stribeck slope), a smooth friction as the damper of its tanh's
+/// slope (Fc/v_th at rest), and every abs/sign/step/min/max (a table is a sum of them) on the
+/// branch the point is on, at the slope of that branch; the kink itself (argument exactly 0)
+/// evaluates as written, so `abs` and `sign` there contribute slope 0: switched off.
+pub fn linearization_notes(p: &Prepared, op: &OperatingPoint) -> Result<Vec<Note>, String> {
+    use crate::equations::symbolic::sub;
+    use crate::expr::{Expr, Func};
+    let dae = &p.reduced.dae;
+    let mut notes = Vec::new();
+    let fmt = |v: f64, unit: &str| crate::output::format_sig(v, unit, 4);
+    for (ci, c) in p.model.components.iter().enumerate() {
+        let equations: Vec<&crate::equations::Equation> = dae.equations
+            [..p.assembled_equations.min(dae.equations.len())]
+            .iter()
+            .filter(|e| matches!(e.origin, crate::equations::EqOrigin::Component { comp, .. } if comp == ci))
+            .collect();
+        let mut reported_friction = false;
+        for (k, h) in dae.hybrid.iter().enumerate().filter(|(_, h)| h.comp == ci) {
+            reported_friction = true;
+            let mode = op.hybrid.get(k).copied().unwrap_or(1.0);
+            let values = eval_as_linearized(
+                p,
+                op,
+                &[h.velocity.clone(), h.force.clone(), h.limit.clone()],
+            )?;
+            let (fu, vu) = (dim_unit(dae, &h.force), dim_unit(dae, &h.velocity));
+            if mode == 0.0 {
+                notes.push(Note {
+                    component: c.name.clone(),
+                    note: format!(
+                        "stick-slip friction stuck at the point (holding {} of at most {}): linearized as a rigid lock, no relative motion",
+                        fmt(values[1], &fu),
+                        fmt(values[2], &fu)
+                    ),
+                });
+                continue;
+            }
+            let own = equations.iter().find(|e| {
+                let mut found = false;
+                visit_calls(&e.lhs, &mut |f, a| {
+                    found |= f == Func::Mode
+                        && a.first().and_then(crate::equations::symbolic::as_num) == Some(k as f64)
+                });
+                found
+            });
+            let damper = own
+                .and_then(|e| {
+                    slope(
+                        p,
+                        op,
+                        &sub(e.lhs.clone(), e.rhs.clone()),
+                        &h.force,
+                        &h.velocity,
+                    )
+                })
+                .map(|(s, u)| format!("a damper d(force)/d(velocity) = {}", fmt(s, &u)))
+                .unwrap_or_else(|| "its viscous part alone".into());
+            notes.push(Note {
+                component: c.name.clone(),
+                note: format!(
+                    "stick-slip friction sliding {} at {}: its Coulomb force is constant there, linearized as {damper} (the viscous and Stribeck parts)",
+                    if mode > 0.0 { "forward" } else { "backward" },
+                    fmt(values[0], &vu)
+                ),
+            });
+        }
+        let mut kinked = Vec::new();
+        for e in &equations {
+            let mut tanh = false;
+            kinks(&e.lhs, &mut kinked, &mut tanh);
+            kinks(&e.rhs, &mut kinked, &mut tanh);
+            let smooth_friction = tanh
+                && !reported_friction
+                && matches!(c.param("law").map(|x| &x.value), Some(crate::validate::PValue::Const(v)) if *v == 1.0);
+            if smooth_friction {
+                let argument = crate::equations::symbolic::vars_of(
+                    &tanh_argument(&e.rhs).unwrap_or(Expr::num(0.0)),
+                );
+                // The component's relative velocity: its variable read by the tanh.
+                let velocity = c
+                    .kind
+                    .variables
+                    .iter()
+                    .filter_map(|v| dae.observable(ci, v.name))
+                    .find(|o| {
+                        let vars = crate::equations::symbolic::vars_of(o);
+                        !vars.is_empty() && vars.iter().all(|k| argument.contains(k))
+                    })
+                    .cloned()
+                    .unwrap_or(Expr::num(0.0));
+                if let Some((s, u)) =
+                    slope(p, op, &sub(e.lhs.clone(), e.rhs.clone()), &e.lhs, &velocity)
+                {
+                    notes.push(Note {
+                        component: c.name.clone(),
+                        note: format!(
+                            "Coulomb friction smoothed by tanh, linearized as a damper d(force)/d(velocity) = {} (Fc/v_th at rest, plus any viscous part)",
+                            fmt(s, &u)
+                        ),
+                    });
+                }
+            }
+        }
+        const SHOWN: usize = 3;
+        let total = kinked.len();
+        let mut lines = Vec::new();
+        for kink in kinked.iter().take(SHOWN) {
+            let Expr::Call(f, args) = kink else { continue };
+            let arg = match (f, args.get(1)) {
+                (Func::Min | Func::Max, Some(b)) => sub(args[0].clone(), b.clone()),
+                _ => args[0].clone(),
+            };
+            let x = eval_as_linearized(p, op, std::slice::from_ref(&arg))?[0];
+            let shown = dae.show_short(kink);
+            let branch = match (f, x.partial_cmp(&0.0)) {
+                (_, None) => "its argument is not a number at the point".to_string(),
+                (Func::Abs, Some(std::cmp::Ordering::Equal)) => {
+                    "at its kink (argument 0): evaluated as written, slope 0, switched off".into()
+                }
+                (Func::Abs, Some(o)) => format!(
+                    "on its {} branch, slope {}",
+                    if o.is_gt() { "+" } else { "-" },
+                    if o.is_gt() { "+1" } else { "-1" }
+                ),
+                (Func::Sign | Func::Step, _) => format!(
+                    "a constant {} (argument {})",
+                    Func::apply(*f, x, 0.0),
+                    crate::output::format_sig(x, "", 4)
+                ),
+                (Func::Min, Some(o)) => format!(
+                    "on its {} branch",
+                    if o.is_gt() { "second" } else { "first" }
+                ),
+                (Func::Max, Some(o)) => format!(
+                    "on its {} branch",
+                    if o.is_lt() { "second" } else { "first" }
+                ),
+                _ => continue,
+            };
+            lines.push(format!("{shown} {branch}"));
+        }
+        if total > 0 {
+            let more = if total > SHOWN {
+                format!("; and {} more (a table or piecewise law: taken at the slope of the segment the point is on)", total - SHOWN)
+            } else {
+                String::new()
+            };
+            notes.push(Note {
+                component: c.name.clone(),
+                note: format!("{}{more}", lines.join("; ")),
+            });
+        }
+    }
+    Ok(notes)
+}
+
+fn dim_unit(dae: &crate::equations::Dae, e: &crate::expr::Expr) -> String {
+    crate::equations::symbolic::vars_of(e)
+        .first()
+        .and_then(|&k| dae.variables.get(k))
+        .map(|v| crate::output::unit_of(v.dim))
+        .unwrap_or_default()
+}
+
+fn visit_calls(e: &crate::expr::Expr, f: &mut impl FnMut(crate::expr::Func, &[crate::expr::Expr])) {
+    use crate::expr::Expr;
+    match e {
+        Expr::Neg(a) => visit_calls(a, f),
+        Expr::Bin(_, ab) => {
+            let [a, b] = &**ab;
+            visit_calls(a, f);
+            visit_calls(b, f);
+        }
+        Expr::Shared(s) => visit_calls(s, f),
+        Expr::Call(func, args) => {
+            f(*func, args);
+            args.iter().for_each(|a| visit_calls(a, f));
+        }
+        _ => {}
+    }
+}
+
+/// The argument of the first tanh in `e` (a smooth friction's v/v_th).
+fn tanh_argument(e: &crate::expr::Expr) -> Option<crate::expr::Expr> {
+    let mut found = None;
+    visit_calls(e, &mut |f, args| {
+        if f == crate::expr::Func::Tanh && found.is_none() {
+            found = args.first().cloned();
+        }
+    });
+    found
 }

@@ -13,6 +13,7 @@ pub mod linear;
 mod measures;
 pub mod settle;
 pub mod shooting;
+pub mod statespace;
 pub mod study;
 pub mod transient;
 

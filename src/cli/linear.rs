@@ -1,9 +1,13 @@
 //! `bondsim modes MODEL` and `bondsim response MODEL --input SOURCE --output comp.var`: linear
-//! analysis about the model's start point (a thin call into `analysis::linear`).
+//! analysis about the model's start point (a thin call into `analysis::linear` and
+//! `analysis::statespace`): modes with their damping, Q and energy-normalised shapes; Bode and
+//! Nyquist plots, step and impulse responses, each saying what the linearization did to the
+//! model's non-smooth laws.
 
-use bondsim::analysis::linear;
+use bondsim::analysis::linear::{self, Normalisation};
+use bondsim::analysis::statespace::{self, Excitation};
 use bondsim::output::format_sig;
-use bondsim::output::plot::{line_plot, Series};
+use bondsim::output::plot::{bode_plot, line_plot, nyquist_plot, BodeCurve, Series};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -32,9 +36,9 @@ pub struct ResponseArgs {
     /// The source whose value is the input (a component name: `source`, `push`).
     #[arg(long)]
     input: String,
-    /// The output, `component.variable`.
-    #[arg(long)]
-    output: String,
+    /// An output, `component.variable`. Repeatable: the curves are overlaid.
+    #[arg(long, required = true)]
+    output: Vec<String>,
     /// Lowest frequency [Hz].
     #[arg(long, default_value_t = 1.0)]
     from: f64,
@@ -44,15 +48,44 @@ pub struct ResponseArgs {
     /// Number of frequencies, spaced logarithmically.
     #[arg(long, default_value_t = 200)]
     points: usize,
+    /// A variant of the model (`base`: the model as written). Repeatable: one curve each.
     #[arg(long)]
-    variant: Option<String>,
+    variant: Vec<String>,
     #[arg(long = "set", value_name = "NAME=VALUE")]
     sets: Vec<String>,
-    /// Write the Bode plot (magnitude and phase) as two SVG files: FILE and FILE with `-phase`.
+    /// Write the Bode plot: magnitude (dB) above unwrapped phase (deg), one SVG file.
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// Write the Nyquist plot (Re against Im, arrows the way frequency rises) as SVG.
+    #[arg(long)]
+    nyquist: Option<PathBuf>,
+    /// Write the linearized model's response to a unit step of the input as SVG.
+    #[arg(long)]
+    step: Option<PathBuf>,
+    /// Write the linearized model's response to a unit impulse of the input as SVG.
+    #[arg(long)]
+    impulse: Option<PathBuf>,
+    /// The step and impulse responses' span [s] (default: from the slowest mode).
+    #[arg(long, value_name = "SECONDS")]
+    until: Option<f64>,
     #[arg(long)]
     json: bool,
+}
+
+/// `base` is the model as written.
+pub fn variant_of(name: &str) -> Option<&str> {
+    (name != "base").then_some(name)
+}
+
+fn print_notes(notes: &[linear::Note]) -> Result<(), ExitCode> {
+    if notes.is_empty() {
+        return Ok(());
+    }
+    let mut text = String::from("\nlinearized:\n");
+    for n in notes {
+        text.push_str(&format!("  `{}`: {}\n", n.component, n.note));
+    }
+    super::out::write(super::out::Stream::Out, &text)
 }
 
 pub fn modes(args: ModesArgs) -> ExitCode {
@@ -65,10 +98,11 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         None => linear::start_point(&p),
     };
     let result = point.and_then(|op| {
-        let t = op.t;
-        linear::modes(&p, &op).map(|m| (t, m))
+        let m = linear::modes(&p, &op)?;
+        let notes = linear::linearization_notes(&p, &op)?;
+        Ok((op.t, m, notes))
     });
-    let (t, modes) = match result {
+    let (t, modes, notes) = match result {
         Ok(m) => m,
         Err(e) => {
             errln!("error: {e}");
@@ -76,7 +110,12 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         }
     };
     if args.json {
-        out_json!(&serde_json::json!({ "model": p.model.name, "t": t, "modes": modes }));
+        out_json!(&serde_json::json!({
+            "model": p.model.name,
+            "t": t,
+            "modes": modes,
+            "linearization": notes,
+        }));
         return ExitCode::SUCCESS;
     }
     let about = match &args.about {
@@ -89,10 +128,11 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         p.reduced.states().count()
     );
     outln!(
-        "\n{:>14} {:>14} {:>10}  {:<}",
+        "\n{:>14} {:>14} {:>10} {:>9}  {:<}",
         "natural",
         "damped",
-        "damping",
+        "zeta",
+        "Q",
         "shape (largest first)"
     );
     for m in &modes {
@@ -103,25 +143,100 @@ pub fn modes(args: ModesArgs) -> ExitCode {
             .map(|(n, mag, ph)| format!("{n} {:.3}@{:.0}deg", mag, ph.to_degrees()))
             .collect();
         let kind = if m.re.abs() + m.im.abs() <= 1e-9 {
-            format!("{:>14} {:>14} {:>10}", "0 (free)", "-", "-")
+            format!("{:>14} {:>14} {:>10} {:>9}", "0 (free)", "-", "-", "-")
         } else if m.im > 0.0 {
+            let q = match m.quality_factor {
+                Some(q) => format!("{q:.4}"),
+                None => "inf".into(),
+            };
             format!(
-                "{:>14} {:>14} {:>10.5}",
+                "{:>14} {:>14} {:>10.5} {:>9}",
                 format_sig(m.natural_hz, "Hz", 6),
                 format_sig(m.damped_hz, "Hz", 6),
-                m.damping_ratio
+                m.damping_ratio,
+                q
             )
         } else {
             format!(
-                "{:>14} {:>14} {:>10}",
+                "{:>14} {:>14} {:>10} {:>9}",
                 format!("tau {}", format_sig(-1.0 / m.re, "s", 4)),
                 "-",
-                "real"
+                "real",
+                "-"
             )
         };
         outln!("{kind}  {}", shape.join(", "));
+        if !m.amplitudes.is_empty() {
+            let scaled = match m.normalised {
+                Normalisation::KineticEnergy => "peak kinetic energy 1/2 sum C v^2 = 1 J",
+                Normalisation::PotentialEnergy => "peak potential energy 1/2 sum L i^2 = 1 J",
+                Normalisation::Largest => "largest amplitude 1",
+            };
+            let parts: Vec<String> = m
+                .amplitudes
+                .iter()
+                .map(|a| {
+                    format!(
+                        "{}.{} {} @{:.0}deg",
+                        a.component,
+                        a.variable,
+                        format_sig(a.magnitude, &a.unit, 4),
+                        a.phase_deg
+                    )
+                })
+                .collect();
+            outln!("{:>16}({scaled}): {}", "", parts.join(", "));
+        }
+    }
+    if let Err(c) = print_notes(&notes) {
+        return c;
     }
     ExitCode::SUCCESS
+}
+
+/// Phases in degrees without jumps of 360: each point within 180 of the one before.
+pub fn unwrap_degrees(phases: &[f64]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(phases.len());
+    for &ph in phases {
+        let next = match out.last() {
+            Some(&prev) if ph.is_finite() && prev.is_finite() => {
+                ph - 360.0 * ((ph - prev) / 360.0).round()
+            }
+            _ => ph,
+        };
+        out.push(next);
+    }
+    out
+}
+
+/// `(m/s)/N`: an output unit over an input unit, bracketed when compound; `1` when they cancel.
+fn ratio_unit(output: &str, input: &str) -> String {
+    let wrap = |u: &str| {
+        if u.contains(['/', '*', ' ']) {
+            format!("({u})")
+        } else {
+            u.to_string()
+        }
+    };
+    match (output.is_empty(), input.is_empty()) {
+        _ if output == input => "1".into(),
+        (true, true) => "1".into(),
+        (false, true) => output.to_string(),
+        (true, false) => format!("1/{}", wrap(input)),
+        (false, false) => format!("{}/{}", wrap(output), wrap(input)),
+    }
+}
+
+/// A sampled time response: (times, values).
+type Samples = (Vec<f64>, Vec<f64>);
+
+struct Curve {
+    variant: Option<String>,
+    output: String,
+    unit: String,
+    points: Vec<linear::ResponsePoint>,
+    step: Option<Samples>,
+    impulse: Option<Samples>,
 }
 
 pub fn response(args: ResponseArgs) -> ExitCode {
@@ -129,80 +244,254 @@ pub fn response(args: ResponseArgs) -> ExitCode {
         errln!("error: need 0 < --from < --to and 2 <= --points <= 100000");
         return ExitCode::from(2);
     }
-    let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
-        Ok(p) => p,
-        Err(c) => return c,
-    };
+    if args.until.is_some() && args.step.is_none() && args.impulse.is_none() {
+        errln!("error: --until sets the span of --step or --impulse; give one of them");
+        return ExitCode::from(2);
+    }
+    if let Some(u) = args.until {
+        if !(u.is_finite() && u > 0.0) {
+            errln!("error: --until must be a positive time in seconds, not {u}");
+            return ExitCode::from(2);
+        }
+    }
     let hz: Vec<f64> = (0..args.points)
         .map(|k| args.from * (args.to / args.from).powf(k as f64 / (args.points - 1) as f64))
         .collect();
-    let result = linear::start_point(&p)
-        .and_then(|op| linear::frequency_response(&p, &op, &args.input, &args.output, &hz));
-    let pts = match result {
-        Ok(r) => r,
-        Err(e) => {
-            errln!("error: {e}");
-            return ExitCode::from(1);
+    let variants: Vec<Option<String>> = if args.variant.is_empty() {
+        vec![None]
+    } else {
+        args.variant.iter().map(|v| Some(v.clone())).collect()
+    };
+    let mut curves: Vec<Curve> = Vec::new();
+    let mut notes_by_variant = Vec::new();
+    let mut input_unit = String::new();
+    let mut model_name = String::new();
+    let mut span: Option<(f64, usize)> = None;
+    let wants_time = args.step.is_some() || args.impulse.is_some();
+    for v in &variants {
+        let p = match super::compile_model(
+            &args.model,
+            v.as_deref().and_then(variant_of),
+            &args.sets,
+        ) {
+            Ok(p) => p,
+            Err(c) => return c,
+        };
+        model_name = p.model.name.clone();
+        let result = linear::start_point(&p).and_then(|op| {
+            let (_, input) = statespace::source_row(&p, &args.input)?;
+            let notes = linear::linearization_notes(&p, &op)?;
+            let mut made = Vec::new();
+            let ss = if wants_time {
+                Some(statespace::state_space(
+                    &p,
+                    &op,
+                    std::slice::from_ref(&args.input),
+                    &args.output,
+                )?)
+            } else {
+                None
+            };
+            if let Some(ss) = &ss {
+                // One span for every curve: the first variant's, or --until.
+                let (until, samples) = statespace::default_span(ss);
+                let s = span.get_or_insert((args.until.unwrap_or(until), samples));
+                s.1 = s.1.max(samples);
+            }
+            for (k, o) in args.output.iter().enumerate() {
+                let points = linear::frequency_response(&p, &op, &args.input, o, &hz)?;
+                let time = |e: Excitation| -> Result<Option<Samples>, String> {
+                    match (&ss, span) {
+                        (Some(ss), Some((until, samples))) => {
+                            let r = statespace::time_response(ss, 0, e, until, samples)?;
+                            Ok(Some((r.times, r.values[k].clone())))
+                        }
+                        _ => Ok(None),
+                    }
+                };
+                made.push(Curve {
+                    variant: v.clone(),
+                    output: o.clone(),
+                    unit: statespace::unit_of_output(&p, o),
+                    points,
+                    step: if args.step.is_some() {
+                        time(Excitation::Step)?
+                    } else {
+                        None
+                    },
+                    impulse: if args.impulse.is_some() {
+                        time(Excitation::Impulse)?
+                    } else {
+                        None
+                    },
+                });
+            }
+            Ok((input.unit, notes, made))
+        });
+        match result {
+            Ok((unit, notes, made)) => {
+                input_unit = unit;
+                notes_by_variant.push((v.clone(), notes));
+                curves.extend(made);
+            }
+            Err(e) => {
+                errln!("error: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    }
+    let label = |c: &Curve| -> String {
+        match (&c.variant, args.output.len() > 1) {
+            (Some(v), true) => format!("{} ({v})", c.output),
+            (Some(v), false) => v.clone(),
+            (None, _) => c.output.clone(),
         }
     };
+    let units: Vec<String> = curves.iter().map(|c| c.unit.clone()).collect();
+    let same_unit = units.windows(2).all(|w| w[0] == w[1]);
+    let tf_unit = if same_unit {
+        ratio_unit(units.first().map(String::as_str).unwrap_or(""), &input_unit)
+    } else {
+        "per unit input".into()
+    };
+    let title_outputs = if args.output.len() == 1 {
+        args.output[0].clone()
+    } else {
+        "outputs".into()
+    };
+    let title = format!("{model_name}: {title_outputs} per unit {}", args.input);
     if let Some(path) = &args.svg {
-        let mag: Vec<(f64, f64)> = pts
+        let bode: Vec<BodeCurve> = curves
             .iter()
-            .map(|q| (q.hz.log10(), 20.0 * q.magnitude.max(1e-300).log10()))
+            .map(|c| {
+                let phase =
+                    unwrap_degrees(&c.points.iter().map(|q| q.phase_deg).collect::<Vec<_>>());
+                BodeCurve {
+                    label: label(c),
+                    points: c
+                        .points
+                        .iter()
+                        .zip(phase)
+                        .map(|(q, ph)| (q.hz, 20.0 * q.magnitude.max(1e-300).log10(), ph))
+                        .collect(),
+                }
+            })
             .collect();
-        let ph: Vec<(f64, f64)> = pts.iter().map(|q| (q.hz.log10(), q.phase_deg)).collect();
-        let title = format!("{}: {} per unit {}", p.model.name, args.output, args.input);
-        let phase_path = path.with_file_name(format!(
-            "{}-phase.svg",
-            path.file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default()
-        ));
-        let r = line_plot(
-            path,
-            &title,
-            "log10(frequency / Hz)",
-            "magnitude [dB]",
-            &[Series {
-                label: "magnitude".into(),
-                points: mag,
-            }],
-            false,
-        )
-        .and_then(|_| {
-            line_plot(
-                &phase_path,
-                &title,
-                "log10(frequency / Hz)",
-                "phase [deg]",
-                &[Series {
-                    label: "phase".into(),
-                    points: ph,
-                }],
-                false,
-            )
-        });
-        if let Err(e) = r {
+        let magnitude_label = if same_unit {
+            format!("magnitude [dB re 1 {tf_unit}]")
+        } else {
+            "magnitude [dB re 1 output unit per input unit]".into()
+        };
+        if let Err(e) = bode_plot(path, &title, &magnitude_label, &bode) {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    if let Some(path) = &args.nyquist {
+        let series: Vec<Series> = curves
+            .iter()
+            .map(|c| Series {
+                label: label(c),
+                points: c.points.iter().map(|q| (q.re, q.im)).collect(),
+            })
+            .collect();
+        let ends: Vec<(f64, f64)> = curves.iter().map(|_| (args.from, args.to)).collect();
+        let dimensionless = same_unit && tf_unit == "1";
+        let axis_unit = if same_unit && !dimensionless {
+            tf_unit.clone()
+        } else {
+            String::new()
+        };
+        if let Err(e) = nyquist_plot(path, &title, &axis_unit, &series, &ends, dimensionless) {
+            errln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    for (path, which, what) in [(&args.step, 0, "step"), (&args.impulse, 1, "impulse")] {
+        let Some(path) = path else { continue };
+        let series: Vec<Series> = curves
+            .iter()
+            .filter_map(|c| {
+                let (t, y) = if which == 0 {
+                    c.step.as_ref()?
+                } else {
+                    c.impulse.as_ref()?
+                };
+                Some(Series {
+                    label: label(c),
+                    points: t.iter().copied().zip(y.iter().copied()).collect(),
+                })
+            })
+            .collect();
+        let per = if which == 0 {
+            format!("per unit step of {}", args.input)
+        } else {
+            format!("per unit impulse of {}", args.input)
+        };
+        let y_label = match (same_unit, units.first()) {
+            (true, Some(u)) if !u.is_empty() && which == 0 => {
+                format!("{title_outputs} [{u}] {per}")
+            }
+            _ => format!("{title_outputs} {per}"),
+        };
+        let t = format!("{model_name}: linearized {what} response");
+        if let Err(e) = line_plot(path, &t, "time [s]", &y_label, &series, false) {
             errln!("error: {e}");
             return ExitCode::from(2);
         }
     }
     if args.json {
-        out_json!(
-            &serde_json::json!({ "model": p.model.name, "input": args.input, "output": args.output, "points": pts })
-        );
-    } else {
+        let json_curves: Vec<serde_json::Value> = curves
+            .iter()
+            .map(|c| {
+                let mut v = serde_json::json!({
+                    "variant": c.variant.clone().unwrap_or_else(|| "base".into()),
+                    "output": c.output,
+                    "unit": ratio_unit(&c.unit, &input_unit),
+                    "points": c.points,
+                });
+                for (key, r) in [("step", &c.step), ("impulse", &c.impulse)] {
+                    if let Some((t, y)) = r {
+                        v[key] = serde_json::json!({ "t": t, "y": y });
+                    }
+                }
+                v
+            })
+            .collect();
+        let notes: Vec<serde_json::Value> = notes_by_variant
+            .iter()
+            .map(|(v, n)| serde_json::json!({ "variant": v.clone().unwrap_or_else(|| "base".into()), "notes": n }))
+            .collect();
+        let mut doc = serde_json::json!({
+            "model": model_name,
+            "input": args.input,
+            "curves": json_curves,
+            "linearization": notes,
+        });
+        if let [only] = &curves[..] {
+            doc["output"] = serde_json::json!(only.output);
+            doc["points"] = serde_json::json!(only.points);
+        }
+        out_json!(&doc);
+        return ExitCode::SUCCESS;
+    }
+    for c in &curves {
+        let pts = &c.points;
         let peak = pts
             .iter()
             .max_by(|a, b| a.magnitude.total_cmp(&b.magnitude));
+        let variant = match &c.variant {
+            Some(v) => format!(" (variant {v})"),
+            None => String::new(),
+        };
         outln!(
-            "{}: response of {} to {}, {} to {} ({} points)",
-            p.model.name,
-            args.output,
+            "{model_name}{variant}: response of {} to {}, {} to {} ({} points), in {}",
+            c.output,
             args.input,
             format_sig(args.from, "Hz", 4),
             format_sig(args.to, "Hz", 4),
-            pts.len()
+            pts.len(),
+            ratio_unit(&c.unit, &input_unit)
         );
         if let Some(pk) = peak {
             outln!(
@@ -218,6 +507,29 @@ pub fn response(args: ResponseArgs) -> ExitCode {
                 q.magnitude,
                 q.phase_deg
             );
+        }
+        if let Some((t, y)) = &c.step {
+            let (k, peak) = y
+                .iter()
+                .copied()
+                .enumerate()
+                .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+                .unwrap_or((0, f64::NAN));
+            outln!(
+                "  unit step: largest {} at {}, {} at {}",
+                format_sig(peak, &c.unit, 6),
+                format_sig(t.get(k).copied().unwrap_or(0.0), "s", 4),
+                format_sig(y.last().copied().unwrap_or(f64::NAN), &c.unit, 6),
+                format_sig(t.last().copied().unwrap_or(0.0), "s", 4)
+            );
+        }
+    }
+    for (v, notes) in &notes_by_variant {
+        if variants.len() > 1 && !notes.is_empty() {
+            outln!("\nvariant {}:", v.as_deref().unwrap_or("base"));
+        }
+        if let Err(c) = print_notes(notes) {
+            return c;
         }
     }
     ExitCode::SUCCESS

@@ -62,6 +62,7 @@ mod equations;
 mod explain;
 mod generate;
 mod linear;
+mod linearize;
 mod run;
 mod verify;
 
@@ -99,6 +100,8 @@ enum Command {
     Modes(linear::ModesArgs),
     /// The frequency response from a source to a variable, about the start point (Bode plot).
     Response(linear::ResponseArgs),
+    /// The state-space matrices A, B, C, D of the model linearized at a point (JSON or MATLAB).
+    Linearize(linearize::Args),
     /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
     /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
     Draw(draw::Args),
@@ -177,6 +180,7 @@ fn dispatch(command: Command) -> ExitCode {
         Command::Draw(args) => draw::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
+        Command::Linearize(args) => linearize::run(args),
         Command::Schema => match out::json(&bondsim::schema::schema()) {
             Ok(()) => ExitCode::SUCCESS,
             Err(code) => code,
