@@ -8,6 +8,7 @@
 //! never silently dropped. [`transient`] runs IDA. This module does not print.
 
 pub mod audit;
+pub mod compare;
 pub mod hybrid;
 pub mod linear;
 mod measures;

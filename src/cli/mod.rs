@@ -57,6 +57,7 @@ macro_rules! out_json {
 mod out;
 
 mod check;
+mod diff;
 mod draw;
 mod equations;
 mod explain;
@@ -102,6 +103,9 @@ enum Command {
     Response(linear::ResponseArgs),
     /// The state-space matrices A, B, C, D of the model linearized at a point (JSON or MATLAB).
     Linearize(linearize::Args),
+    /// Compare two topologies: two files, or variants of one (`--variant no_springs`): the
+    /// network, the compiled system and, with `--analysis`, every measure side by side.
+    Diff(diff::Args),
     /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
     /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
     Draw(draw::Args),
@@ -178,6 +182,7 @@ fn dispatch(command: Command) -> ExitCode {
         Command::Generate(args) => generate::run(args),
         Command::Explain(args) => explain::run(args),
         Command::Draw(args) => draw::run(args),
+        Command::Diff(args) => diff::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
         Command::Linearize(args) => linearize::run(args),

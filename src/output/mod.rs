@@ -4,6 +4,7 @@
 //! through `files` (atomically, under names it checks); `csv` and `plot` make their contents.
 
 pub mod csv;
+pub mod diff;
 pub mod draw;
 pub mod equations;
 pub mod explain;
