@@ -5,9 +5,27 @@
 set -euo pipefail
 
 have_cmake() { command -v cmake >/dev/null 2>&1; }
+# Where bindgen (clang-sys) looks for libclang, by existence of the files: a glob that matches
+# nothing expands to nothing (nullglob), so no directory that is absent makes the answer "no".
+# libclang-cpp is the C++ library, not the one bindgen loads.
 have_libclang() {
-  [ -n "${LIBCLANG_PATH:-}" ] && return 0
-  ls /usr/lib/llvm-*/lib/libclang*.so* /usr/lib/x86_64-linux-gnu/libclang*.so* /usr/lib/aarch64-linux-gnu/libclang*.so* >/dev/null 2>&1
+  local dirs=() dir lib found=1
+  if [ -n "${LIBCLANG_PATH:-}" ]; then
+    [ -f "$LIBCLANG_PATH" ] && return 0
+    dirs+=("$LIBCLANG_PATH")
+  fi
+  if command -v llvm-config >/dev/null 2>&1; then
+    dirs+=("$(llvm-config --libdir 2>/dev/null || true)")
+  fi
+  shopt -s nullglob
+  dirs+=(/usr/lib/llvm-*/lib /usr/lib/*-linux-gnu /usr/lib64 /usr/lib /usr/local/lib /usr/local/lib64)
+  for dir in "${dirs[@]}"; do
+    for lib in "$dir"/libclang.so* "$dir"/libclang-[0-9]*.so*; do
+      [ -e "$lib" ] && found=0 && break 2
+    done
+  done
+  shopt -u nullglob
+  return "$found"
 }
 
 if have_cmake && have_libclang; then

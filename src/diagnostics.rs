@@ -318,17 +318,23 @@ pub fn did_you_mean<'a>(
     best.map(|(_, c)| format!("did you mean `{c}`?"))
 }
 
+/// Edits (insert, delete, replace, or swap two neighbours: `angel` is one from `angle`)
+/// between `a` and `b`.
 fn edit_distance(a: &str, b: &str) -> usize {
     let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
+    let mut before: Vec<usize> = vec![0; b.len() + 1];
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     for i in 1..=a.len() {
         let mut cur = vec![i; b.len() + 1];
         for j in 1..=b.len() {
             let cost = usize::from(a[i - 1] != b[j - 1]);
             cur[j] = (prev[j] + 1).min(cur[j - 1] + 1).min(prev[j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                cur[j] = cur[j].min(before[j - 2] + 1);
+            }
         }
-        prev = cur;
+        before = std::mem::replace(&mut prev, cur);
     }
     prev[b.len()]
 }
@@ -391,6 +397,14 @@ mod tests {
             Some("did you mean `capacitor`?")
         );
         assert_eq!(did_you_mean("zzzz", ["R", "L"]), None);
+        // Two neighbours swapped is one slip, as for `angle` and `step`.
+        assert_eq!(
+            did_you_mean("angel", ["angle", "rtol", "periods"]).as_deref(),
+            Some("did you mean `angle`?")
+        );
+        assert_eq!(edit_distance("stpe", "step"), 1);
+        assert_eq!(edit_distance("ab", "ba"), 1);
+        assert_eq!(edit_distance("abc", "ca"), 3);
     }
 
     #[test]

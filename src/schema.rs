@@ -126,6 +126,8 @@ pub fn schema() -> Value {
                     "periodic" => json!({ "type": "object", "description": "run until periodic: angle, rtol, periods" }),
                     "parameters" => json!({ "type": "object", "description": "parameter -> range { from, to, step | count } or list of values" }),
                     "bracket" => json!({ "type": "array", "minItems": 2, "maxItems": 2, "items": { "$ref": "#/$defs/value" } }),
+                    "error_test" => json!({ "enum": ["states", "all"] }),
+                    "linear_solver" => json!({ "enum": ["auto", "dense", "sparse"] }),
                     _ => json!({ "$ref": "#/$defs/value" }),
                 };
                 props.insert((*k).into(), v);

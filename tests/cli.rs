@@ -355,3 +355,199 @@ fn a_node_with_a_hundred_thousand_branches_runs() {
     let current = v["outputs"]["Rs.i"]["final"].as_f64().unwrap();
     assert!((current - 1.0 / 1.01).abs() < 1e-9, "{current}");
 }
+
+/// Writes `text` as a model file of its own in the temporary folder, for one test.
+fn temp_model(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("bondsim-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.json"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The rc model with an analysis whose measure states its window: the last 5 ms of 10.
+fn rc_with_windowed_measure(extra: &str) -> String {
+    std::fs::read_to_string("models/rc.json").unwrap().replace(
+        r#""outputs": ["C1.v", "R1.i", "source.power"]"#,
+        &format!(
+            r#""outputs": ["C1.v"], "measures": {{ "P": {{ "mean": "source.power", "from": "5 ms" }} }}{extra}"#
+        ),
+    )
+}
+
+/// --audit integrates over the measures' window when the analysis states one, and says so: the
+/// source's mean power in the audit is the measure `P` over 5 ms .. 10 ms, not the whole run.
+#[test]
+fn the_audit_takes_the_measures_window_and_says_which() {
+    let path = temp_model("audit-window", &rc_with_windowed_measure(""));
+    let path = path.to_str().unwrap();
+    let (code, stdout, stderr) = bondsim(&["run", path, "--audit", "--json"]);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let audit = &v["audit"];
+    assert_eq!(audit["from"].as_f64(), Some(0.005), "{audit}");
+    assert_eq!(audit["to"].as_f64(), Some(0.01), "{audit}");
+    assert_eq!(audit["window"], "the window of measure `P`");
+    let source = audit["lines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["component"] == "source")
+        .unwrap()["power"]
+        .as_f64()
+        .unwrap();
+    let p = v["measures"]["P"].as_f64().unwrap();
+    assert!((source - p).abs() <= 1e-12 * p.abs(), "{source} vs {p}");
+    let (_, text, _) = bondsim(&["run", path, "--audit"]);
+    assert!(
+        text.contains("mean power over t = 5 ms .. 10 ms (the window of measure `P`):"),
+        "{text}"
+    );
+    // Without a window of its own, the audit says it is the whole run.
+    let (_, text, _) = bondsim(&["run", "models/rc.json", "--audit"]);
+    assert!(
+        text.contains("mean power over t = 0 s .. 10 ms (the whole run):"),
+        "{text}"
+    );
+}
+
+/// `--set` with a value of the wrong dimension is an error at the flag, in the model's unit.
+#[test]
+fn a_set_of_the_wrong_dimension_is_reported_at_the_flag() {
+    let (code, _, stderr) = bondsim(&["run", "models/msd.json", "--set", "k=3 kg"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.starts_with(
+            "error[E203]: --set k=3 kg: `k` is stiffness [N/m] in the model (`1000 N/m`), but `3 kg` is mass [kg]\n --> the command line (--set k)\n"
+        ),
+        "{stderr}"
+    );
+    assert!(stderr.contains("help: give it in N/m"), "{stderr}");
+    assert!(!stderr.contains("models/msd.json:"), "{stderr}");
+    // A bare number adopts the dimension, and the right dimension is taken as it is.
+    for ok in ["k=1500", "k=1.5 kN/m"] {
+        let (code, _, stderr) = bondsim(&["run", "models/msd.json", "--set", ok]);
+        assert_eq!(code, 0, "{ok}: {stderr}");
+    }
+}
+
+/// `bondsim equations` writes a negative term as a subtraction, never `+ -`.
+#[test]
+fn equations_write_negative_terms_as_subtractions() {
+    let (code, stdout, _) = bondsim(&["equations", "models/chua.json"]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("nr.i = -0.409091*nr.v - 0.348485*(abs(nr.v + 1) - abs(nr.v - 1))/2"),
+        "{stdout}"
+    );
+    for m in [
+        "models/chua.json",
+        "models/bouncing-ball.json",
+        "models/msl/Vehicle.json",
+    ] {
+        let (_, stdout, _) = bondsim(&["equations", m, "--reduced"]);
+        assert!(
+            !stdout.contains("+ -") && !stdout.contains("- -"),
+            "{m}:\n{stdout}"
+        );
+    }
+}
+
+/// Counts agree with their nouns: one unknown, one sample, one revolution.
+#[test]
+fn a_count_of_one_takes_the_singular() {
+    let one = temp_model(
+        "one-unknown",
+        r#"{ "format": "bondsim/1",
+             "components": [ { "name": "s", "type": "voltage_source", "ports": { "p": "a" }, "V": "1 V" },
+                             { "name": "r", "type": "resistor", "ports": { "p": "a" }, "R": "1 ohm" } ],
+             "analyses": [ { "name": "t", "type": "transient", "stop": "1 ms", "step": "1 ms", "outputs": ["r.i"] } ] }"#,
+    );
+    let one = one.to_str().unwrap();
+    let (code, stdout, stderr) = bondsim(&["run", one, "--timings"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("(1 unknown after reduction)"), "{stderr}");
+    assert!(stdout.contains("over the 2 samples"), "{stdout}");
+    let (_, stdout, _) = bondsim(&["equations", one, "--reduced"]);
+    assert!(
+        !stdout.contains(" 1 unknowns")
+            && !stdout.contains(" 1 equations")
+            && !stdout.contains(" 1 blocks"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("1 block in solving order"), "{stdout}");
+    let everywhere = [
+        "1 unknowns",
+        "1 equations",
+        "1 states",
+        "1 iterations",
+        "1 revolutions",
+        "1 periods",
+        "1 samples",
+        "1 runs",
+        "1 points",
+        "1 steps",
+        "1 values",
+    ];
+    for out in [
+        stdout,
+        bondsim(&["check", "tests/bad/E501-over-determined.json"]).2,
+    ] {
+        for wrong in everywhere {
+            assert!(!out.contains(wrong), "`{wrong}` in\n{out}");
+        }
+    }
+}
+
+/// A parameter given by the model's parameter of the same name is not named twice.
+#[test]
+fn a_parameter_named_as_its_own_value_is_said_once() {
+    for cmd in ["check", "explain"] {
+        let (_, stdout, _) = bondsim(&[cmd, "models/clipper/ch5.json"]);
+        assert!(
+            stdout.contains("spring k = 1.184353 kN/m"),
+            "{cmd}:\n{stdout}"
+        );
+        assert!(
+            stdout.contains("voltage source V = 5.2 V"),
+            "{cmd}:\n{stdout}"
+        );
+        assert!(
+            !stdout.contains("k = k =") && !stdout.contains("V = V ="),
+            "{cmd}:\n{stdout}"
+        );
+        // A parameter of another name still shows both.
+        assert!(stdout.contains("mu = mu_x = 0.4"), "{cmd}:\n{stdout}");
+    }
+}
+
+/// `linear_solver` is a transient's key, as docs/model-format.md says: both choices run and agree.
+#[test]
+fn linear_solver_is_accepted_and_both_solvers_agree() {
+    let mut finals = Vec::new();
+    for solver in ["dense", "sparse"] {
+        let text = std::fs::read_to_string("models/rc.json").unwrap().replace(
+            r#""step": "0.05 ms","#,
+            &format!(r#""step": "0.05 ms", "linear_solver": "{solver}","#),
+        );
+        let path = temp_model(&format!("solver-{solver}"), &text);
+        let (code, stdout, stderr) = bondsim(&["run", path.to_str().unwrap(), "--json"]);
+        assert_eq!(code, 0, "{solver}: {stderr}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        finals.push(v["outputs"]["C1.v"]["final"].as_f64().unwrap());
+    }
+    assert!((finals[0] - finals[1]).abs() < 1e-6, "{finals:?}");
+}
+
+/// A bare number inside `sin` adopts 1/s (docs/model-format.md, dimensions).
+#[test]
+fn a_bare_frequency_inside_sin_adopts_its_dimension() {
+    let text = std::fs::read_to_string("models/rc.json").unwrap().replace(
+        r#""V": { "waveform": "step", "initial": "0 V", "final": "1 V", "at": "1 ms" }"#,
+        r#""V": "1 V*sin(2*pi*50*t)""#,
+    );
+    assert!(text.contains("sin(2*pi*50*t)"));
+    let path = temp_model("sine-50", &text);
+    let (code, stdout, stderr) = bondsim(&["check", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+}

@@ -88,6 +88,7 @@ fn every_bad_definition_reports_its_own_code_first() {
         let outcome = bondsim::check_source(bondsim::ModelText {
             text: &source,
             dir: path.parent(),
+            edits: None,
         });
         let name = format!(
             "tests/bad/definitions/{}",

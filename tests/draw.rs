@@ -15,6 +15,7 @@ fn prepared(
         bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
+            edits: None,
         },
         variant,
         &[],

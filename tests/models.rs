@@ -33,6 +33,7 @@ fn every_shipped_model_is_valid_without_warnings() {
         let outcome = bondsim::check_source(bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
+            edits: None,
         });
         let text = outcome.report.render(&path.display().to_string(), &source);
         assert!(!outcome.report.has_errors(), "{}:\n{text}", path.display());

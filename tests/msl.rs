@@ -46,6 +46,7 @@ fn errors_against_reference(model: &Path, reference: &Path) -> Vec<(String, f64)
     let text = bondsim::ModelText {
         text: &source,
         dir: model.parent(),
+        edits: None,
     };
     let c = bondsim::compile_source(text, None, &[]);
     let shown = model.display().to_string();

@@ -507,14 +507,15 @@ fn the_energy_audit_balances_for_every_model() {
         let p = prepare(&path);
         let mut a = p.model.analyses[0].clone();
         a.periodic = None;
-        a.measures = audit::measures(&p);
+        a.measures.clear();
+        a.measures = audit::measures(&p, &a);
         let mut s = Settings::of(&a);
         s.stop = s.start + (s.stop - s.start).min(0.05);
         s.rtol = 1e-9;
         s.atol = 1e-12;
         let mut o = transient::run_analysis(&p, &a, &s, false, &mut |_| {}).unwrap();
         assert!(o.failure.is_none(), "{path}");
-        let report = audit::audit(&p, &mut o, None);
+        let report = audit::audit(&p, &mut o, &a);
         assert_eq!(report.lines.len(), p.model.components.len());
         for l in &report.lines {
             // A converter's parts add up to what it takes.

@@ -194,6 +194,7 @@ fn extreme_parameter_values_never_panic_a_run() {
         let Some(base) = bondsim::check_source(bondsim::ModelText {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
+            edits: None,
         })
         .base
         else {
@@ -206,6 +207,7 @@ fn extreme_parameter_values_never_panic_a_run() {
                     bondsim::ModelText {
                         text: &source,
                         dir: std::path::Path::new(&path).parent(),
+                        edits: None,
                     },
                     None,
                     &sets,

@@ -2,16 +2,17 @@
 //! that what the sources supply is what the other components take.
 //!
 //! Contract: [`measures`] adds one mean-power measure per component to an analysis (exact
-//! integrals, over the same window as the analysis's other measures: the last revolutions at
-//! periodic steady state, else the whole run); [`audit`] reads them back into lines and a
-//! balance. Storage elements take zero on average at steady state; what they take over a
+//! integrals, over the same window as the analysis's own measures: the window of its first
+//! measure that states one (`from`/`to`, or `periods` of an angle), else the default, the last
+//! revolutions at periodic steady state or the whole run); [`audit`] reads them back into lines
+//! and a balance, and says which window it took. Storage elements take zero on average at steady state; what they take over a
 //! transient is the energy they stored. This module does not print.
 
 use super::transient::Outcome;
 use super::Prepared;
 use crate::expr::Expr;
 use crate::units::Dim;
-use crate::validate::{Measure, Stat, Window};
+use crate::validate::{Analysis, Measure, Stat, Window};
 
 /// What a component does with power, from its bond-graph element.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -58,7 +59,8 @@ const LOSS_PARTS: &[(&str, &str, &str)] = &[
 /// One mean-power measure per component, named `audit:<component>`; per converter, one per
 /// loss part (`audit:<component>.<part>`); per storage element, the mean of |power|
 /// (`audit|:<component>`), which is twice the energy it takes in and gives back per unit time.
-pub fn measures(p: &Prepared) -> Vec<Measure> {
+pub fn measures(p: &Prepared, analysis: &Analysis) -> Vec<Measure> {
+    let window = window_source(analysis).map_or(Window::Default, |m| m.window.clone());
     let measure =
         |c: &crate::validate::Component, name: String, expr: Expr, text: String| Measure {
             name,
@@ -66,7 +68,7 @@ pub fn measures(p: &Prepared) -> Vec<Measure> {
             text,
             expr,
             dim: Some(Dim::POWER),
-            window: Window::Default,
+            window: window.clone(),
             loc: c.name_loc.clone(),
             // Near-zero means (an ideal yoke, a spring at steady state) are rounding noise per
             // revolution: they must not hold the run back.
@@ -114,6 +116,54 @@ pub fn measures(p: &Prepared) -> Vec<Measure> {
 
 const EXCHANGE: &str = "audit|:";
 
+/// The analysis's own measure whose window the audit takes: the first, in file order, that
+/// states one. None: the measures use the default window, and so does the audit.
+fn window_source(analysis: &Analysis) -> Option<&Measure> {
+    analysis.measures.iter().find(|m| {
+        m.window != Window::Default && !m.name.starts_with(PREFIX) && !m.name.starts_with(EXCHANGE)
+    })
+}
+
+/// The window the audit's measures were taken over, in words, and how many periods it spans
+/// (for the energy a storage element exchanges per period; None when it is not a number of
+/// periods).
+fn window_description(analysis: &Analysis, outcome: &Outcome) -> (String, Option<usize>) {
+    let periodic_angle = analysis.periodic.as_ref().map(|p| p.angle_text.as_str());
+    match window_source(analysis) {
+        Some(m) => match &m.window {
+            Window::Periods { angle, n } => {
+                let angle = angle.as_ref().map(|a| a.to_string());
+                let of = angle.as_deref().or(periodic_angle).unwrap_or("the angle");
+                (
+                    format!(
+                        "the window of measure `{}`: the last {} of `{of}`",
+                        m.name,
+                        crate::output::counted(*n, "revolution")
+                    ),
+                    Some(*n),
+                )
+            }
+            _ => (format!("the window of measure `{}`", m.name), None),
+        },
+        None => match &analysis.periodic {
+            // The run may stop before it has as many revolutions as the default window.
+            Some(per) => {
+                let done = outcome.settle.as_ref().map_or(per.periods, |s| s.periods);
+                let n = per.periods.min(done).max(1);
+                (
+                    format!(
+                        "the measures' default window: the last {} of `{}`",
+                        crate::output::counted(n, "period"),
+                        per.angle_text
+                    ),
+                    Some(n),
+                )
+            }
+            None => ("the whole run".to_string(), None),
+        },
+    }
+}
+
 /// Part of a converter's power: a loss, or what it stores.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Part {
@@ -147,6 +197,8 @@ pub struct Audit {
     pub periods: Option<usize>,
     pub from: f64,
     pub to: f64,
+    /// Which window `from` .. `to` is, in words: a measure's, the default one, the whole run.
+    pub window: String,
     pub lines: Vec<Line>,
     /// What the sources deliver, and what all the other components take.
     pub supplied: f64,
@@ -155,10 +207,10 @@ pub struct Audit {
     pub balance: f64,
 }
 
-/// Reads the audit measures of a finished run (and removes them from its measure list).
-/// `periods`: how many periods the window spans (None: not periodic), for the energy a
-/// storage element exchanges per period.
-pub fn audit(p: &Prepared, outcome: &mut Outcome, periods: Option<usize>) -> Audit {
+/// Reads the audit measures of a finished run of `analysis` (and removes them from its
+/// measure list).
+pub fn audit(p: &Prepared, outcome: &mut Outcome, analysis: &Analysis) -> Audit {
+    let (window, periods) = window_description(analysis, outcome);
     let mut lines = Vec::new();
     let (mut from, mut to) = (f64::NAN, f64::NAN);
     for c in &p.model.components {
@@ -225,6 +277,7 @@ pub fn audit(p: &Prepared, outcome: &mut Outcome, periods: Option<usize>) -> Aud
         periods,
         from,
         to,
+        window,
         lines,
         supplied,
         taken,

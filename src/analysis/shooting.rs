@@ -231,7 +231,8 @@ fn revolve(
     let done = outcome.settle.as_ref().map_or(0, |st| st.periods);
     if done < revolutions {
         return Err(format!(
-            "the periodic angle completed {done} of {revolutions} revolutions in {budget:.3e} s from t = {t0:.6e} s"
+            "the periodic angle completed {done} of {} in {budget:.3e} s from t = {t0:.6e} s",
+            crate::output::counted(revolutions, "revolution")
         ));
     }
     let end = outcome.final_state.clone();
@@ -544,7 +545,8 @@ fn shoot(
             .fold(0.0, f64::max);
         if drift.is_nan() || drift > 10.0 * per.rtol {
             return Err(format!(
-                "the cycle found drifts by {drift:.1e} of the states' sizes over the {periods} revolutions reported: a slow motion was taken for a conserved quantity"
+                "the cycle found drifts by {drift:.1e} of the states' sizes over the {} reported: a slow motion was taken for a conserved quantity",
+                crate::output::counted(periods, "revolution")
             ));
         }
     }
@@ -578,7 +580,8 @@ fn shoot(
         estimated_error: None,
         note: (held_count > 0).then(|| {
             format!(
-                "{held_count} state(s) conserved by the return map (a Floquet multiplier at 1): fixed by the start values, not changed by Newton"
+                "{} conserved by the return map (a Floquet multiplier at 1): fixed by the start values, not changed by Newton",
+                crate::output::counted(held_count, "state")
             )
         }),
     });

@@ -365,8 +365,11 @@ pub fn run_target_from<'a>(
         result.measures = best.1;
     } else if result.problem.is_none() {
         result.problem = Some(format!(
-            "no convergence in {} iterations (tol {:e}); the last {} was {}",
-            spec.max_iter, spec.tol, spec.parameter, best.0
+            "no convergence in {} (tol {:e}); the last {} was {}",
+            crate::output::counted(spec.max_iter, "iteration"),
+            spec.tol,
+            spec.parameter,
+            best.0
         ));
     }
     result

@@ -150,7 +150,7 @@ pub fn describe_analysis(a: &bondsim::validate::Analysis) -> String {
         let params: Vec<String> = sw
             .parameters
             .iter()
-            .map(|(n, v)| format!("{n} over {} values", v.len()))
+            .map(|(n, v)| format!("{n} over {}", bondsim::output::counted(v.len(), "value")))
             .collect();
         return format!(
             "{}: sweep of `{}`, {}, for {}",
@@ -170,8 +170,10 @@ pub fn describe_analysis(a: &bondsim::validate::Analysis) -> String {
     );
     if let Some(p) = &a.periodic {
         line.push_str(&format!(
-            ", until periodic in `{}` (rtol {:e} over {} revolutions; `stop` is the time limit)",
-            p.angle_text, p.rtol, p.periods
+            ", until periodic in `{}` (rtol {:e} over {}; `stop` is the time limit)",
+            p.angle_text,
+            p.rtol,
+            bondsim::output::counted(p.periods, "revolution")
         ));
     }
     if !outs.is_empty() {

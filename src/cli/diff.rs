@@ -262,7 +262,7 @@ fn results(
         if args.audit {
             with_audit
                 .measures
-                .extend(bondsim::analysis::audit::measures(&s.prepared));
+                .extend(bondsim::analysis::audit::measures(&s.prepared, an));
         }
         let mut o = transient::run_analysis(&s.prepared, &with_audit, &settings, true, &mut |_| {})
             .map_err(|e| format!("`{name}` of `{}` could not be set up: {e}", s.label.label))?;
@@ -270,8 +270,7 @@ fn results(
             return Err(format!("the run of `{name}` of `{}` failed: {f}", s.label.label));
         }
         let audit = args.audit.then(|| {
-            let periods = an.periodic.as_ref().map(|p| p.periods);
-            bondsim::analysis::audit::audit(&s.prepared, &mut o, periods)
+            bondsim::analysis::audit::audit(&s.prepared, &mut o, an)
         });
         Ok((o, audit))
     };

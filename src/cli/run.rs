@@ -6,7 +6,7 @@ use bondsim::analysis::transient::{self, MeasureValue, Outcome, Settings};
 use bondsim::analysis::Prepared;
 use bondsim::output::plot::{line_plot, Series};
 use bondsim::output::metadata::{header_cell, Column, Provenance};
-use bondsim::output::{format_si, format_sig, json_f64, json_measure};
+use bondsim::output::{counted, format_si, format_sig, json_f64, json_measure};
 use bondsim::validate::Analysis;
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -374,7 +374,7 @@ fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) -> Result<(), 
     for (name, d) in t {
         let _ = writeln!(text, "  {:>10.3} ms  {name}", d.as_secs_f64() * 1e3);
     }
-    let _ = writeln!(text, "  ({unknowns} unknowns after reduction)");
+    let _ = writeln!(text, "  ({} after reduction)", counted(unknowns, "unknown"));
     super::out::write(super::out::Stream::Err, &text)
 }
 
@@ -447,7 +447,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     if args.audit {
         with_audit
             .measures
-            .extend(bondsim::analysis::audit::measures(p));
+            .extend(bondsim::analysis::audit::measures(p, analysis));
     }
     let result =
         transient::run_analysis(p, &with_audit, &settings, keep, &mut |t| progress.update(t));
@@ -468,8 +468,7 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
         }
     }
     let audit = args.audit.then(|| {
-        let periods = window_periods(analysis, &outcome);
-        let mut a = bondsim::analysis::audit::audit(p, &mut outcome, periods);
+        let mut a = bondsim::analysis::audit::audit(p, &mut outcome, analysis);
         a.variant = first_variant(args);
         a
     });
@@ -568,10 +567,10 @@ fn transient_run(ctx: &Context, p: &Prepared, analysis: &Analysis) -> ExitCode {
     }
     if let Some(s) = outcome.settle.as_ref().filter(|s| !s.settled) {
         errln!(
-            "warning: `{}` did not reach periodic steady state by t = {} ({} revolutions); its measures are over the last revolutions run",
+            "warning: `{}` did not reach periodic steady state by t = {} ({}); its measures are over the last revolutions run",
             analysis.name,
             format_si(s.time, "s"),
-            s.periods
+            counted(s.periods, "revolution")
         );
         errln!("  = help: raise `stop` (the time limit), or loosen `periodic.rtol`");
     }
@@ -584,15 +583,12 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
         Some(v) => format!("variant `{v}`"),
         None => "the base model".to_string(),
     };
-    let per = match a.periods {
-        Some(n) => format!(" ({n} periods)"),
-        None => String::new(),
-    };
     let _ = writeln!(
         out,
-        "\nenergy audit of {which}, mean power over t = {} .. {}{per}:",
+        "\nenergy audit of {which}, mean power over t = {} .. {} ({}):",
         format_sig(a.from, "s", 6),
-        format_sig(a.to, "s", 6)
+        format_sig(a.to, "s", 6),
+        a.window
     );
     let w = a
         .lines
@@ -609,7 +605,7 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
     let exchanged_header = if a.periods.is_some() {
         "taken in (and given back) per period"
     } else {
-        "taken in over the run"
+        "taken in over the window"
     };
     let _ = writeln!(
         out,
@@ -657,25 +653,14 @@ fn audit_text(a: &bondsim::analysis::audit::Audit) -> String {
     };
     let _ = writeln!(
         out,
-        "supplied {} = taken {} + {} (balance {:.1e} of the supplied power)",
+        "supplied {} = taken {} {} {} (balance {:.1e} of the supplied power)",
         format_sig(a.supplied, "W", 6),
         format_sig(a.taken, "W", 6),
-        format_sig(a.balance, "W", 3),
+        if a.balance < 0.0 { "-" } else { "+" },
+        format_sig(a.balance.abs(), "W", 3),
         rel
     );
     out
-}
-
-/// Periods the measures' window spans: the periodic spec's count, or fewer when the run
-/// stopped before that many revolutions. None when the analysis is not periodic.
-fn window_periods(analysis: &Analysis, outcome: &Outcome) -> Option<usize> {
-    let per = analysis.periodic.as_ref()?;
-    let done = outcome
-        .settle
-        .as_ref()
-        .map(|s| s.periods)
-        .unwrap_or(per.periods);
-    Some(per.periods.min(done).max(1))
 }
 
 fn variant_names(source: &str) -> Vec<String> {
@@ -714,14 +699,13 @@ fn audit_variant(
     let mut with_audit = an.clone();
     with_audit
         .measures
-        .extend(bondsim::analysis::audit::measures(&p));
+        .extend(bondsim::analysis::audit::measures(&p, &an));
     let mut outcome = transient::run_analysis(&p, &with_audit, &settings, false, &mut |_| {})
         .map_err(|e| e.to_string())?;
     if let Some(f) = &outcome.failure {
         return Err(f.to_string());
     }
-    let periods = window_periods(&an, &outcome);
-    let mut a = bondsim::analysis::audit::audit(&p, &mut outcome, periods);
+    let mut a = bondsim::analysis::audit::audit(&p, &mut outcome, &an);
     a.variant = Some(variant.to_string());
     Ok(a)
 }
@@ -930,24 +914,24 @@ fn text_report(
                 .collect();
             let _ = writeln!(
                 out,
-                "periodic steady state by shooting: {} Newton iterations, distance to the cycle {:.1e}, {} revolutions integrated; measures over {} revolutions of the cycle, to t = {}",
-                st.newton_iterations,
+                "periodic steady state by shooting: {}, distance to the cycle {:.1e}, {} integrated; measures over {} of the cycle, to t = {}",
+                counted(st.newton_iterations, "Newton iteration"),
                 st.residual.unwrap_or(f64::NAN),
-                st.periods_integrated,
-                st.periods,
+                counted(st.periods_integrated, "revolution"),
+                counted(st.periods, "revolution"),
                 format_sig(st.time, "s", 4)
             );
             let _ = writeln!(out, "Floquet multipliers: {}", mus.join(", "));
         } else {
             let _ = writeln!(
                 out,
-                "{} by settling after {} revolutions, at t = {}{}",
+                "{} by settling after {}, at t = {}{}",
                 if st.settled {
                     "periodic steady state"
                 } else {
                     "NOT settled"
                 },
-                st.periods,
+                counted(st.periods, "revolution"),
                 format_sig(st.time, "s", 4),
                 st.estimated_error
                     .map(|e| format!(" (change still to come {e:.1e})"))
@@ -961,9 +945,9 @@ fn text_report(
     let st = &o.stats;
     let _ = writeln!(
         out,
-        "solved in {:.1} ms: {} steps, {} residual and {} Jacobian evaluations, {} error-test and {} convergence failures",
+        "solved in {:.1} ms: {}, {} residual and {} Jacobian evaluations, {} error-test and {} convergence failures",
         wall.as_secs_f64() * 1e3,
-        st.steps,
+        counted(st.steps, "step"),
         st.residual_evals,
         st.jacobian_evals,
         st.error_test_fails,
@@ -972,8 +956,9 @@ fn text_report(
     if o.resets > 0 {
         let _ = writeln!(
             out,
-            "{} events reset states (the components' `events`)",
-            o.resets
+            "{} {} states (the components' `events`)",
+            counted(o.resets, "event"),
+            if o.resets == 1 { "resets" } else { "reset" }
         );
     }
     if !o.columns.is_empty() && !o.rows.is_empty() && o.rows.len() > 1 {
@@ -998,8 +983,8 @@ fn text_report(
         }
         let _ = writeln!(
             out,
-            "(mean, min and max over the {} samples)",
-            o.times.len()
+            "(mean, min and max over the {})",
+            counted(o.times.len(), "sample")
         );
     }
     out.push_str(&measure_table(&o.measures));
@@ -1084,13 +1069,12 @@ fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
             if args.audit {
                 with_audit
                     .measures
-                    .extend(bondsim::analysis::audit::measures(&p));
+                    .extend(bondsim::analysis::audit::measures(&p, an));
             }
             let mut outcome = transient::run_analysis(&p, &with_audit, &settings, true, &mut |_| {});
             let audit = match (&mut outcome, args.audit) {
                 (Ok(o), true) if o.failure.is_none() => {
-                    let periods = window_periods(an, o);
-                    let mut a = bondsim::analysis::audit::audit(&p, o, periods);
+                    let mut a = bondsim::analysis::audit::audit(&p, o, an);
                     a.variant = variant.clone();
                     Some(a)
                 }
@@ -1383,14 +1367,17 @@ fn target_text(
         .unwrap_or_default();
     let _ = writeln!(
         out,
-        "{}: target `{}`, {} such that `{}` of `{}` = {}  ({} runs in {:.2} s)",
+        "{}: target `{}`, {} such that `{}` of `{}` = {}  ({} in {:.2} s)",
         p.model.name,
         a.name,
         spec.parameter,
         spec.measure,
         spec.analysis,
         format_sig(spec.value, &goal_unit, 6),
-        results.iter().map(|r| r.iterations.len()).sum::<usize>(),
+        counted(
+            results.iter().map(|r| r.iterations.len()).sum::<usize>(),
+            "run"
+        ),
         wall.as_secs_f64()
     );
     let names: Vec<String> = results
@@ -1622,16 +1609,13 @@ fn sweep_text(
         .sum();
     let _ = writeln!(
         out,
-        "{}: sweep `{}`: {} points, {} runs in {:.2} s on {}",
+        "{}: sweep `{}`: {}, {} in {:.2} s on {}",
         p.model.name,
         a.name,
-        rows.len(),
-        runs,
+        counted(rows.len(), "point"),
+        counted(runs, "run"),
         wall.as_secs_f64(),
-        match rayon::current_num_threads() {
-            1 => "1 thread".to_string(),
-            n => format!("{n} threads"),
-        }
+        counted(rayon::current_num_threads(), "thread")
     );
     let pnames: Vec<String> = rows
         .first()

@@ -39,8 +39,8 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "damper c = {}, analog resistor R = {}",
-            inst.text("c"),
+            "damper {}, analog resistor R = {}",
+            show(inst, "c"),
             with_unit(inst.value("c").map(|c| 1.0 / c), "ohm")
         )
     },

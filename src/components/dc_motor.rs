@@ -46,14 +46,14 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "DC motor R = {}, L = {}, K = {}, J = {} (analog capacitor C = {} on the shaft), B = {}, Tc = {}",
-            inst.text("R"),
-            inst.text("L"),
-            inst.text("K"),
-            inst.text("J"),
+            "DC motor {}, {}, {}, {} (analog capacitor C = {} on the shaft), {}, {}",
+            show(inst, "R"),
+            show(inst, "L"),
+            show(inst, "K"),
+            show(inst, "J"),
             with_unit(inst.value("J"), "F"),
-            inst.text("B"),
-            inst.text("Tc")
+            show(inst, "B"),
+            show(inst, "Tc")
         )
     },
     build: |b| {

@@ -29,7 +29,7 @@ pub static KIND: ComponentKind = ComponentKind {
     ],
     analogy: Analogy { bond_graph: "R", mobility: "nonlinear resistor", impedance: "nonlinear resistor" },
     describe: |inst| {
-        let level = if inst.has("Fc") { show(inst, "Fc") } else { format!("mu = {} x normal {}", inst.text("mu"), inst.text("normal")) };
+        let level = if inst.has("Fc") { show(inst, "Fc") } else { format!("{} x normal {}", show(inst, "mu"), inst.text("normal")) };
         format!("Coulomb friction {level}, analog nonlinear resistor")
     },
     build: |b| {

@@ -428,9 +428,11 @@ impl ComponentKind {
     /// Across sources fix a potential difference in the network: the voltage, velocity and
     /// speed sources, the mobility analogy's voltage sources. Not the bond graph's `Se`: a force
     /// is an effort there but a through value here (two force sources on a mass were refused
-    /// as a loop).
+    /// as a loop). A user kind is one too when its equations fix one branch's across value
+    /// ([`user::UserKind::imposes_across`]).
     pub fn is_across_source(&self) -> bool {
-        self.is_source() && self.analogy.mobility.starts_with("voltage source")
+        (self.is_source() && self.analogy.mobility.starts_with("voltage source"))
+            || self.user.is_some_and(|u| u.fixes_across)
     }
     /// Through sources impose a flow through the network: current, force and torque sources.
     pub fn is_through_source(&self) -> bool {
@@ -865,9 +867,19 @@ pub(crate) fn build_across_source(
     across_name: &'static str,
     why: &'static str,
 ) {
-    let (v, _) = two_terminal_source(b, through_name, across_name, THROUGH);
+    let spec = through_of_p(b);
+    let (v, _) = two_terminal_source(b, through_name, across_name, spec);
     let value = b.param(value);
     b.equation(v, value, why);
+}
+
+/// The through dimension of port `p`: fixed when the kind's ports have one domain (a velocity
+/// source's force is in N), else the group's, resolved per instance.
+fn through_of_p(b: &Builder) -> DimSpec {
+    match b.instance.kind.port("p").map(|d| d.domain) {
+        Some(PortDomain::Fixed(d)) => DimSpec::fixed(d.through_dim()),
+        _ => THROUGH,
+    }
 }
 
 /// A source whose through value is imposed: current, force and torque sources.
@@ -878,7 +890,8 @@ pub(crate) fn build_through_source(
     across_name: &'static str,
     why: &'static str,
 ) {
-    let (_, delivered) = two_terminal_source(b, through_name, across_name, THROUGH);
+    let spec = through_of_p(b);
+    let (_, delivered) = two_terminal_source(b, through_name, across_name, spec);
     let value = b.param(value);
     b.equation(delivered, value, why);
 }
@@ -930,9 +943,15 @@ pub(crate) const PN_TRANSLATIONAL_HEAT: &[PortDef] =
     &[PN_TRANSLATIONAL[0], PN_TRANSLATIONAL[1], HEAT_PORT];
 pub(crate) const PN_ROTATIONAL_HEAT: &[PortDef] = &[PN_ROTATIONAL[0], PN_ROTATIONAL[1], HEAT_PORT];
 
-/// `"k = 1184 N/m"` style text for summaries.
+/// `k = 1.2 kN/m` for a parameter: its name, its value as written and, for an expression, what
+/// it is worth. Given by the model's parameter of the same name (`"k": "k"`), the name is not
+/// said twice (`k = 1.2 kN/m`, not `k = k = 1.2 kN/m`).
 pub(crate) fn show(inst: &Instance, p: &str) -> String {
-    format!("{p} = {}", inst.text(p))
+    let text = inst.text(p);
+    match text.strip_prefix(p) {
+        Some(rest) if rest.starts_with(" = ") => text,
+        _ => format!("{p} = {text}"),
+    }
 }
 
 /// The value of a constant parameter, formatted with the unit of `dim` (`3 mF` for 3 g as a

@@ -39,8 +39,8 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "rotational damper b = {}, analog resistor R = {}",
-            inst.text("b"),
+            "rotational damper {}, analog resistor R = {}",
+            show(inst, "b"),
             with_unit(inst.value("b").map(|c| 1.0 / c), "ohm")
         )
     },

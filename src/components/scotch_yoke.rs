@@ -39,7 +39,7 @@ pub static KIND: ComponentKind = ComponentKind {
         mobility: "transformer with ratios r*cos(angle) into x and r*sin(angle) into y",
         impedance: "transformer with ratios 1/(r*cos(angle)) and 1/(r*sin(angle))",
     },
-    describe: |inst| format!("Scotch-yoke r = {}, analog transformer of ratios r*cos(angle), r*sin(angle)", inst.text("r")),
+    describe: |inst| format!("Scotch-yoke {}, analog transformer of ratios r*cos(angle), r*sin(angle)", show(inst, "r")),
     build: |b| {
         use crate::expr::Func;
         let angle = b.unknown("angle", DimSpec::fixed(Dim::ANGLE));

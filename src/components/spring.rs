@@ -21,7 +21,7 @@ pub static KIND: ComponentKind = ComponentKind {
     ],
     analogy: Analogy { bond_graph: "C", mobility: "inductor L = 1/k", impedance: "capacitor C = 1/k" },
     describe: |inst| {
-        format!("spring k = {}, analog inductor L = {}", inst.text("k"), with_unit(inst.value("k").map(|k| 1.0 / k), "H"))
+        format!("spring {}, analog inductor L = {}", show(inst, "k"), with_unit(inst.value("k").map(|k| 1.0 / k), "H"))
     },
     build: |b| {
         let (v, f) = two_terminal(b, "f", "v", DimSpec::fixed(Dim::FORCE));

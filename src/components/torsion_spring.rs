@@ -47,8 +47,8 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "torsion spring k = {}, analog inductor L = {}",
-            inst.text("k"),
+            "torsion spring {}, analog inductor L = {}",
+            show(inst, "k"),
             with_unit(inst.value("k").map(|k| 1.0 / k), "H")
         )
     },

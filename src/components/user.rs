@@ -68,6 +68,9 @@ pub struct UserKind {
     pub starts: Vec<(usize, Expr)>,
     pub events: Vec<UserEvent>,
     pub symbols: Vec<(String, Symbol)>,
+    /// Whether its equations fix the across value of one branch ([`UserKind::imposes_across`]):
+    /// the network then treats it as an across source, whatever its analogy text says.
+    pub fixes_across: bool,
 }
 
 impl UserKind {
@@ -76,6 +79,69 @@ impl UserKind {
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, s)| *s)
+    }
+
+    /// The equations that read no through value, if there are more of them than the declared
+    /// variables they read, constrain the ports' potentials; when those are one pair's (`p`
+    /// with `n`, `p1` with `n1`), the kind imposes that pair's across value: a velocity or
+    /// voltage source written as equations (`v = p.v - n.v`, `v = v0`). A sufficient test,
+    /// structural only: two such kinds in parallel are then an across-source loop (E304), not
+    /// an over-determination found later in the equations.
+    pub fn imposes_across(&self) -> bool {
+        let mut equations = 0;
+        let mut variables: Vec<usize> = Vec::new();
+        let mut ports: Vec<usize> = Vec::new();
+        for eq in &self.equations {
+            let mut symbols = Vec::new();
+            let mut pending: Vec<&Expr> = vec![&eq.lhs, &eq.rhs];
+            while let Some(e) = pending.pop() {
+                e.visit_names(&mut |n| {
+                    if let Expr::Name(s) | Expr::Ref(s) = n {
+                        match self.symbol(s) {
+                            // A derivative reads what it differentiates.
+                            Some(Symbol::Derivative(k)) => {
+                                if let Some((inner, ..)) = self.derivatives.get(k) {
+                                    pending.push(inner);
+                                }
+                            }
+                            Some(sym) => symbols.push(sym),
+                            None => {}
+                        }
+                    }
+                });
+            }
+            if symbols.iter().any(|s| matches!(s, Symbol::Through(_))) {
+                continue;
+            }
+            equations += 1;
+            for s in symbols {
+                match s {
+                    Symbol::Variable(k) if !variables.contains(&k) => variables.push(k),
+                    Symbol::Across(k) if !ports.contains(&k) => ports.push(k),
+                    _ => {}
+                }
+            }
+        }
+        let Some(&first) = ports.first() else {
+            return false;
+        };
+        // The branch a port is an end of, as the network pairs them: `nX` with `pX` when the
+        // kind has both, any other port with ground.
+        let branch = |k: usize| {
+            let name = self.ports.get(k).map_or("", |p| p.name);
+            match name.strip_prefix('n') {
+                Some(s)
+                    if self
+                        .ports
+                        .iter()
+                        .any(|p| p.name.strip_prefix('p') == Some(s)) =>
+                {
+                    format!("p{s}")
+                }
+                _ => name.to_string(),
+            }
+        };
+        equations > variables.len() && ports.iter().all(|&k| branch(k) == branch(first))
     }
 }
 

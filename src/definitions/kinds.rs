@@ -750,7 +750,7 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
     if report.errors() > errors {
         return None;
     }
-    let user = UserKind {
+    let mut user = UserKind {
         definition: leak(dname),
         shipped: d
             .loc
@@ -772,7 +772,9 @@ pub(super) fn build_kind(d: &DefinitionDecl, report: &mut Report) -> Option<Comp
         starts,
         events,
         symbols,
+        fixes_across: false,
     };
+    user.fixes_across = user.imposes_across();
     let analogy_text = |key: &str, default: &'static str| -> &'static str {
         d.analogy
             .iter()

@@ -378,6 +378,7 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
         imports: Vec::new(),
         overrides: Vec::new(),
         removals: Vec::new(),
+        replaced: m.replaced.clone(),
     };
     out.nodes.extend(nodes);
     Some((out, kinds.into_values().collect()))

@@ -1,4 +1,10 @@
 //! Dimensions of expressions: known, or free (a bare number that adopts its context's).
+//!
+//! Contract: a bare number adopts the dimension its context needs where that is determined: in
+//! a sum or a comparison (`m + 5` is a mass) and as a factor of the argument of a function that
+//! takes a pure number (`sin(2*pi*50*t)`: the 50 is 1/s). Elsewhere a product keeps the
+//! dimension of its other factors (`2*m` is a mass): a numeric coefficient never hides a
+//! mistake in the dimensions of the rest.
 
 use super::*;
 
@@ -147,7 +153,9 @@ pub fn infer_dim(
                 },
                 _ => {
                     if let Known(x) = dims[0] {
-                        if !x.is_none() {
+                        // A bare number among the argument's factors adopts what makes it a
+                        // pure number: in `sin(2*pi*50*t)` the 50 is 50 Hz.
+                        if !x.is_none() && !has_free_factor(&args[0], dim_of_name)? {
                             return err(format!(
                                 "`{}` needs a dimensionless argument, but `{}` is {}",
                                 func.name(),
@@ -160,5 +168,22 @@ pub fn infer_dim(
                 }
             }
         }
+    })
+}
+
+/// Whether a factor of the product `e` (through `*`, `/`, signs) is free: a bare number, or a
+/// name whose value is one, that can take whatever dimension the product needs.
+fn has_free_factor(
+    e: &Expr,
+    dim_of_name: &mut impl FnMut(&Expr) -> Option<DimOf>,
+) -> Result<bool, DimError> {
+    Ok(match e {
+        Expr::Bin(BinOp::Mul | BinOp::Div, ab) => {
+            let [a, b] = &**ab;
+            has_free_factor(a, dim_of_name)? || has_free_factor(b, dim_of_name)?
+        }
+        Expr::Neg(a) => has_free_factor(a, dim_of_name)?,
+        Expr::Shared(s) => has_free_factor(s, dim_of_name)?,
+        _ => infer_dim(e, dim_of_name)? == DimOf::Free,
     })
 }

@@ -353,6 +353,43 @@ impl Expr {
         })
     }
 
+    /// Whether `self` is written with a leading minus (`-3`, `-x`, `-0.4*v`, `-t/2`).
+    fn has_leading_minus(&self) -> bool {
+        match self {
+            Expr::Num { value, .. } => *value < 0.0,
+            Expr::Neg(_) => true,
+            Expr::Bin(op @ (BinOp::Mul | BinOp::Div), ab) => {
+                ab[0].precedence() >= op.precedence() && ab[0].has_leading_minus()
+            }
+            Expr::Shared(s) => s.has_leading_minus(),
+            _ => false,
+        }
+    }
+
+    /// Writes `self`, which [`Expr::has_leading_minus`], without that minus, as the right
+    /// operand of a sum: `-0.4*v` as `0.4*v`, `-(x + y)` as `(x + y)`.
+    fn write_without_leading_minus(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Expr::Num { value, .. } => f.write_str(&format_number(-*value)),
+            Expr::Neg(a) if a.precedence() <= 1 => write!(f, "({a})"),
+            Expr::Neg(a) => write!(f, "{a}"),
+            Expr::Bin(op, ab) => {
+                let [a, b] = &**ab;
+                a.write_without_leading_minus(f)?;
+                f.write_str(op.symbol())?;
+                // As Display writes the right operand of `*` and `/`.
+                let p = op.precedence();
+                if b.precedence() <= p || b.precedence() == 3 {
+                    write!(f, "({b})")
+                } else {
+                    write!(f, "{b}")
+                }
+            }
+            Expr::Shared(s) => s.write_without_leading_minus(f),
+            other => write!(f, "{other}"),
+        }
+    }
+
     fn precedence(&self) -> u8 {
         match self {
             Expr::Bin(op, ..) => op.precedence(),
@@ -378,6 +415,17 @@ impl fmt::Display for Expr {
                 } else {
                     write!(f, "-{a}")
                 }
+            }
+            Expr::Bin(op @ (BinOp::Add | BinOp::Sub), ab) if ab[1].has_leading_minus() => {
+                // `a + -3*x` reads `a - 3*x`, and `a - -3*x` reads `a + 3*x`.
+                let [a, b] = &**ab;
+                if a.precedence() < 1 {
+                    write!(f, "({a})")?;
+                } else {
+                    write!(f, "{a}")?;
+                }
+                f.write_str(if *op == BinOp::Add { " - " } else { " + " })?;
+                b.write_without_leading_minus(f)
             }
             Expr::Bin(op, ab) => {
                 let [a, b] = &**ab;
@@ -498,6 +546,40 @@ mod tests {
             Some(DimOf::Known(Dim::MASS))
         });
         assert!(bad.unwrap_err().message.contains("cannot add mass [kg]"));
+    }
+
+    /// docs/model-format.md: a bare number adopts the dimension its context needs. Inside a
+    /// function of a pure number a bare factor adopts what makes the argument one; a product
+    /// elsewhere keeps its other factors' dimension, and an argument with no bare factor to
+    /// adopt anything is still an error.
+    #[test]
+    fn bare_numbers_adopt_a_dimension_inside_functions_of_pure_numbers() {
+        let err = |s: &str| {
+            infer_dim(&parse(s).unwrap(), &mut |e| match e {
+                Expr::Name(n) if n.as_str() == "t" => Some(DimOf::Known(Dim::TIME)),
+                Expr::Name(n) if n.as_str() == "f" => Some(DimOf::Known(Dim::FREQUENCY)),
+                _ => None,
+            })
+            .err()
+        };
+        for ok in [
+            "sin(2*pi*50*t)",
+            "cos(-t/0.001)",
+            "exp(-(3*t))",
+            "sin(2*pi*f*t)",
+        ] {
+            assert_eq!(err(ok), None, "{ok}");
+        }
+        assert_eq!(dim("sin(2*pi*50*m)"), DimOf::Free);
+        for bad in ["sin(t)", "sin(3 s*t)", "exp(t + 2)"] {
+            assert!(
+                err(bad).is_some_and(|e| e.message.contains("needs a dimensionless argument")),
+                "{bad}: {:?}",
+                err(bad)
+            );
+        }
+        assert_eq!(dim("2*m"), DimOf::Known(Dim::MASS));
+        assert_eq!(dim("50*m"), DimOf::Known(Dim::MASS));
     }
 
     #[test]

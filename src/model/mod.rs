@@ -157,6 +157,9 @@ pub struct Model {
     /// Parts of subsystem instances a variant removes (`cutter.springs`), applied when the
     /// model is flattened.
     pub removals: Vec<Spanned<String>>,
+    /// The file's own value of each top-level parameter `--set` replaced: an override must
+    /// keep the parameter's dimension, and is told so at the flag.
+    pub replaced: Vec<Param>,
 }
 
 /// The top-level keys, for messages and the schema.
@@ -189,6 +192,7 @@ pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[
             "atol",
             "max_step",
             "error_test",
+            "linear_solver",
             "outputs",
             "measures",
             "periodic",
@@ -948,7 +952,7 @@ impl Reader<'_> {
                         path,
                         &known,
                         &format!(
-                            "a {} analysis",
+                            "{} analysis",
                             kind.as_ref().map(|k| k.value.as_str()).unwrap_or("")
                         ),
                     );

@@ -16,10 +16,13 @@ pub fn assembled(p: &Prepared) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{}: {} equations in {} unknowns, as the components and nodes state them",
+        "{}: {} in {}, as the components and nodes state them",
         p.model.name,
-        equations.len(),
-        variables.iter().filter(|v| v.der_of.is_none()).count()
+        super::counted(equations.len(), "equation"),
+        super::counted(
+            variables.iter().filter(|v| v.der_of.is_none()).count(),
+            "unknown"
+        )
     );
     let _ = writeln!(
         out,
@@ -33,7 +36,14 @@ pub fn assembled(p: &Prepared) -> String {
         } else {
             ""
         };
-        let _ = writeln!(out, "  {:<24} [{}]{differentiated}", v.name, unit);
+        // A dimension that could not be told is left out rather than shown as `[]`.
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            format!("[{unit}]")
+        };
+        let line = format!("  {:<24} {unit}{differentiated}", v.name);
+        let _ = writeln!(out, "{}", line.trim_end());
     }
     let _ = writeln!(out, "\nequations:");
     for (i, e) in equations.iter().enumerate() {
@@ -57,8 +67,8 @@ pub fn reduced(p: &Prepared) -> String {
     let _ = writeln!(out, "{}: index reduction", p.model.name);
     let _ = writeln!(
         out,
-        "\n1. alias elimination and explicit substitution removed {} equations\n   (a = b, a = -b, and unknowns an equation defines outright):",
-        r.alias_equations.len()
+        "\n1. alias elimination and explicit substitution removed {}\n   (a = b, a = -b, and unknowns an equation defines outright):",
+        super::counted(r.alias_equations.len(), "equation")
     );
     for (k, a) in r.alias.iter().enumerate() {
         if let Some(a) = a {
@@ -117,11 +127,11 @@ pub fn reduced(p: &Prepared) -> String {
     );
     let _ = writeln!(
         out,
-        "\n5. the index-1 system: {} equations, {} unknowns, {} Jacobian nonzeros, {} blocks in solving order:",
-        r.equations.len(),
-        r.y_vars.len(),
-        r.jacobian.len(),
-        r.blocks.len()
+        "\n5. the index-1 system: {}, {}, {}, {} in solving order:",
+        super::counted(r.equations.len(), "equation"),
+        super::counted(r.y_vars.len(), "unknown"),
+        super::counted(r.jacobian.len(), "Jacobian nonzero"),
+        super::counted(r.blocks.len(), "block")
     );
     let solved = |col: usize| {
         let k = r.y_vars[col];

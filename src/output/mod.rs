@@ -13,6 +13,17 @@ pub mod metadata;
 pub mod plot;
 pub mod png;
 
+/// `1, "unknown"` -> `1 unknown`; `3, "unknown"` -> `3 unknowns`: every count a user reads
+/// agrees with its noun (the nouns counted all take a plain `s`).
+pub fn counted(n: impl std::fmt::Display, noun: &str) -> String {
+    let n = n.to_string();
+    if n == "1" {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 /// A number for a JSON report. JSON has no NaN or infinity: those are written as the strings
 /// "NaN", "inf" and "-inf", so that a reader can tell them from `null` (a value that does not
 /// exist, such as a measure whose window never completed).

@@ -621,9 +621,9 @@ pub fn reduce_timed(
     equations.extend(chain_eqs);
     if equations.len() != y_vars.len() {
         return Err(vec![internal(format!(
-            "the reduced system has {} equations for {} unknowns",
-            equations.len(),
-            y_vars.len()
+            "the reduced system has {} for {}",
+            crate::output::counted(equations.len(), "equation"),
+            crate::output::counted(y_vars.len(), "unknown")
         ))]);
     }
     lap("· IDA layout");

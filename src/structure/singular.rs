@@ -358,17 +358,22 @@ pub(super) fn singular_diagnostic(
     };
     let message = if over {
         format!(
-            "the model is over-determined: {} equations of {place} constrain only {} unknowns ({})",
-            eqs.len(),
-            vars.len(),
+            "the model is over-determined: {} of {place} {} only {} ({})",
+            crate::output::counted(eqs.len(), "equation"),
+            if eqs.len() == 1 {
+                "constrains"
+            } else {
+                "constrain"
+            },
+            crate::output::counted(vars.len(), "unknown"),
             quote(&var_names)
         )
     } else {
         format!(
-            "the model is under-determined: nothing fixes {} of {place} ({} unknowns, {} equations)",
+            "the model is under-determined: nothing fixes {} of {place} ({}, {})",
             quote(&var_names),
-            vars.len(),
-            eqs.len()
+            crate::output::counted(vars.len(), "unknown"),
+            crate::output::counted(eqs.len(), "equation")
         )
     };
     let mut d = Diagnostic::error(Code::StructurallySingular, message);

@@ -114,10 +114,22 @@ impl Validator<'_> {
                 },
                 _ => {
                     ok = false;
+                    let keys = "`periodic` takes `angle` (required), `rtol` (default 1e-5) and `periods` (default 5)";
                     self.push(
-                        Diagnostic::error(Code::UnknownKey, format!("unknown key `{}` in `periodic` of analysis `{analysis}`", f.name.value))
-                            .at_loc(&f.name.loc)
-                            .help("`periodic` takes `angle` (required), `rtol` (default 1e-5) and `periods` (default 5)"),
+                        Diagnostic::error(
+                            Code::UnknownKey,
+                            format!(
+                                "unknown key `{}` in `periodic` of analysis `{analysis}`",
+                                f.name.value
+                            ),
+                        )
+                        .at_loc(&f.name.loc)
+                        .help(
+                            match did_you_mean(&f.name.value, ["angle", "rtol", "periods"]) {
+                                Some(s) => format!("{s} ({keys})"),
+                                None => keys.to_string(),
+                            },
+                        ),
                     );
                 }
             }
@@ -403,15 +415,22 @@ impl Validator<'_> {
                     let (from, to) = (get(self, "from"), get(self, "to"));
                     let (step, count) = (get(self, "step"), get(self, "count"));
                     for f in &r.fields {
-                        if !["from", "to", "step", "count"].contains(&f.name.value.as_str()) {
+                        let range_keys = ["from", "to", "step", "count"];
+                        if !range_keys.contains(&f.name.value.as_str()) {
                             ok = false;
+                            let keys = "a range takes `from`, `to`, and `step` or `count`";
                             self.push(
                                 Diagnostic::error(
                                     Code::UnknownKey,
                                     format!("unknown key `{}` in {pwhat}", f.name.value),
                                 )
                                 .at_loc(&f.name.loc)
-                                .help("a range takes `from`, `to`, and `step` or `count`"),
+                                .help(
+                                    match did_you_mean(&f.name.value, range_keys) {
+                                        Some(s) => format!("{s} ({keys})"),
+                                        None => keys.to_string(),
+                                    },
+                                ),
                             );
                         }
                     }
@@ -455,7 +474,9 @@ impl Validator<'_> {
                 ok = false;
                 let sizes: Vec<String> = parameters
                     .iter()
-                    .map(|(name, v)| format!("{} values of `{name}`", v.len()))
+                    .map(|(name, v)| {
+                        format!("{} of `{name}`", crate::output::counted(v.len(), "value"))
+                    })
                     .collect();
                 self.push(
                     Diagnostic::error(

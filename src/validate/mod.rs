@@ -604,10 +604,14 @@ pub fn set_parameter(m: &mut Model, name: &str, value: &str) -> bool {
     }
     match m.parameters.iter_mut().find(|p| p.name.value == name) {
         Some(p) => {
-            p.value = Spanned {
-                value: ValueSrc::Text(value.to_string()),
-                loc: Location::new(format!("--set {name}"), 0..0),
-            };
+            let file_value = std::mem::replace(&mut p.value, value_src());
+            // Set twice: the file's value is the one kept.
+            if !file_value.loc.path.starts_with("--set") {
+                m.replaced.push(Param {
+                    name: p.name.clone(),
+                    value: file_value,
+                });
+            }
             true
         }
         None => false,
@@ -634,7 +638,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
         failed: Default::default(),
         user_kinds,
     };
-    let parameters = v.parameters(&m.parameters);
+    let parameters = v.parameters(&m.parameters, &m.replaced);
     let (nodes, node_index) = v.declared_nodes(m);
     let mut comps = v.components(m, &node_index);
     let nodes = v.infer_domains(m, nodes, &mut comps);

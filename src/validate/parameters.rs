@@ -60,7 +60,8 @@ impl Validator<'_> {
         }
     }
 
-    pub(super) fn parameters(&mut self, decls: &[Param]) -> Vec<ParamValue> {
+    /// `replaced`: the file's values of the parameters `--set` gave (`Model::replaced`).
+    pub(super) fn parameters(&mut self, decls: &[Param], replaced: &[Param]) -> Vec<ParamValue> {
         let mut seen: BTreeMap<&str, &Param> = BTreeMap::new();
         let mut parsed: Vec<(&Param, Expr)> = Vec::new();
         for p in decls {
@@ -167,6 +168,7 @@ impl Validator<'_> {
                 continue;
             }
             match self.constant(e, &p.value, &format!("parameter `{}`", p.name.value)) {
+                Some((_, dim)) if !self.keeps_dimension(p, dim, replaced) => failed[node] = true,
                 Some((value, dim)) => {
                     self.params.insert(p.name.value.clone(), (value, dim));
                     out.push(ParamValue {
@@ -193,6 +195,57 @@ impl Validator<'_> {
         // Keep file order for output.
         out.sort_by_key(|p| index.get(p.name.as_str()).copied().unwrap_or(usize::MAX));
         out
+    }
+
+    /// Whether `--set NAME=VALUE` (`p`) gives a value of the dimension the file's value has;
+    /// when not, says so at the flag, in the file's unit. A bare number adopts it, and a file
+    /// value that cannot be read is reported where it is used, if it is.
+    fn keeps_dimension(&mut self, p: &Param, dim: DimOf, replaced: &[Param]) -> bool {
+        let Some(file) = replaced.iter().find(|r| r.name.value == p.name.value) else {
+            return true;
+        };
+        let DimOf::Known(given) = dim else {
+            return true;
+        };
+        let file_expr = match &file.value.value {
+            ValueSrc::Number(x) => Expr::num(*x),
+            ValueSrc::Text(s) => match expr::parse(s) {
+                Ok(e) => e,
+                Err(_) => return true,
+            },
+            ValueSrc::Waveform(_) => return true,
+        };
+        let Ok(DimOf::Known(wanted)) = expr::infer_dim(&file_expr, &mut |n| self.name_dim(n))
+        else {
+            return true;
+        };
+        if wanted == given {
+            return true;
+        }
+        let name = &p.name.value;
+        let text = value_text(&p.value);
+        let unit = wanted.unit();
+        let example = file_expr
+            .eval(&mut |n| self.name_value(n))
+            .filter(|x| x.is_finite())
+            .map(|x| crate::output::format_si(x, &unit))
+            .unwrap_or_else(|| format!("1 {unit}"));
+        self.push(
+            Diagnostic::error(
+                Code::DimensionMismatch,
+                format!(
+                    "--set {name}={text}: `{name}` is {} in the model (`{}`), but `{text}` is {}",
+                    wanted.describe(),
+                    value_text(&file.value),
+                    given.describe()
+                ),
+            )
+            .at_loc(&p.value.loc)
+            .help(format!(
+                "give it in {unit}, as in --set {name}=\"{example}\""
+            )),
+        );
+        false
     }
 
     /// Checks that every name in `e` is a parameter or constant, then evaluates it.

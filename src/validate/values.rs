@@ -86,17 +86,41 @@ impl Validator<'_> {
                     .iter()
                     .filter(|g| g.iter().any(|n| is_given(n)) && !g.iter().all(|n| is_given(n)))
                     .collect();
-                let options: Vec<String> = kind
-                    .one_of
-                    .iter()
-                    .map(|g| {
-                        g.iter()
-                            .map(|n| format!("`{n}`"))
-                            .collect::<Vec<_>>()
-                            .join(" with ")
-                    })
-                    .collect();
-                if complete.len() != 1 || !partial.is_empty() {
+                let join_with = |g: &[&str]| {
+                    g.iter()
+                        .map(|n| format!("`{n}`"))
+                        .collect::<Vec<_>>()
+                        .join(" with ")
+                };
+                let options: Vec<String> = kind.one_of.iter().map(|g| join_with(g)).collect();
+                if let ([used], false) = (complete.as_slice(), partial.is_empty()) {
+                    // One alternative is complete: the pieces of another are not a missing
+                    // parameter but ones that do not apply (`Fc` given, and `mu` too).
+                    for g in &partial {
+                        for p in given.iter().filter(|p| g.contains(&p.name.value.as_str())) {
+                            self.push(
+                                Diagnostic::error(
+                                    Code::NotApplicable,
+                                    format!(
+                                        "`{cname}.{}` does not apply: `{cname}` ({}) gives {}",
+                                        p.name.value,
+                                        kind.type_name,
+                                        join_with(used)
+                                    ),
+                                )
+                                .at_loc(&p.name.loc)
+                                .help(format!(
+                                    "{} is the alternative to {}: remove `{}`, or give {} in place of {}",
+                                    join_with(g),
+                                    join_with(used),
+                                    p.name.value,
+                                    join_with(g),
+                                    join_with(used)
+                                )),
+                            );
+                        }
+                    }
+                } else if complete.len() != 1 || !partial.is_empty() {
                     let msg = if complete.len() > 1 {
                         format!(
                             "`{cname}` ({}) gives both {}",
