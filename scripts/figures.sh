@@ -17,14 +17,17 @@ done
 for v in springs no_springs; do
   "$BONDSIM" run models/clipper/oned.json --analysis staircase --variant $v --out "$OUT/oned/$v" > "$OUT/oned/staircase-$v.txt"
 done
-# The drawings of docs/analogies.md: three views of a mass-spring-damper, the clipper and the
-# Duffing oscillator (a user-defined spring),
+# The drawings of docs/analogies.md: four views of a mass-spring-damper and the clipper, three
+# of the Duffing oscillator (a user-defined spring),
 # the circuit of the RLC, and the chain's spring-and-damper pairs.
 mkdir -p "$OUT/draw"
 for m in msd clipper duffing; do
   for v in circuit mechanical bondgraph; do
     "$BONDSIM" draw models/$m.json --view $v --svg "$OUT/draw/$m-$v.svg" 2>/dev/null
   done
+done
+for m in msd clipper; do
+  "$BONDSIM" draw models/$m.json --view impedance --svg "$OUT/draw/$m-impedance.svg" 2>/dev/null
 done
 "$BONDSIM" draw models/rlc.json --view circuit --svg "$OUT/draw/rlc-circuit.svg" 2>/dev/null
 "$BONDSIM" draw models/lever.json --view bondgraph --svg "$OUT/draw/lever-bondgraph.svg" 2>/dev/null

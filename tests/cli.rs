@@ -258,13 +258,39 @@ fn explain_reads_every_model_three_ways() {
     ] {
         assert!(out.contains(want), "{want} missing from\n{out}");
     }
+    // A parameter given by its own name (`"k": "k"`) reads once.
+    assert!(
+        out.contains("spring (spring): spring k = 1 kN/m\n"),
+        "{out}"
+    );
+    assert!(!out.contains("k = k ="), "{out}");
+    // Every component's element in both analogies, with values: sources, couplings, the motor.
+    let (_, out, _) = bondsim(&["explain", "models/clipper/ch5.json"]);
+    for want in [
+        "supply (voltage_source): voltage source V = 5.2 V\n    mobility:   itself, V = 5.2 V\n    impedance:  itself, V = 5.2 V",
+        "a transformer K = 0.0072 V*s/rad (v = K*w)",
+        "a gyrator G = K = 0.0072 V*s/rad, then inductor L = J = 270 nH",
+        "n = 1/(r*cos(angle)) and 1/(r*sin(angle)), r = 2 mm",
+        "capacitor, C = 1/k = 844.343197 uF",
+    ] {
+        assert!(out.contains(want), "{want} missing from\n{out}");
+    }
+    let (_, out, _) = bondsim(&["explain", "models/lever.json", "--markdown"]);
+    for want in [
+        "| `push` | force source F = 500 mN (force_source) | current source, I = F = 500 mN | voltage source, V = F = 500 mN | Se (effort 500 mN) |",
+        "| `lever` | transformer n = 3 (across2 = n*across1) (transformer) | transformer, n = 3 | transformer, n = 1/n = 0.3333 | TF (n = 3) |",
+    ] {
+        assert!(out.contains(want), "{want} missing from\n{out}");
+    }
     for m in common::model_files() {
         let (code, out, err) = bondsim(&["explain", &m, "--markdown"]);
         assert_eq!(code, 0, "{m}: {err}");
         assert!(
-            out.contains("| component | what it is | mobility analogy") && out.contains("```text"),
+            out.contains("| component | role in the mechanism | mobility analogy")
+                && out.contains("```text"),
             "{m}"
         );
+        assert!(!out.contains(" = k = "), "{m}");
     }
 }
 
@@ -272,7 +298,7 @@ fn explain_reads_every_model_three_ways() {
 fn draw_writes_each_view_and_refuses_a_model_too_big_to_read() {
     let dir = std::env::temp_dir().join(format!("bondsim-draw-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for view in ["circuit", "bondgraph", "mechanical"] {
+    for view in ["circuit", "impedance", "bondgraph", "mechanical"] {
         let file = dir.join(format!("{view}.svg"));
         let (code, _, stderr) = bondsim(&[
             "draw",

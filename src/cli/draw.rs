@@ -1,4 +1,5 @@
-//! `bondsim draw MODEL.json --view circuit|bondgraph|mechanical --svg FILE`: the model as a picture.
+//! `bondsim draw MODEL.json --view circuit|impedance|bondgraph|mechanical --svg FILE`: the model
+//! as a picture.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -7,6 +8,9 @@ use std::process::ExitCode;
 enum ViewArg {
     /// The mobility-analog circuit (mass = capacitor, spring = inductor, damper = resistor).
     Circuit,
+    /// The impedance-analog circuit, the mobility circuit's dual (mass = inductor, spring =
+    /// capacitor, damper = resistor; elements in parallel there are in series here).
+    Impedance,
     /// The bond graph: junctions, half-arrows, causal strokes, derivative causality in red.
     Bondgraph,
     /// The mechanical schematic: masses, springs, dampers, ground hatching.
@@ -50,6 +54,7 @@ pub fn run(args: Args) -> ExitCode {
     }
     let view = match args.view {
         ViewArg::Circuit => bondsim::output::draw::View::Circuit,
+        ViewArg::Impedance => bondsim::output::draw::View::Impedance,
         ViewArg::Bondgraph => bondsim::output::draw::View::BondGraph,
         ViewArg::Mechanical => bondsim::output::draw::View::Mechanical,
     };

@@ -41,8 +41,8 @@ pub static KIND: ComponentKind = ComponentKind {
     ],
     analogy: Analogy {
         bond_graph: "GY (with R, I on the electrical side and I, R on the mechanical side)",
-        mobility: "R and L in series, a gyrator K, then capacitor C = J and resistor 1/B to ground",
-        impedance: "R and L in series, a transformer K, then inductor L = J and resistor B",
+        mobility: "R and L in series, a transformer K (v = K*w), then capacitor C = J and resistor 1/B to ground",
+        impedance: "R and L in series, a gyrator K, then inductor L = J and resistor B in series",
     },
     describe: |inst| {
         format!(

@@ -1,4 +1,6 @@
-//! `emf`: the bare electromechanical converter, v = K*w and tau = K*i (a gyrator).
+//! `emf`: the bare electromechanical converter, v = K*w and tau = K*i (a transformer in the
+//! mobility analogy, which ties the voltage to the speed, and a gyrator in the impedance analogy
+//! and the bond graph).
 
 use super::*;
 
@@ -21,8 +23,8 @@ pub static KIND: ComponentKind = ComponentKind {
         VarDef { name: "tau", dim: DimSpec::fixed(Dim::TORQUE), doc: "torque delivered to the shaft node" },
         VarDef { name: "power", dim: POWER, doc: "power taken from the network (zero: the converter is lossless)" },
     ],
-    analogy: Analogy { bond_graph: "GY", mobility: "gyrator K", impedance: "transformer K" },
-    describe: |inst| format!("electromechanical converter {}, analog gyrator", show(inst, "K")),
+    analogy: Analogy { bond_graph: "GY", mobility: "transformer K (v = K*w ties across to across)", impedance: "gyrator K" },
+    describe: |inst| format!("electromechanical converter {}, analog transformer", show(inst, "K")),
     build: |b| {
         let i = b.unknown("i", DimSpec::fixed(Dim::CURRENT));
         let tau = b.unknown("tau", DimSpec::fixed(Dim::TORQUE));

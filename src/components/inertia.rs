@@ -58,7 +58,7 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "inertia {}, analog capacitor C = {} to ground",
+            "inertia J = {}, analog capacitor C = {} to ground",
             inst.text("J"),
             with_unit(inst.value("J"), "F")
         )

@@ -48,7 +48,7 @@ pub static KIND: ComponentKind = ComponentKind {
     },
     describe: |inst| {
         format!(
-            "mass {}, analog capacitor C = {} to ground",
+            "mass m = {}, analog capacitor C = {} to ground",
             inst.text("m"),
             with_unit(inst.value("m"), "F")
         )

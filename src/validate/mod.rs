@@ -145,10 +145,12 @@ impl Component {
     /// Runs `f` with the [`Instance`] view of this component.
     pub fn with_instance<R>(&self, f: impl FnOnce(&Instance) -> R) -> R {
         // A value written as a plain quantity reads as written ("3 g"); an expression also shows
-        // its value ("k = 1.184 kN/m").
+        // its value ("k = 1.184 kN/m"), but for a model parameter of the same name, which would
+        // read `k = k = 1 kN/m` where it is shown as `k = ...`.
         let text = |p: &str| {
             let c = self.param(p)?;
             let literal = matches!(expr::parse(&c.text), Ok(Expr::Num { .. }));
+            let own_name = c.text.trim() == p;
             match (&c.value, literal) {
                 (PValue::Const(v), false) => {
                     let unit = self
@@ -160,11 +162,12 @@ impl Component {
                         })
                         .map(|d| d.unit())
                         .unwrap_or_default();
-                    Some(format!(
-                        "{} = {}",
-                        c.text,
-                        crate::output::format_si(*v, &unit)
-                    ))
+                    let shown = crate::output::format_si(*v, &unit);
+                    Some(if own_name {
+                        shown
+                    } else {
+                        format!("{} = {shown}", c.text)
+                    })
                 }
                 _ => Some(c.text.clone()),
             }

@@ -314,7 +314,9 @@ fn assign_causality(g: &mut Graph, scene: &Scene) -> Vec<usize> {
                     }
                 }
                 V::Port(e) if inc.len() == 2 => {
-                    let gyrator = scene.elems[e].symbol == super::Symbol::Gyrator;
+                    // The bond-graph element, not the circuit symbol: the motor's v = K*w is a
+                    // transformer in the mobility circuit and a gyrator here.
+                    let gyrator = scene.elems[e].bond == "GY";
                     let (i, j) = if known[0].is_some() { (0, 1) } else { (1, 0) };
                     if let Some(s) = known[i] {
                         let want = if gyrator { s } else { !s };
@@ -530,8 +532,13 @@ pub fn draw(scene: &Scene) -> Svg {
     }
     let leaf_w = |v: usize| match g.vertices[v] {
         V::Element(e) => {
-            let (a, b) = leaf_text(&scene.elems[e]);
-            text_width(&a, FONT).max(text_width(&b, SMALL)) + 18.0
+            let el = &scene.elems[e];
+            let (a, b) = leaf_text(el);
+            let note = scene.note_of(el).unwrap_or("");
+            text_width(&a, FONT)
+                .max(text_width(&b, SMALL))
+                .max(text_width(note, SMALL))
+                + 18.0
         }
         _ => 40.0,
     };
@@ -555,7 +562,10 @@ pub fn draw(scene: &Scene) -> Svg {
         let own = match g.vertices[v] {
             V::Port(e) => {
                 let el = &scene.elems[e];
-                text_width(&el.name, SMALL).max(text_width(&el.analog, SMALL)) + 16.0
+                text_width(&el.name, SMALL)
+                    .max(text_width(&el.analog, SMALL))
+                    .max(text_width(scene.note_of(el).unwrap_or(""), SMALL))
+                    + 16.0
             }
             _ => text_width(&vertex_label(v).1, SMALL) + 16.0,
         }
@@ -627,7 +637,15 @@ pub fn draw(scene: &Scene) -> Svg {
             arc_end[b.b] = true;
         }
     }
+    // A bond to a marked element is drawn with the element's mark.
+    let marked_elem = |v: usize| match g.vertices[v] {
+        V::Port(e) | V::Element(e) if scene.mark_of(&scene.elems[e]).is_some() => Some(e),
+        _ => None,
+    };
     for (k, b) in g.bonds.iter().enumerate() {
+        let marked = marked_elem(b.b)
+            .or(marked_elem(b.a))
+            .is_some_and(|e| super::begin_mark(&mut svg, scene, &scene.elems[e]));
         let (pa, pb) = (pos[b.a], pos[b.b]);
         let stroke_at_b = b.stroke_at_b.unwrap_or(true);
         let path: Vec<(f64, f64)> = match arc_level[k] {
@@ -698,6 +716,9 @@ pub fn draw(scene: &Scene) -> Svg {
             2.0,
             "",
         );
+        if marked {
+            super::end_mark(&mut svg);
+        }
     }
     for v in 0..n {
         if !g.alive[v] {
@@ -705,6 +726,8 @@ pub fn draw(scene: &Scene) -> Svg {
         }
         let (text, caption) = vertex_label(v);
         let p = pos[v];
+        let marked =
+            marked_elem(v).is_some_and(|e| super::begin_mark(&mut svg, scene, &scene.elems[e]));
         match g.vertices[v] {
             V::Zero | V::One => {
                 svg.text((p.0, p.1 + 5.0), &text, 15.0, "middle");
@@ -730,6 +753,9 @@ pub fn draw(scene: &Scene) -> Svg {
                 };
                 svg.text_styled((x, p.1 - 28.0), &el.name, SMALL, anchor, INK, "");
                 svg.text_styled((x, p.1 - 16.0), &el.analog, SMALL, anchor, FAINT, "");
+                if let Some(note) = scene.note_of(el) {
+                    svg.text_styled((x, p.1 - 40.0), note, SMALL, anchor, INK, "");
+                }
             }
             V::Element(e) => {
                 let el = &scene.elems[e];
@@ -753,7 +779,14 @@ pub fn draw(scene: &Scene) -> Svg {
                         );
                     }
                 }
+                if let Some(note) = scene.note_of(el) {
+                    let y = if red { 44.0 } else { 31.0 };
+                    svg.text_styled((p.0, p.1 + y), note, SMALL, "middle", INK, "");
+                }
             }
+        }
+        if marked {
+            super::end_mark(&mut svg);
         }
     }
     let top = -64.0 - 16.0 * levels.iter().map(|l| l.0 + 1).max().unwrap_or(0) as f64;

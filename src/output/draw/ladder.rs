@@ -1,5 +1,5 @@
-//! The ladder layout and its two renderings: the mobility-analog circuit and the mechanical
-//! schematic.
+//! The ladder layout and its three renderings: the mobility-analog circuit, the impedance-analog
+//! circuit (of the dual scene [`super::impedance`] makes) and the mechanical schematic.
 //!
 //! Contract: the nodes are walked depth-first from the first source; each node is a stretch of
 //! the top rail, its elements to ground hang below it (shunts), an element between two nodes
@@ -16,6 +16,8 @@ use crate::components::Domain;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Style {
     Circuit,
+    /// A circuit drawn from the dual scene: the same symbols, the impedance reading's words.
+    Impedance,
     Mechanical,
 }
 
@@ -74,6 +76,9 @@ fn label_width(scene: &Scene, e: &Elem, style: Style) -> f64 {
     let mut w = text_width(&e.name, FONT).max(text_width(value_text(e, style), SMALL));
     if scene.in_derivative_causality(e) {
         w = w.max(text_width(DERIVATIVE, SMALL));
+    }
+    if let Some(note) = scene.note_of(e) {
+        w = w.max(text_width(note, SMALL));
     }
     w
 }
@@ -267,6 +272,8 @@ fn node_label(scene: &Scene, u: usize, style: Style) -> String {
     let n = &scene.nodes[u];
     let var = match (n.domain, style) {
         (Domain::Electrical, _) => "v",
+        (Domain::Translational, Style::Impedance) => "F",
+        (Domain::Rotational, Style::Impedance) => "T",
         (Domain::Translational, _) => "v",
         (Domain::Rotational, _) => "w",
         (Domain::Thermal, _) => "T",
@@ -332,6 +339,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
     let mut svg = Svg::new();
     let heading = match style {
         Style::Circuit => "mobility-analog circuit (velocity = voltage, force = current)",
+        Style::Impedance => "impedance-analog circuit (force = voltage, velocity = current)",
         Style::Mechanical => "mechanical schematic",
     };
 
@@ -402,6 +410,15 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
     ground_rails(&mut svg, scene, &slots, style);
 
     for s in &slots {
+        let drawn = match s.kind {
+            Kind::Shunt { e, .. }
+            | Kind::Series { e, .. }
+            | Kind::Parallel { e, .. }
+            | Kind::TwoPort { e, .. }
+            | Kind::Loose(e) => Some(e),
+            Kind::Label(_) | Kind::Gap => None,
+        };
+        let marked = drawn.is_some_and(|e| super::begin_mark(&mut svg, scene, &scene.elems[e]));
         match s.kind {
             Kind::Label(u) => {
                 svg.text_styled(
@@ -427,7 +444,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                 } else {
                     MID - 4.0
                 };
-                elem_label(&mut svg, scene, el, (cx + 24.0, ty), "start", style);
+                elem_label(&mut svg, scene, el, (cx + 24.0, ty), "start", style, false);
             }
             Kind::Parallel { e, level, flipped } => {
                 let el = &scene.elems[e];
@@ -450,6 +467,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                     ((x0 + x1) / 2.0, y + SERIES_LABEL),
                     "middle",
                     style,
+                    true,
                 );
             }
             Kind::Series { e, flipped, .. } => {
@@ -467,6 +485,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                     (s.x + s.w / 2.0, SERIES_LABEL),
                     "middle",
                     style,
+                    true,
                 );
             }
             Kind::TwoPort { e, flipped, .. } => {
@@ -477,7 +496,15 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                 } else {
                     -22.0
                 };
-                elem_label(&mut svg, scene, el, (s.x + s.w / 2.0, y), "middle", style);
+                elem_label(
+                    &mut svg,
+                    scene,
+                    el,
+                    (s.x + s.w / 2.0, y),
+                    "middle",
+                    style,
+                    true,
+                );
             }
             Kind::Loose(e) => {
                 let el = &scene.elems[e];
@@ -490,6 +517,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                         ((x0 + x1) / 2.0, -22.0),
                         "middle",
                         style,
+                        true,
                     );
                     let names = [0, 1, 2, 3].map(|k| scene.node_name(el.terms[k]).to_string());
                     svg.rect((x0, 20.0), x1 - x0, 60.0, "white", "");
@@ -518,6 +546,7 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
                         ((x0 + x1) / 2.0, SERIES_LABEL),
                         "middle",
                         style,
+                        true,
                     );
                     svg.text_styled(
                         (x0 - 3.0, 4.0),
@@ -539,6 +568,9 @@ pub fn draw(scene: &Scene, style: Style) -> Svg {
             }
             Kind::Gap => {}
         }
+        if marked {
+            super::end_mark(&mut svg);
+        }
     }
     group_boxes(&mut svg, scene, &slots, style);
     let top =
@@ -556,7 +588,24 @@ fn rail(svg: &mut Svg, a: (f64, f64), b: (f64, f64), domain: Domain, style: Styl
     }
 }
 
-fn elem_label(svg: &mut Svg, scene: &Scene, el: &Elem, at: (f64, f64), anchor: &str, style: Style) {
+/// The element's name, value and any notes from `at` down; a label `above` its symbol (a
+/// series element's) moves up by its extra lines instead, clear of the symbol.
+fn elem_label(
+    svg: &mut Svg,
+    scene: &Scene,
+    el: &Elem,
+    at: (f64, f64),
+    anchor: &str,
+    style: Style,
+    above: bool,
+) {
+    let extra =
+        usize::from(scene.in_derivative_causality(el)) + usize::from(scene.note_of(el).is_some());
+    let at = if above {
+        (at.0, at.1 - 12.0 * extra as f64)
+    } else {
+        at
+    };
     svg.text(at, &el.name, FONT, anchor);
     svg.text_styled(
         (at.0, at.1 + 13.0),
@@ -566,15 +615,13 @@ fn elem_label(svg: &mut Svg, scene: &Scene, el: &Elem, at: (f64, f64), anchor: &
         FAINT,
         "",
     );
+    let mut y = at.1 + 25.0;
     if scene.in_derivative_causality(el) {
-        svg.text_styled(
-            (at.0, at.1 + 25.0),
-            DERIVATIVE,
-            SMALL,
-            anchor,
-            ACCENT,
-            "italic",
-        );
+        svg.text_styled((at.0, y), DERIVATIVE, SMALL, anchor, ACCENT, "italic");
+        y += 12.0;
+    }
+    if let Some(note) = scene.note_of(el) {
+        svg.text_styled((at.0, y), note, SMALL, anchor, INK, "");
     }
 }
 
@@ -644,11 +691,13 @@ fn ground_rails(svg: &mut Svg, scene: &Scene, slots: &[Slot], style: Style) {
         svg.line((x0, BOTTOM), (x1, BOTTOM));
         let cx = (x0 + x1) / 2.0;
         ground_symbol(svg, (cx, BOTTOM));
-        let what = match domain {
-            Domain::Electrical => "electrical ground",
-            Domain::Translational => "frame (v = 0)",
-            Domain::Rotational => "housing (w = 0)",
-            Domain::Thermal => "0 K",
+        let what = match (domain, style) {
+            (Domain::Electrical, _) => "electrical ground",
+            (Domain::Translational, Style::Impedance) => "reference (F = 0)",
+            (Domain::Rotational, Style::Impedance) => "reference (T = 0)",
+            (Domain::Translational, _) => "frame (v = 0)",
+            (Domain::Rotational, _) => "housing (w = 0)",
+            (Domain::Thermal, _) => "0 K",
         };
         if text_width(what, SMALL) < x1 - x0 {
             svg.text_styled((cx, BOTTOM + 28.0), what, SMALL, "middle", FAINT, "");
@@ -819,7 +868,7 @@ fn arrow(svg: &mut Svg, from: (f64, f64), to: (f64, f64)) {
 fn shunt(svg: &mut Svg, el: &Elem, top: (f64, f64), flipped: bool, style: Style) {
     let (cx, _) = top;
     let bottom = (cx, BOTTOM);
-    if style == Style::Circuit || el.physical == Physical::Electrical {
+    if style != Style::Mechanical || el.physical == Physical::Electrical {
         let (a, b) = if flipped {
             (bottom, top)
         } else {

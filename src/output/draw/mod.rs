@@ -1,18 +1,25 @@
-//! `bondsim draw`: the model as a picture, in three views: the mobility-analog circuit, the
-//! mechanical schematic and the bond graph, each an SVG a person can read.
+//! `bondsim draw`: the model as a picture, in four views: the mobility-analog circuit, the
+//! impedance-analog circuit, the mechanical schematic and the bond graph, each an SVG a person
+//! can read.
 //!
 //! Contract: pure functions from a compiled model to SVG text, deterministic (component order
 //! decides every tie). Every component is first read as drawing elements ([`Elem`]: one-ports
-//! and two-ports, a DC motor as its winding, gyrator and rotor, a Scotch-yoke as two modulated
-//! transformers); [`ladder`] lays those out as a ladder along the nodes (circuit and mechanical
-//! views); [`bondgraph`] builds junctions, bonds and causality from the same elements. Layout is
+//! and two-ports, a DC motor as its winding, coupling and rotor, a Scotch-yoke as two modulated
+//! transformers), each with its element in both analogies; [`ladder`] lays those out as a ladder
+//! along the nodes (circuit and mechanical views); [`impedance`] turns the mechanical parts of
+//! the scene into their dual, which the ladder draws as the impedance-analog circuit;
+//! [`bondgraph`] builds junctions, bonds and causality from the same elements. [`Highlights`]
+//! colour named components in any view (for `diff`). Layout is
 //! automatic: a depth-first walk of the nodes from the first source; a node reached again after
 //! a side branch is joined by a wire drawn over that branch. It does not read layout hints yet,
 //! and very large models make very wide pictures.
 
 pub mod bondgraph;
+pub mod impedance;
 pub mod ladder;
 mod svg;
+
+use std::collections::{BTreeMap, BTreeSet};
 
 use crate::analysis::Prepared;
 use crate::components::Domain;
@@ -21,20 +28,106 @@ use crate::validate::{Component, NodeRef, PValue};
 /// Which picture.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum View {
+    /// The mobility-analog circuit (velocity = voltage, force = current).
     Circuit,
+    /// The impedance-analog circuit (force = voltage, velocity = current).
+    Impedance,
     Mechanical,
     BondGraph,
 }
 
+/// Components to mark in a drawing, by component name (a subsystem's parts by their dotted
+/// names): `added` green, `removed` grey and dashed (a removed component is one the model being
+/// drawn has), `changed` orange with its note (`k: 1 kN/m -> 2 kN/m`) under its label.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Highlights {
+    pub added: BTreeSet<String>,
+    pub removed: BTreeSet<String>,
+    pub changed: BTreeMap<String, String>,
+}
+
+/// How one component is highlighted.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Mark {
+    Added,
+    Removed,
+    Changed(String),
+}
+
+impl Mark {
+    fn pen(&self) -> svg::Pen {
+        match self {
+            Mark::Added => svg::Pen {
+                colour: svg::ADDED,
+                dash: "",
+            },
+            Mark::Removed => svg::Pen {
+                colour: svg::REMOVED,
+                dash: "5 3",
+            },
+            Mark::Changed(_) => svg::Pen {
+                colour: svg::CHANGED,
+                dash: "",
+            },
+        }
+    }
+
+    fn class(&self) -> &'static str {
+        match self {
+            Mark::Added => "added",
+            Mark::Removed => "removed",
+            Mark::Changed(_) => "changed",
+        }
+    }
+
+    /// The note drawn under a changed component's label.
+    pub fn note(&self) -> Option<&str> {
+        match self {
+            Mark::Changed(n) => Some(n),
+            _ => None,
+        }
+    }
+}
+
+impl Highlights {
+    pub fn is_empty(&self) -> bool {
+        self.added.is_empty() && self.removed.is_empty() && self.changed.is_empty()
+    }
+
+    /// A component named in several sets is marked by the first of added, removed, changed.
+    pub fn mark(&self, component: &str) -> Option<Mark> {
+        if self.added.contains(component) {
+            Some(Mark::Added)
+        } else if self.removed.contains(component) {
+            Some(Mark::Removed)
+        } else {
+            self.changed
+                .get(component)
+                .map(|n| Mark::Changed(n.clone()))
+        }
+    }
+}
+
 /// The picture of `p` in `view`, as an SVG document.
 pub fn draw(p: &Prepared, view: View) -> String {
-    render(p, view).finish()
+    render(Scene::of(p), view).finish()
+}
+
+/// The picture of `p` in `view` with the components `h` names marked, and a legend entry for
+/// each kind of mark it uses. Names of components `p` does not have are ignored.
+pub fn draw_highlighted(p: &Prepared, view: View, h: &Highlights) -> String {
+    render(Scene::of(p).highlighted(h), view).finish()
 }
 
 /// Texts in the picture that overlap another text or a symbol (none, on a picture that reads
 /// well): the check the tests run on every shipped model.
 pub fn collisions(p: &Prepared, view: View) -> Vec<(String, String)> {
-    render(p, view).collisions()
+    render(Scene::of(p), view).collisions()
+}
+
+/// [`collisions`] of the highlighted picture.
+pub fn collisions_highlighted(p: &Prepared, view: View, h: &Highlights) -> Vec<(String, String)> {
+    render(Scene::of(p).highlighted(h), view).collisions()
 }
 
 /// The components the bond graph leaves in derivative causality.
@@ -46,13 +139,74 @@ pub fn derivative_causality(p: &Prepared) -> Vec<String> {
         .collect()
 }
 
-fn render(p: &Prepared, view: View) -> svg::Svg {
-    let scene = Scene::of(p);
-    match view {
+fn render(scene: Scene, view: View) -> svg::Svg {
+    let mut svg = match view {
         View::Circuit => ladder::draw(&scene, ladder::Style::Circuit),
         View::Mechanical => ladder::draw(&scene, ladder::Style::Mechanical),
         View::BondGraph => bondgraph::draw(&scene),
+        View::Impedance => {
+            let dual = impedance::dual(&scene);
+            let mut svg = ladder::draw(&dual.scene, ladder::Style::Impedance);
+            impedance::legend(&mut svg, &dual);
+            svg
+        }
+    };
+    highlight_legend(&mut svg, &scene);
+    svg
+}
+
+/// One line per kind of mark the picture uses, under everything drawn.
+fn highlight_legend(svg: &mut svg::Svg, scene: &Scene) {
+    let mut used: Vec<Mark> = Vec::new();
+    for m in scene.marks.iter().flatten() {
+        let kind = match m {
+            Mark::Changed(_) => Mark::Changed(String::new()),
+            other => other.clone(),
+        };
+        if !used.contains(&kind) {
+            used.push(kind);
+        }
     }
+    used.sort_by_key(|m| match m {
+        Mark::Added => 0,
+        Mark::Removed => 1,
+        Mark::Changed(_) => 2,
+    });
+    let (left, bottom) = svg.bottom_left();
+    for (k, m) in used.iter().enumerate() {
+        let y = bottom + 22.0 + 16.0 * k as f64;
+        let text = match m {
+            Mark::Added => "added",
+            Mark::Removed => "removed",
+            Mark::Changed(_) => "changed (old -> new beside its label)",
+        };
+        svg.begin_group("legend", m.class());
+        svg.set_pen(Some(m.pen()));
+        svg.stroke_line((left, y - 4.0), (left + 28.0, y - 4.0), svg::INK, 2.4, "");
+        svg.text_styled((left + 36.0, y), text, 10.0, "start", svg::INK, "");
+        svg.set_pen(None);
+        svg.end_group();
+    }
+}
+
+/// Opens the group of a marked element's component, with its mark's pen, and says whether it
+/// did: [`end_mark`] closes it. Unmarked elements are drawn as `draw` draws them.
+fn begin_mark(svg: &mut svg::Svg, scene: &Scene, e: &Elem) -> bool {
+    let Some(mark) = scene.mark_of(e) else {
+        return false;
+    };
+    let name = scene
+        .components
+        .get(e.component)
+        .map_or(e.name.as_str(), |s| s.as_str());
+    svg.begin_group(name, mark.class());
+    svg.set_pen(Some(mark.pen()));
+    true
+}
+
+fn end_mark(svg: &mut svg::Svg) {
+    svg.set_pen(None);
+    svg.end_group();
 }
 
 /// The model's name and description, ending just above `top` (where the view's caption goes).
@@ -156,6 +310,8 @@ pub struct Elem {
     /// The unknown that holds this storage element's state (`v(cut)`, `springs.f`), to mark the
     /// ones the index reduction put in derivative causality.
     pub state: Option<String>,
+    /// Its element in the impedance analogy (filled by [`Scene::of`]).
+    pub impedance: Option<impedance::Reading>,
 }
 
 impl Elem {
@@ -177,6 +333,10 @@ pub struct Scene {
     pub dummy_states: Vec<String>,
     /// The model's `layout.order` hint: these nodes are walked first, in this order.
     pub order: Vec<usize>,
+    /// The components' names, by the index an [`Elem`] carries.
+    pub components: Vec<String>,
+    /// Each component's highlight, by the same index.
+    pub marks: Vec<Option<Mark>>,
 }
 
 impl Scene {
@@ -193,7 +353,11 @@ impl Scene {
             .collect();
         let mut elems = Vec::new();
         for (ci, c) in m.components.iter().enumerate() {
+            let first = elems.len();
             elements_of(ci, c, &m.nodes, &mut nodes, &mut elems);
+            for e in &mut elems[first..] {
+                e.impedance = Some(impedance::reading(c, e, &nodes));
+            }
         }
         let vars = &p.reduced.dae.variables;
         let mut dummy_states: Vec<String> = p
@@ -220,7 +384,29 @@ impl Scene {
             elems,
             dummy_states,
             order: m.layout_order.clone(),
+            components: m.components.iter().map(|c| c.name.clone()).collect(),
+            marks: vec![None; m.components.len()],
         }
+    }
+
+    /// The scene with the components `h` names marked.
+    pub fn highlighted(mut self, h: &Highlights) -> Scene {
+        self.marks = self.components.iter().map(|c| h.mark(c)).collect();
+        self
+    }
+
+    /// The element's component's mark.
+    pub fn mark_of(&self, e: &Elem) -> Option<&Mark> {
+        self.marks.get(e.component).and_then(|m| m.as_ref())
+    }
+
+    /// A changed component's note, at its first element only (a motor's, once, at its winding).
+    pub fn note_of(&self, e: &Elem) -> Option<&str> {
+        let first = self.elems.iter().find(|x| x.component == e.component)?;
+        if first.name != e.name {
+            return None;
+        }
+        self.mark_of(e).and_then(|m| m.note())
     }
 
     /// Where a node comes in the walk: its place in `layout.order`, or after all listed ones.
@@ -257,7 +443,7 @@ impl Scene {
 }
 
 /// `3 g`, or the expression as written when the value depends on the motion.
-fn value(c: &Component, param: &str) -> Option<String> {
+pub(crate) fn value(c: &Component, param: &str) -> Option<String> {
     let cp = c.param(param)?;
     Some(match cp.value {
         PValue::Const(v) => {
@@ -274,6 +460,29 @@ fn value(c: &Component, param: &str) -> Option<String> {
         }
         PValue::Expr(_) => cp.text.clone(),
     })
+}
+
+/// `1/p` with the inverse unit, or `1/(expression)` when it depends on the motion.
+pub(crate) fn inverse(c: &Component, param: &str) -> String {
+    let Some(cp) = c.param(param) else {
+        return "?".into();
+    };
+    match cp.value {
+        PValue::Const(v) if v != 0.0 => {
+            let unit = c
+                .kind
+                .param(param)
+                .and_then(|d| {
+                    d.dim
+                        .resolve(|g| c.group_domains.get(g as usize).copied().flatten())
+                })
+                .map(|d| crate::output::unit_of(Some(crate::units::Dim([0; 5]).div(d))))
+                .unwrap_or_default();
+            crate::output::format_sig(1.0 / v, &unit, 4)
+        }
+        PValue::Const(_) => "?".into(),
+        PValue::Expr(_) => format!("1/({})", cp.text),
+    }
 }
 
 fn constant(c: &Component, param: &str) -> Option<f64> {
@@ -326,6 +535,7 @@ fn elements_of(
         physical_value: pretty(&phys),
         terms: vec![term("p"), term("n")],
         state,
+        impedance: None,
     };
     use Physical as P;
     use Symbol as S;
@@ -527,11 +737,14 @@ fn elements_of(
                 physical_value: pretty(&ratio),
                 terms: vec![term("p1"), term("n1"), term("p2"), term("n2")],
                 state: None,
+                impedance: None,
             }
         }
+        // v = K*w ties the winding's voltage to the rotor's speed, two across variables: a
+        // transformer in the mobility circuit (a gyrator in the impedance one and the bond graph).
         "emf" => Elem {
             component: ci,
-            symbol: S::Gyrator,
+            symbol: S::Transformer,
             physical: P::Motor,
             bond: "GY",
             name: name.clone(),
@@ -539,6 +752,7 @@ fn elements_of(
             physical_value: pretty(&format!("K = {}", v("K"))),
             terms: vec![term("p"), term("n"), term("shaft"), Term::Ground],
             state: None,
+            impedance: None,
         },
         "dc_motor" => {
             // The motor's own circuit (thesis figure 4.6): winding R and L in series, the
@@ -569,6 +783,7 @@ fn elements_of(
                 physical_value: pretty(&phys),
                 terms,
                 state,
+                impedance: None,
             };
             let shaft = term("shaft");
             out.push(part(
@@ -592,7 +807,7 @@ fn elements_of(
                 Some(format!("{name}.i")),
             ));
             out.push(part(
-                S::Gyrator,
+                S::Transformer,
                 P::Motor,
                 "GY",
                 "K",
@@ -650,6 +865,7 @@ fn elements_of(
                 physical_value: pretty(&format!("r = {r}")),
                 terms: vec![term("shaft"), Term::Ground, term(port), Term::Ground],
                 state: None,
+                impedance: None,
             };
             out.push(two("x", "cos"));
             if c.port_connected("y") {
@@ -709,6 +925,7 @@ fn user_elements(
                 physical_value: if k == 0 { label.clone() } else { String::new() },
                 terms: vec![term(p), Term::Ground],
                 state: None,
+                impedance: None,
             })
             .collect();
     }
@@ -733,6 +950,7 @@ fn user_elements(
         physical_value: label,
         terms,
         state: None,
+        impedance: None,
     }]
 }
 

@@ -1,4 +1,8 @@
 //! A small SVG writer: shapes in user coordinates, the document sized to what was drawn.
+//!
+//! A pen ([`Svg::set_pen`]) recolours and dashes everything drawn while it is set (fills stay,
+//! but for the ink-filled arrowheads): how a highlighted component is drawn, inside a group
+//! (`<g data-component=...>`) that names it.
 
 use std::fmt::Write as _;
 
@@ -9,11 +13,22 @@ pub struct Svg {
     bodies: Vec<(String, [f64; 4])>,
     min: (f64, f64),
     max: (f64, f64),
+    pen: Option<Pen>,
+}
+
+/// A highlight's colour and dash pattern (`""`: solid).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pen {
+    pub colour: &'static str,
+    pub dash: &'static str,
 }
 
 pub const INK: &str = "#222";
 pub const FAINT: &str = "#777";
 pub const ACCENT: &str = "#c0392b";
+pub const ADDED: &str = "#1e8449";
+pub const REMOVED: &str = "#9a9a9a";
+pub const CHANGED: &str = "#d35400";
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -29,6 +44,56 @@ impl Svg {
             bodies: Vec::new(),
             min: (f64::INFINITY, f64::INFINITY),
             max: (f64::NEG_INFINITY, f64::NEG_INFINITY),
+            pen: None,
+        }
+    }
+
+    /// Draws everything from here on with `pen` (None: as asked).
+    pub fn set_pen(&mut self, pen: Option<Pen>) {
+        self.pen = pen;
+    }
+
+    /// Opens a group for the drawing of one component; `class` says how it is highlighted.
+    pub fn begin_group(&mut self, component: &str, class: &str) {
+        let _ = writeln!(
+            self.body,
+            "<g data-component=\"{}\" class=\"{class}\">",
+            esc(component).replace('"', "&quot;")
+        );
+    }
+
+    pub fn end_group(&mut self) {
+        self.body.push_str("</g>\n");
+    }
+
+    /// The lowest and the leftmost coordinate drawn so far (0 when nothing is).
+    pub fn bottom_left(&self) -> (f64, f64) {
+        if self.min.0.is_finite() {
+            (self.min.0, self.max.1)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+
+    /// The stroke colour and dash attribute under the current pen.
+    fn stroke_of<'a>(&self, colour: &'a str, dash: &'a str) -> (&'a str, String) {
+        let (colour, dash) = match self.pen {
+            Some(p) => (p.colour, if dash.is_empty() { p.dash } else { dash }),
+            None => (colour, dash),
+        };
+        let dash = if dash.is_empty() {
+            String::new()
+        } else {
+            format!(" stroke-dasharray=\"{dash}\"")
+        };
+        (colour, dash)
+    }
+
+    /// Ink fills (arrowheads) take the pen's colour; white and grey fills stay.
+    fn fill_of<'a>(&self, fill: &'a str) -> &'a str {
+        match self.pen {
+            Some(p) if fill == INK || fill == ACCENT => p.colour,
+            _ => fill,
         }
     }
 
@@ -51,11 +116,7 @@ impl Svg {
     ) {
         self.grow(a.0, a.1);
         self.grow(b.0, b.1);
-        let dash = if dash.is_empty() {
-            String::new()
-        } else {
-            format!(" stroke-dasharray=\"{dash}\"")
-        };
+        let (colour, dash) = self.stroke_of(colour, dash);
         let _ = writeln!(
             self.body,
             "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{colour}\" stroke-width=\"{width}\"{dash}/>",
@@ -79,26 +140,32 @@ impl Svg {
 
     pub fn polyline_styled(&mut self, pts: &[(f64, f64)], colour: &str, width: f64, fill: &str) {
         let d = self.points(pts);
+        let (colour, dash) = self.stroke_of(colour, "");
+        let fill = self.fill_of(fill);
         let _ = writeln!(
             self.body,
-            "<polyline points=\"{d}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"{width}\" stroke-linejoin=\"round\"/>"
+            "<polyline points=\"{d}\" fill=\"{fill}\" stroke=\"{colour}\" stroke-width=\"{width}\" stroke-linejoin=\"round\"{dash}/>"
         );
     }
 
     pub fn polygon(&mut self, pts: &[(f64, f64)], fill: &str) {
         let d = self.points(pts);
+        let (stroke, dash) = self.stroke_of(INK, "");
+        let fill = self.fill_of(fill);
         let _ = writeln!(
             self.body,
-            "<polygon points=\"{d}\" fill=\"{fill}\" stroke=\"{INK}\" stroke-width=\"1.2\"/>"
+            "<polygon points=\"{d}\" fill=\"{fill}\" stroke=\"{stroke}\" stroke-width=\"1.2\"{dash}/>"
         );
     }
 
     pub fn circle(&mut self, c: (f64, f64), r: f64, fill: &str) {
         self.grow(c.0 - r, c.1 - r);
         self.grow(c.0 + r, c.1 + r);
+        let (stroke, dash) = self.stroke_of(INK, "");
+        let fill = self.fill_of(fill);
         let _ = writeln!(
             self.body,
-            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"{r:.1}\" fill=\"{fill}\" stroke=\"{INK}\" stroke-width=\"1.4\"/>",
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"{r:.1}\" fill=\"{fill}\" stroke=\"{stroke}\" stroke-width=\"1.4\"{dash}/>",
             c.0, c.1
         );
     }
@@ -106,11 +173,7 @@ impl Svg {
     pub fn rect(&mut self, a: (f64, f64), w: f64, h: f64, fill: &str, dash: &str) {
         self.grow(a.0, a.1);
         self.grow(a.0 + w, a.1 + h);
-        let (stroke, dash) = if dash.is_empty() {
-            (INK, String::new())
-        } else {
-            (FAINT, format!(" stroke-dasharray=\"{dash}\""))
-        };
+        let (stroke, dash) = self.stroke_of(if dash.is_empty() { INK } else { FAINT }, dash);
         let _ = writeln!(
             self.body,
             "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{w:.1}\" height=\"{h:.1}\" fill=\"{fill}\" stroke=\"{stroke}\" stroke-width=\"1.2\"{dash}/>",
@@ -159,6 +222,7 @@ impl Svg {
         } else {
             format!(" font-style=\"{style}\"")
         };
+        let colour = self.pen.map_or(colour, |p| p.colour);
         let _ = writeln!(
             self.body,
             "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"{size}\" text-anchor=\"{anchor}\" fill=\"{colour}\"{style}>{}</text>",
