@@ -94,7 +94,9 @@ pub fn run(args: Args) -> ExitCode {
     // stems are the same.
     let by_stem = stem(pa) != stem(pb);
     let label = |path: &Path, v: &Option<String>| -> String {
-        let variant = v.clone().unwrap_or_else(|| bondsim::model::BASE_VARIANT.to_string());
+        let variant = v
+            .clone()
+            .unwrap_or_else(|| bondsim::model::BASE_VARIANT.to_string());
         if same_file {
             variant
         } else {
@@ -110,7 +112,9 @@ pub fn run(args: Args) -> ExitCode {
     };
     let (la, lb) = (label(pa, &va), label(pb, &vb));
     if la == lb {
-        return usage(&format!("both sides are `{la}`: name two different files or variants"));
+        return usage(&format!(
+            "both sides are `{la}`: name two different files or variants"
+        ));
     }
     bondsim::output::png::also_write_png(args.png);
     let a = match side(pa, va, la, &args.sets) {
@@ -125,7 +129,10 @@ pub fn run(args: Args) -> ExitCode {
         a: a.label.clone(),
         b: b.label.clone(),
         structure: compare::structure(&a.prepared.model, &b.prepared.model),
-        compiled: (compare::compiled(&a.prepared), compare::compiled(&b.prepared)),
+        compiled: (
+            compare::compiled(&a.prepared),
+            compare::compiled(&b.prepared),
+        ),
         results: None,
     };
     let mut runs: Option<(Outcome, Outcome)> = None;
@@ -217,34 +224,35 @@ fn results(
                 "--audit audits one transient; `{name}` is a target: audit its transient with --set for the value found"
             ));
         }
-        let target = |s: &Side, an: &bondsim::validate::Analysis| -> Result<Vec<MeasureValue>, String> {
-            let spec = an.target.as_ref().ok_or("not a target")?;
-            let text = super::model_text(&s.source, &s.path);
-            let r = bondsim::analysis::study::run_target(
-                text,
-                &pairs(&args.sets),
-                spec,
-                s.label.variant.as_deref(),
-            );
-            if !r.converged {
-                return Err(format!(
-                    "the target `{name}` of `{}` did not converge: {}",
-                    s.label.label,
-                    r.problem.unwrap_or_default()
-                ));
-            }
-            let unit = s
-                .prepared
-                .model
-                .parameters
-                .iter()
-                .find(|p| p.name == spec.parameter)
-                .map(|p| bondsim::output::unit_of(p.dim.known()))
-                .unwrap_or_default();
-            let mut ms = vec![found(&spec.parameter, r.value, unit)];
-            ms.extend(r.measures);
-            Ok(ms)
-        };
+        let target =
+            |s: &Side, an: &bondsim::validate::Analysis| -> Result<Vec<MeasureValue>, String> {
+                let spec = an.target.as_ref().ok_or("not a target")?;
+                let text = super::model_text(&s.source, &s.path);
+                let r = bondsim::analysis::study::run_target(
+                    text,
+                    &pairs(&args.sets),
+                    spec,
+                    s.label.variant.as_deref(),
+                );
+                if !r.converged {
+                    return Err(format!(
+                        "the target `{name}` of `{}` did not converge: {}",
+                        s.label.label,
+                        r.problem.unwrap_or_default()
+                    ));
+                }
+                let unit = s
+                    .prepared
+                    .model
+                    .parameters
+                    .iter()
+                    .find(|p| p.name == spec.parameter)
+                    .map(|p| bondsim::output::unit_of(p.dim.known()))
+                    .unwrap_or_default();
+                let mut ms = vec![found(&spec.parameter, r.value, unit)];
+                ms.extend(r.measures);
+                Ok(ms)
+            };
         let (ma, mb) = (target(a, &an_a)?, target(b, &an_b)?);
         return Ok((
             ResultsDiff {
@@ -256,7 +264,9 @@ fn results(
             None,
         ));
     }
-    let run = |s: &Side, an: &bondsim::validate::Analysis| -> Result<(Outcome, Option<bondsim::analysis::audit::Audit>), String> {
+    let run = |s: &Side,
+               an: &bondsim::validate::Analysis|
+     -> Result<(Outcome, Option<bondsim::analysis::audit::Audit>), String> {
         let settings = Settings::of(an);
         let mut with_audit = an.clone();
         if args.audit {
@@ -267,11 +277,14 @@ fn results(
         let mut o = transient::run_analysis(&s.prepared, &with_audit, &settings, true, &mut |_| {})
             .map_err(|e| format!("`{name}` of `{}` could not be set up: {e}", s.label.label))?;
         if let Some(f) = &o.failure {
-            return Err(format!("the run of `{name}` of `{}` failed: {f}", s.label.label));
+            return Err(format!(
+                "the run of `{name}` of `{}` failed: {f}",
+                s.label.label
+            ));
         }
-        let audit = args.audit.then(|| {
-            bondsim::analysis::audit::audit(&s.prepared, &mut o, an)
-        });
+        let audit = args
+            .audit
+            .then(|| bondsim::analysis::audit::audit(&s.prepared, &mut o, an));
         Ok((o, audit))
     };
     let ((oa, aa), (ob, ab)) = (run(a, &an_a)?, run(b, &an_b)?);
@@ -314,8 +327,9 @@ fn files(
     use bondsim::output::files::{ensure_dir, file_in, write_atomic, write_svg};
     ensure_dir(dir)?;
     let view = bondsim::output::draw::View::Circuit;
-    for (name, side) in [("a", a), ("b", b)] {
-        let svg = bondsim::output::draw::draw(&side.prepared, view);
+    let (marks_a, marks_b) = highlights(diff);
+    for (name, side, marks) in [("a", a, &marks_a), ("b", b, &marks_b)] {
+        let svg = bondsim::output::draw::draw_highlighted(&side.prepared, view, marks);
         write_svg(&dir.join(format!("{name}.svg")), &svg)?;
     }
     let md = dir.join("diff.md");
@@ -337,7 +351,12 @@ fn files(
                 let c = o.columns.iter().position(|x| x == name)?;
                 Some(Series {
                     label: label.clone(),
-                    points: o.times.iter().zip(&o.rows).map(|(t, r)| (*t, r[c])).collect(),
+                    points: o
+                        .times
+                        .iter()
+                        .zip(&o.rows)
+                        .map(|(t, r)| (*t, r[c]))
+                        .collect(),
                 })
             })
             .collect();
@@ -360,6 +379,53 @@ fn files(
         )?;
     }
     Ok(())
+}
+
+/// What each side's drawing marks: the first model its removals (dashed), the second its
+/// additions (green), both what changed in a component (orange, with the change).
+fn highlights(
+    diff: &ModelDiff,
+) -> (
+    bondsim::output::draw::Highlights,
+    bondsim::output::draw::Highlights,
+) {
+    use bondsim::output::draw::Highlights;
+    let s = &diff.structure;
+    let mut a = Highlights::default();
+    let mut b = Highlights::default();
+    for c in &s.removed {
+        a.removed.insert(c.name.clone());
+    }
+    for c in &s.added {
+        b.added.insert(c.name.clone());
+    }
+    let mut note = |name: &str, text: String| {
+        for h in [&mut a, &mut b] {
+            h.changed
+                .entry(name.to_string())
+                .and_modify(|n| {
+                    n.push_str("; ");
+                    n.push_str(&text);
+                })
+                .or_insert_with(|| text.clone());
+        }
+    };
+    for r in &s.retyped {
+        note(&r.name, format!("{} -> {}", r.from, r.to));
+    }
+    for r in &s.rewired {
+        note(&r.component, format!("{}: {} -> {}", r.port, r.from, r.to));
+    }
+    for p in &s.parameters {
+        if let Some(c) = &p.component {
+            let value = |v: &Option<String>| v.clone().unwrap_or_else(|| "-".into());
+            note(
+                c,
+                format!("{}: {} -> {}", p.name, value(&p.from), value(&p.to)),
+            );
+        }
+    }
+    (a, b)
 }
 
 fn output_unit(p: &Prepared, output: &str) -> Option<String> {
