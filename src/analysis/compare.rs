@@ -156,8 +156,10 @@ fn shown(c: &Component, p: &CParam) -> String {
                 .map(|d| d.unit())
                 .unwrap_or_default();
             let value = crate::output::format_si(*v, &unit);
-            let literal = matches!(crate::expr::parse(&p.text), Ok(crate::expr::Expr::Num { .. }))
-                || p.text == value;
+            let literal = matches!(
+                crate::expr::parse(&p.text),
+                Ok(crate::expr::Expr::Num { .. })
+            ) || p.text == value;
             if literal {
                 value
             } else {
@@ -245,8 +247,10 @@ pub fn structure(a: &crate::validate::Checked, b: &crate::validate::Checked) -> 
         m.parameters.iter().find(|p| p.name == name).map(|p| {
             let unit = crate::output::unit_of(p.dim.known());
             let value = crate::output::format_si(p.value, &unit);
-            let literal = matches!(crate::expr::parse(&p.text), Ok(crate::expr::Expr::Num { .. }))
-                || p.text == value;
+            let literal = matches!(
+                crate::expr::parse(&p.text),
+                Ok(crate::expr::Expr::Num { .. })
+            ) || p.text == value;
             let text = if literal {
                 value
             } else {
@@ -324,7 +328,10 @@ pub fn compiled(p: &Prepared) -> CompiledSummary {
 
 /// Every measure of either side, in the first side's order, with the change in per cent.
 pub fn measures(a: &[MeasureValue], b: &[MeasureValue]) -> Vec<MeasureChange> {
-    let mut names: Vec<(&str, &str)> = a.iter().map(|m| (m.name.as_str(), m.unit.as_str())).collect();
+    let mut names: Vec<(&str, &str)> = a
+        .iter()
+        .map(|m| (m.name.as_str(), m.unit.as_str()))
+        .collect();
     for m in b {
         if !names.iter().any(|n| n.0 == m.name) {
             names.push((&m.name, &m.unit));

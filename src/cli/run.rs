@@ -4,8 +4,8 @@
 use bondsim::analysis::study::{self, SweepRow, TargetResult};
 use bondsim::analysis::transient::{self, MeasureValue, Outcome, Settings};
 use bondsim::analysis::Prepared;
-use bondsim::output::plot::{line_plot, Series};
 use bondsim::output::metadata::{header_cell, Column, Provenance};
+use bondsim::output::plot::{line_plot, Series};
 use bondsim::output::{counted, format_si, format_sig, json_f64, json_measure};
 use bondsim::validate::Analysis;
 use rayon::prelude::*;
@@ -109,8 +109,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     // A target or sweep runs its own variants; the base model (or the first variant named) is
     // what is checked here.
-    let compiled =
-        bondsim::compile_source(text, args.variants.first().map(String::as_str), &sets);
+    let compiled = bondsim::compile_source(text, args.variants.first().map(String::as_str), &sets);
     if !compiled.report.items.is_empty() {
         err!("{}", compiled.report.render(&file, &source));
     }
@@ -206,7 +205,10 @@ pub fn run(args: Args) -> ExitCode {
         }
     }
     if args.variants.len() > 1 && analysis.kind == "transient" {
-        for (flag, given) in [("--csv FILE", args.csv.is_some()), ("--verify", args.verify)] {
+        for (flag, given) in [
+            ("--csv FILE", args.csv.is_some()),
+            ("--verify", args.verify),
+        ] {
             if given {
                 errln!(
                     "error: {flag} applies to one run; {} variants were named: use --out DIR for each variant's table and the overlaid plots",
@@ -237,7 +239,11 @@ fn command_line_edits(
         removals: args.removals.clone(),
         ..ModelEdits::default()
     };
-    let settings = [("stop", &args.stop), ("step", &args.step), ("rtol", &args.rtol)];
+    let settings = [
+        ("stop", &args.stop),
+        ("step", &args.step),
+        ("rtol", &args.rtol),
+    ];
     if args.sweeps.is_empty() && settings.iter().all(|s| s.1.is_none()) {
         return Ok((edits, None));
     }
@@ -320,7 +326,11 @@ fn provenance(
     p.set = sets.to_vec();
     p.remove = args.removals.clone();
     p.sweep = args.sweeps.clone();
-    for (flag, v) in [("stop", &args.stop), ("step", &args.step), ("rtol", &args.rtol)] {
+    for (flag, v) in [
+        ("stop", &args.stop),
+        ("step", &args.step),
+        ("rtol", &args.rtol),
+    ] {
         if let Some(v) = v {
             p.settings.push((flag.to_string(), v.clone()));
         }
@@ -363,9 +373,12 @@ fn column(name: &str, unit: &str) -> Column {
 /// A transient's table: `t` and each output, with units.
 fn transient_columns(o: &Outcome, units: &[String]) -> Vec<Column> {
     std::iter::once(column("t", "s"))
-        .chain(o.columns.iter().enumerate().map(|(c, name)| {
-            column(name, units.get(c).map(String::as_str).unwrap_or(""))
-        }))
+        .chain(
+            o.columns
+                .iter()
+                .enumerate()
+                .map(|(c, name)| column(name, units.get(c).map(String::as_str).unwrap_or(""))),
+        )
         .collect()
 }
 
@@ -1071,7 +1084,8 @@ fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
                     .measures
                     .extend(bondsim::analysis::audit::measures(&p, an));
             }
-            let mut outcome = transient::run_analysis(&p, &with_audit, &settings, true, &mut |_| {});
+            let mut outcome =
+                transient::run_analysis(&p, &with_audit, &settings, true, &mut |_| {});
             let audit = match (&mut outcome, args.audit) {
                 (Ok(o), true) if o.failure.is_none() => {
                     let mut a = bondsim::analysis::audit::audit(&p, o, an);
@@ -1100,11 +1114,26 @@ fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
         match &r.outcome {
             Ok(o) => {
                 if args.json {
-                    reports.push(json_report(ctx, &r.analysis, &r.settings, r.variant.as_deref(), o, r.wall));
+                    reports.push(json_report(
+                        ctx,
+                        &r.analysis,
+                        &r.settings,
+                        r.variant.as_deref(),
+                        o,
+                        r.wall,
+                    ));
                 } else {
                     out!(
                         "{}\n",
-                        text_report(&r.model, &r.analysis, &r.settings, r.variant.as_deref(), o, &r.units, r.wall)
+                        text_report(
+                            &r.model,
+                            &r.analysis,
+                            &r.settings,
+                            r.variant.as_deref(),
+                            o,
+                            &r.units,
+                            r.wall
+                        )
                     );
                     if let Some(a) = &r.audit {
                         out!("{}\n", audit_text(a));
@@ -1119,7 +1148,10 @@ fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
                     code = ExitCode::from(1);
                 }
                 for w in &o.warnings {
-                    errln!("warning: variant `{}`: {w}", variant_label(r.variant.as_deref()));
+                    errln!(
+                        "warning: variant `{}`: {w}",
+                        variant_label(r.variant.as_deref())
+                    );
                 }
             }
             Err(e) => {
@@ -1189,7 +1221,10 @@ fn overlay_files(
         write_csv(ctx, &csv, r.outcome, r.units, r.settings, r.analysis)?;
     }
     let mut columns: Vec<(String, String)> = Vec::new();
-    for OverlaidRun { outcome: o, units, .. } in runs {
+    for OverlaidRun {
+        outcome: o, units, ..
+    } in runs
+    {
         for (c, name) in o.columns.iter().enumerate() {
             if !columns.iter().any(|x| &x.0 == name) {
                 columns.push((name.clone(), units.get(c).cloned().unwrap_or_default()));
@@ -1204,7 +1239,12 @@ fn overlay_files(
                 let c = o.columns.iter().position(|x| x == name)?;
                 Some(Series {
                     label: r.variant.to_string(),
-                    points: o.times.iter().zip(&o.rows).map(|(t, r)| (*t, r[c])).collect(),
+                    points: o
+                        .times
+                        .iter()
+                        .zip(&o.rows)
+                        .map(|(t, r)| (*t, r[c]))
+                        .collect(),
                 })
             })
             .collect();
@@ -1235,8 +1275,9 @@ fn output_units(p: &Prepared, analysis: &Analysis) -> Vec<String> {
         .outputs
         .iter()
         .map(|o| {
-            let (comp, var) = bondsim::validate::split_ref(&o.0, |n| p.model.component(n).is_some())
-                .unwrap_or((&o.0, ""));
+            let (comp, var) =
+                bondsim::validate::split_ref(&o.0, |n| p.model.component(n).is_some())
+                    .unwrap_or((&o.0, ""));
             let dim = p
                 .model
                 .component(comp)
@@ -1289,7 +1330,12 @@ fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             errln!("error: cannot write {}: {e}", path.display());
             return ExitCode::from(2);
         }
-        if let Err(e) = write_meta(ctx, &path, serde_json::json!({ "name": a.name, "type": "target" }), &columns) {
+        if let Err(e) = write_meta(
+            ctx,
+            &path,
+            serde_json::json!({ "name": a.name, "type": "target" }),
+            &columns,
+        ) {
             errln!("error: {e}");
             return ExitCode::from(2);
         }
@@ -1509,7 +1555,16 @@ fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     };
     let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
     if let Some(dir) = &ctx.args.out {
-        if let Err(e) = sweep_files(ctx, dir, p, a, &spec, &rows, &wanted, target_param.as_deref()) {
+        if let Err(e) = sweep_files(
+            ctx,
+            dir,
+            p,
+            a,
+            &spec,
+            &rows,
+            &wanted,
+            target_param.as_deref(),
+        ) {
             errln!("error: {e}");
             return ExitCode::from(2);
         }

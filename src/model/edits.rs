@@ -96,7 +96,9 @@ pub fn parse_sweep(flag: &str) -> Result<SweepParamDecl, String> {
     };
     if let Some(list) = values.strip_prefix('[') {
         let Some(list) = list.strip_suffix(']') else {
-            return Err(format!("--sweep {name}: the list `{values}` has no closing `]`"));
+            return Err(format!(
+                "--sweep {name}: the list `{values}` has no closing `]`"
+            ));
         };
         let items: Vec<Spanned<ValueSrc>> = split_top_level(list)
             .into_iter()
@@ -124,7 +126,10 @@ pub fn parse_sweep(flag: &str) -> Result<SweepParamDecl, String> {
         value: text(value, &here),
     };
     let by = by.trim();
-    let last = match by.strip_suffix("points").or_else(|| by.strip_suffix("point")) {
+    let last = match by
+        .strip_suffix("points")
+        .or_else(|| by.strip_suffix("point"))
+    {
         Some(n) => field("count", n),
         None => field("step", by),
     };
@@ -217,7 +222,14 @@ mod tests {
 
     fn field(d: &SweepParamDecl, key: &str) -> String {
         let b = d.range.as_ref().expect("a range");
-        match &b.fields.iter().find(|f| f.name.value == key).unwrap().value.value {
+        match &b
+            .fields
+            .iter()
+            .find(|f| f.name.value == key)
+            .unwrap()
+            .value
+            .value
+        {
             ValueSrc::Text(t) => t.clone(),
             other => panic!("{other:?}"),
         }

@@ -26,7 +26,8 @@ fn number(v: Option<f64>, unit: &str) -> String {
 }
 
 fn percent(v: Option<f64>) -> String {
-    v.map(|x| format!("{x:+.2} %")).unwrap_or_else(|| "-".into())
+    v.map(|x| format!("{x:+.2} %"))
+        .unwrap_or_else(|| "-".into())
 }
 
 /// A table: text with aligned columns, or Markdown.
@@ -85,11 +86,7 @@ fn heading(out: &mut String, style: Style, text: &str) {
 }
 
 fn none(out: &mut String, style: Style) {
-    let _ = writeln!(
-        out,
-        "{}none",
-        if style == Style::Text { "  " } else { "" }
-    );
+    let _ = writeln!(out, "{}none", if style == Style::Text { "  " } else { "" });
 }
 
 /// The whole report.

@@ -24,7 +24,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// Writes an SVG atomically, and with `--png` (`png::also_write_png`) the same picture as PNG
 /// beside it (`x.svg` -> `x.png`).
 pub fn write_svg(path: &Path, svg: &str) -> Result<(), String> {
-    write_atomic(path, svg.as_bytes()).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    write_atomic(path, svg.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     if super::png::png_asked() && path.extension().is_some_and(|e| e == "svg") {
         let png_path = path.with_extension("png");
         let png = super::png::render(svg, 1.0)

@@ -50,8 +50,9 @@ pub fn render(svg: &str, scale: f32) -> Result<Vec<u8>, String> {
             "a {w:.0} x {h:.0} pixel image is larger than 8000 pixels a side"
         ));
     }
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(w.ceil().max(1.0) as u32, h.ceil().max(1.0) as u32)
-        .ok_or("the image cannot be allocated")?;
+    let mut pixmap =
+        resvg::tiny_skia::Pixmap::new(w.ceil().max(1.0) as u32, h.ceil().max(1.0) as u32)
+            .ok_or("the image cannot be allocated")?;
     pixmap.fill(resvg::tiny_skia::Color::WHITE);
     resvg::render(
         &tree,
