@@ -190,12 +190,9 @@ impl Diagnostic {
         };
         let e = escape_controls;
         let _ = writeln!(out, "{sev}[{}]: {}", self.code.id(), e(&self.message));
-        if let Some(loc) = self
-            .location
-            .as_ref()
-            .filter(|l| l.path.starts_with("--set"))
-        {
-            // A value given on the command line: there is no line of the file to show.
+        if let Some(loc) = self.location.as_ref().filter(|l| l.path.starts_with("--")) {
+            // A value given on the command line (`--set`, `--remove`, `--sweep`, `--stop`, ...):
+            // there is no line of the file to show.
             let _ = writeln!(out, " --> the command line ({})", e(&loc.path));
         } else if let Some(loc) = &self.location {
             let (file, source) = match &loc.file {

@@ -437,13 +437,9 @@ pub fn run_sweep<'a>(
     let warm_ok = analysis_named(source, None, sets, transient_name)
         .is_some_and(|a| crate::validate::warm_starts(spec.continuation, &a));
     // The measures the table shows, and the one a target solves for.
-    let needed: Option<Vec<String>> = (!spec.measures.is_empty()).then(|| {
-        let mut n = spec.measures.clone();
-        if let Some(t) = &inner.target {
-            n.push(t.measure.clone());
-        }
-        n
-    });
+    // Every point computes all the measures of its analysis, as `bondsim run` does: a measure
+    // fewer is an integrated state fewer, which changes the steps and so the last digits.
+    let needed: Option<Vec<String>> = None;
     let mut chains: Vec<Vec<usize>> = Vec::new();
     for (i, (v, params)) in points.iter().enumerate() {
         let key = |j: usize| {

@@ -219,6 +219,9 @@ pub fn run(args: Args) -> ExitCode {
         }
         return overlay_run(&ctx, &analysis);
     }
+    if let Err(code) = check_study_variants(&ctx, &analysis) {
+        return code;
+    }
     if analysis.target.is_some() {
         target(&ctx, &p, &analysis)
     } else if analysis.sweep.is_some() {
@@ -226,6 +229,33 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         transient_run(&ctx, &p, &analysis)
     }
+}
+
+/// Compiles each variant a target or sweep runs, besides the one compiled already, so that a
+/// variant's mistake (a removal that takes a measure the study needs: E306) is reported as
+/// such before any point runs, not as a failure of every point.
+fn check_study_variants(ctx: &Context, analysis: &Analysis) -> Result<(), ExitCode> {
+    let listed = match (&analysis.target, &analysis.sweep) {
+        (Some(t), _) => &t.variants,
+        (_, Some(s)) => &s.variants,
+        _ => return Ok(()),
+    };
+    let compiled = first_variant(ctx.args);
+    let mut failed = false;
+    for v in variants_of(ctx, listed).iter().filter(|v| **v != compiled) {
+        let c = bondsim::compile_source(ctx.source, v.as_deref(), ctx.sets);
+        if c.report.has_errors() {
+            super::out::write(
+                super::out::Stream::Err,
+                &c.report.render(ctx.file, ctx.source.text),
+            )?;
+            failed = true;
+        }
+    }
+    if failed {
+        return Err(ExitCode::from(1));
+    }
+    Ok(())
 }
 
 /// The model changes the flags ask for (`--remove`, `--sweep`, `--stop`, `--step`, `--rtol`),
@@ -244,7 +274,8 @@ fn command_line_edits(
         ("step", &args.step),
         ("rtol", &args.rtol),
     ];
-    if args.sweeps.is_empty() && settings.iter().all(|s| s.1.is_none()) {
+    if args.sweeps.is_empty() && settings.iter().all(|s| s.1.is_none()) && args.variants.is_empty()
+    {
         return Ok((edits, None));
     }
     let mut report = bondsim::diagnostics::Report::default();
@@ -259,6 +290,9 @@ fn command_line_edits(
     let Some(chosen) = chosen else {
         return Ok((edits, None));
     };
+    if !args.variants.is_empty() && matches!(chosen.kind.value.as_str(), "target" | "sweep") {
+        edits.study_variants = Some((chosen.name.value.clone(), args.variants.clone()));
+    }
     // The transient that finally runs: a sweep runs a target or a transient, a target a transient.
     let mut transient = chosen;
     for _ in 0..m.analyses.len() {
@@ -1151,6 +1185,15 @@ fn overlay_run(ctx: &Context, analysis: &Analysis) -> ExitCode {
                     errln!(
                         "warning: variant `{}`: {w}",
                         variant_label(r.variant.as_deref())
+                    );
+                }
+                if let Some(s) = o.settle.as_ref().filter(|s| !s.settled) {
+                    errln!(
+                        "warning: variant `{}`: `{}` did not reach periodic steady state by t = {} ({} revolutions); its measures are over the last revolutions run",
+                        variant_label(r.variant.as_deref()),
+                        r.analysis.name,
+                        format_si(s.time, "s"),
+                        s.periods
                     );
                 }
             }

@@ -1,6 +1,6 @@
 //! Changes to a model made on the command line: components removed (`--remove springs`), a
 //! sweep over an analysis (`--sweep "k=100 N/m..1 kN/m:100 N/m"`), and an analysis's settings
-//! (`--stop 2 s`, `--step`, `--rtol`).
+//! (`--stop 2 s`, `--step`, `--rtol`), and the variants a study runs (`--variant`).
 //!
 //! Contract: an edit becomes the model items a file would hold (an analysis, a setting), each
 //! located at its flag (`--sweep k`) instead of a line of the file, so that validation checks it
@@ -22,6 +22,9 @@ pub struct ModelEdits {
     pub sweep_of: Option<String>,
     /// `--variant` names a sweep runs (empty: the base model).
     pub sweep_variants: Vec<String>,
+    /// `--variant` names given for a target or sweep of the file: (the study, the names), which
+    /// replace its own `variants` so that validation checks what runs.
+    pub study_variants: Option<(String, Vec<String>)>,
     /// `--stop`, `--step`, `--rtol` for one analysis: (analysis, key, value as written).
     pub settings: Vec<(String, String, String)>,
 }
@@ -163,6 +166,27 @@ pub fn apply(m: &mut Model, edits: &ModelEdits, report: &mut Report) {
         match a.settings.iter_mut().find(|p| &p.name.value == key) {
             Some(p) => *p = setting,
             None => a.settings.push(setting),
+        }
+    }
+    if let Some((study, names)) = &edits.study_variants {
+        if let Some(a) = m.analyses.iter_mut().find(|a| &a.name.value == study) {
+            let list = (
+                Spanned {
+                    value: "variants".to_string(),
+                    loc: at("--variant"),
+                },
+                names
+                    .iter()
+                    .map(|v| Spanned {
+                        value: v.clone(),
+                        loc: at(&format!("--variant {v}")),
+                    })
+                    .collect(),
+            );
+            match a.lists.iter_mut().find(|l| l.0.value == "variants") {
+                Some(l) => *l = list,
+                None => a.lists.push(list),
+            }
         }
     }
     if let (Some(of), Some(name)) = (&edits.sweep_of, edits.sweep_name(m)) {

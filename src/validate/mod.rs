@@ -402,14 +402,15 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
                 continue;
             }
             let names: Vec<&str> = m.components.iter().map(|c| c.name.value.as_str()).collect();
-            let mut d = Diagnostic::error(
-                Code::UnknownComponentRef,
+            let message = if is_command_line(name) {
+                format!("{}: the model has no component `{}`", r.loc.path, r.value)
+            } else {
                 format!(
                     "variant `{name}` removes `{}`, which is not a component",
                     r.value
-                ),
-            )
-            .at_loc(&r.loc);
+                )
+            };
+            let mut d = Diagnostic::error(Code::UnknownComponentRef, message).at_loc(&r.loc);
             if let Some(s) = did_you_mean(&r.value, names.iter().copied()) {
                 d = d.help(s);
             }
@@ -460,6 +461,67 @@ pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model
     Some(out)
 }
 
+/// Whether a variant is the command line's `--remove` (`lib::select_variant`), not the file's.
+fn is_command_line(variant: &str) -> bool {
+    variant.starts_with("--")
+}
+
+/// Who removes a component, as messages name it: "variant `no_springs`" or "`--remove springs`".
+fn remover(variant: &str) -> String {
+    if is_command_line(variant) {
+        format!("`{variant}`")
+    } else {
+        format!("variant `{variant}`")
+    }
+}
+
+/// Whether a study (a target or a sweep) runs the variant: it lists it in `variants`. A
+/// command-line removal applies to every run, so every study runs it.
+fn study_runs(a: &crate::model::AnalysisDecl, variant: &str) -> bool {
+    is_command_line(variant)
+        || a
+            .lists
+            .iter()
+            .filter(|l| l.0.value == "variants")
+            .any(|l| l.1.iter().any(|v| v.value == variant))
+}
+
+/// The measures that the targets and sweeps which run the variant need, with the study's name.
+fn measures_needed(
+    m: &Model,
+    runs: &dyn Fn(&crate::model::AnalysisDecl) -> bool,
+) -> Vec<(String, String)> {
+    let text_setting = |a: &crate::model::AnalysisDecl, key: &str| {
+        a.settings
+            .iter()
+            .find(|p| p.name.value == key)
+            .and_then(|p| match &p.value.value {
+                ValueSrc::Text(t) => Some(t.clone()),
+                _ => None,
+            })
+    };
+    let mut needed = Vec::new();
+    for a in m.analyses.iter().filter(|a| runs(a)) {
+        let by = a.name.value.clone();
+        match a.kind.value.as_str() {
+            "target" => needed.extend(text_setting(a, "measure").map(|t| (t, by.clone()))),
+            "sweep" => {
+                for l in a.lists.iter().filter(|l| l.0.value == "measures") {
+                    needed.extend(l.1.iter().map(|x| (x.value.clone(), by.clone())));
+                }
+                // A sweep over a target runs the target for its own variants.
+                let inner = text_setting(a, "analysis")
+                    .and_then(|n| m.analyses.iter().find(|x| x.name.value == n));
+                if let Some(t) = inner.filter(|t| t.kind.value == "target") {
+                    needed.extend(text_setting(t, "measure").map(|t| (t, by.clone())));
+                }
+            }
+            _ => {}
+        }
+    }
+    needed
+}
+
 /// The component a reference (`springs.power`, `t1.l.i`) reads, when it is one of `removed`.
 fn removed_in<'r>(text: &str, removed: &[&'r str]) -> Option<&'r str> {
     text.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == '.'))
@@ -478,29 +540,9 @@ fn drop_readers_of_removed(
     report: &mut Report,
 ) -> bool {
     let mut ok = true;
-    let needed: Vec<(String, String)> = out
-        .analyses
-        .iter()
-        .flat_map(|a| {
-            let by_target = a
-                .settings
-                .iter()
-                .filter(|p| p.name.value == "measure")
-                .filter_map(|p| match &p.value.value {
-                    ValueSrc::Text(t) => Some(t.clone()),
-                    _ => None,
-                });
-            let by_sweep = a
-                .lists
-                .iter()
-                .filter(|l| l.0.value == "measures")
-                .flat_map(|l| l.1.iter().map(|x| x.value.clone()));
-            by_target
-                .chain(by_sweep)
-                .map(|m| (m, a.name.value.clone()))
-                .collect::<Vec<_>>()
-        })
-        .collect();
+    let needed = measures_needed(out, &|a| study_runs(a, variant));
+    let who = remover(variant);
+    let mut dropped: Vec<String> = Vec::new();
     for a in &mut out.analyses {
         let analysis = a.name.value.clone();
         a.outputs.retain(|o| match removed_in(&o.value, removed) {
@@ -509,7 +551,7 @@ fn drop_readers_of_removed(
                     Diagnostic::note(
                         Code::VariantDropsReader,
                         format!(
-                            "variant `{variant}` removes `{comp}`: output `{}` of `{analysis}` is left out for it",
+                            "{who} removes `{comp}`: output `{}` of `{analysis}` is left out for it",
                             o.value
                         ),
                     )
@@ -536,14 +578,16 @@ fn drop_readers_of_removed(
                         Diagnostic::error(
                             Code::UnknownComponentRef,
                             format!(
-                                "variant `{variant}` removes `{comp}`, which measure `{}` of `{analysis}` reads, and `{by}` needs that measure",
+                                "{who} removes `{comp}`, which measure `{}` of `{analysis}` reads, and `{by}` needs that measure",
                                 ms.name.value
                             ),
                         )
                         .at_loc(&ms.loc)
-                        .help(format!(
-                            "leave variant `{variant}` out of `{by}`, or give `{by}` a measure that every variant has"
-                        )),
+                        .help(if is_command_line(variant) {
+                            format!("`{by}` cannot run without `{comp}`: keep it, or run another analysis")
+                        } else {
+                            format!("leave variant `{variant}` out of `{by}`, or give `{by}` a measure that every variant has")
+                        }),
                     );
                     kept.push(ms);
                 }
@@ -552,12 +596,13 @@ fn drop_readers_of_removed(
                         Diagnostic::note(
                             Code::VariantDropsReader,
                             format!(
-                                "variant `{variant}` removes `{comp}`: measure `{}` of `{analysis}` is left out for it",
+                                "{who} removes `{comp}`: measure `{}` of `{analysis}` is left out for it",
                                 ms.name.value
                             ),
                         )
                         .at_loc(&ms.name.loc),
                     );
+                    dropped.push(ms.name.value.clone());
                 }
             }
         }
@@ -571,13 +616,18 @@ fn drop_readers_of_removed(
                             Diagnostic::error(
                                 Code::UnknownComponentRef,
                                 format!(
-                                    "variant `{variant}` removes `{comp}`, which the `periodic` {} of `{analysis}` reads",
+                                    "{who} removes `{comp}`, which the `periodic` {} of `{analysis}` reads",
                                     f.name.value
                                 ),
                             )
                             .at_loc(&f.value.loc)
                             .help(format!(
-                                "`{analysis}` cannot run without `{comp}`: keep it in variant `{variant}`, or run the variant with another analysis"
+                                "`{analysis}` cannot run without `{comp}`: {}",
+                                if is_command_line(variant) {
+                                    format!("leave out {variant}, or run another analysis")
+                                } else {
+                                    format!("keep it in variant `{variant}`, or run the variant with another analysis")
+                                }
                             )),
                         );
                     }
@@ -585,6 +635,15 @@ fn drop_readers_of_removed(
             }
         }
     }
+    // A study that does not run this variant but names a measure left out of it is not part of
+    // the variant's model: it would only be refused for a measure it never reads there.
+    let others_needed = measures_needed(out, &|_| true);
+    out.analyses.retain(|a| {
+        study_runs(a, variant)
+            || !others_needed
+                .iter()
+                .any(|(m, by)| *by == a.name.value && dropped.contains(m))
+    });
     ok
 }
 
