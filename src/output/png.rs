@@ -26,11 +26,10 @@ fn options() -> &'static resvg::usvg::Options<'static> {
     OPTIONS.get_or_init(|| {
         let mut fonts = resvg::usvg::fontdb::Database::new();
         fonts.load_font_data(FONT.to_vec());
-        for family in ["DejaVu Sans"] {
-            fonts.set_sans_serif_family(family);
-            fonts.set_serif_family(family);
-            fonts.set_monospace_family(family);
-        }
+        let family = "DejaVu Sans";
+        fonts.set_sans_serif_family(family);
+        fonts.set_serif_family(family);
+        fonts.set_monospace_family(family);
         resvg::usvg::Options {
             font_family: "DejaVu Sans".to_string(),
             fontdb: Arc::new(fonts),
