@@ -199,9 +199,16 @@ pub fn errors_md() -> String {
             "E501",
         ),
         (
-            "unknowns for `modes` (dense)".into(),
+            "unknowns for `linearize` (dense; `modes` is sparse from ".to_string()
+                + &crate::analysis::linear::SPARSE_MODES_FROM.to_string()
+                + ")",
             crate::analysis::linear::DENSE_LIMIT.to_string(),
             "exit 1, naming the size and the alternatives",
+        ),
+        (
+            "memory of the Krylov basis of sparse `modes` (states x 2 count vectors)".into(),
+            format!("{} MiB", crate::analysis::linear::MAX_KRYLOV_BYTES >> 20),
+            "exit 1, naming the size and the alternatives (`--count`, `response`, `run`)",
         ),
         ("`generate --n`".into(), "1 to 10000000".into(), "exit 2"),
         (

@@ -72,7 +72,14 @@ fn results_are_the_single_runs_side_by_side() {
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let run = |variant: &str| -> serde_json::Value {
         let (code, out, err) = bondsim(&[
-            "run", CLIPPER, "--analysis", "steady", "--variant", variant, "--audit", "--json",
+            "run",
+            CLIPPER,
+            "--analysis",
+            "steady",
+            "--variant",
+            variant,
+            "--audit",
+            "--json",
         ]);
         assert_eq!(code, 0, "{err}");
         serde_json::from_str(&out).unwrap()
@@ -183,7 +190,11 @@ fn drawings_mark_what_differs_and_render() {
     ]);
     assert_eq!(code, 0, "{stderr}");
     let b = std::fs::read_to_string(dir.join("b.svg")).unwrap();
-    assert!(b.contains("k: 1.184353 kN/m (k) -&gt; 2 kN/m") || b.contains("k: 1.184353 kN/m (k) -> 2 kN/m"), "{b}");
+    assert!(
+        b.contains("k: 1.184353 kN/m (k) -&gt; 2 kN/m")
+            || b.contains("k: 1.184353 kN/m (k) -> 2 kN/m"),
+        "{b}"
+    );
     // The changed spring in orange on both pictures.
     for side in ["a", "b"] {
         let png = std::fs::read(dir.join(format!("{side}.png"))).unwrap();
@@ -208,11 +219,27 @@ fn usage_mistakes_are_errors() {
             "give --out DIR",
         ),
         (
-            vec!["diff", CLIPPER, "--variant", "a", "--variant", "b", "--variant", "c"],
+            vec![
+                "diff",
+                CLIPPER,
+                "--variant",
+                "a",
+                "--variant",
+                "b",
+                "--variant",
+                "c",
+            ],
             "at most two --variant",
         ),
         (
-            vec!["diff", CLIPPER, "--variant", "no_springs", "--markdown", "--json"],
+            vec![
+                "diff",
+                CLIPPER,
+                "--variant",
+                "no_springs",
+                "--markdown",
+                "--json",
+            ],
             "give one",
         ),
     ] {

@@ -544,11 +544,11 @@ fn a_sweep_with_too_many_points_is_refused_before_it_runs() {
     }
 }
 
-/// `modes` (dense) refuses a model too large for it, naming its size and the alternatives,
-/// before allocating (10^4 masses asked for a 3.2 GB block and aborted); `response` solves the
-/// same model sparse, one LU a frequency.
+/// `linearize` (dense) refuses a model too large for it, naming its size and the
+/// alternatives, before allocating (10^4 masses asked for a 3.2 GB block and aborted);
+/// `modes` and `response` solve the same model sparse.
 #[test]
-fn modes_refuses_a_model_beyond_its_dense_limit_and_response_goes_sparse() {
+fn linearize_refuses_a_model_beyond_its_dense_limit_and_modes_and_response_go_sparse() {
     let dir = scratch("dense");
     let model = dir.join("chain.json");
     let (code, _, err) = bondsim(&[
@@ -561,14 +561,18 @@ fn modes_refuses_a_model_beyond_its_dense_limit_and_response_goes_sparse() {
     ]);
     assert_eq!(code, 0, "{err}");
     let m = model.to_str().unwrap();
-    let (code, _, err) = bondsim(&["modes", m]);
+    let (code, _, err) = bondsim(&["linearize", m]);
     assert_eq!(code, 1, "{err}");
     assert!(
         err.contains("the model has 2002 unknowns")
-            && err.contains("take at most 2000")
+            && err.contains("takes at most 2000")
+            && err.contains("(`bondsim modes`, sparse)")
             && err.contains("`bondsim response`, sparse"),
         "{err}"
     );
+    let (code, out, err) = bondsim(&["modes", m]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("the 20 lowest modes"), "{out}");
     let (code, out, err) = bondsim(&[
         "response", m, "--input", "push", "--output", "m1.v", "--points", "20",
     ]);

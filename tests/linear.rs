@@ -566,3 +566,323 @@ fn response_and_linearize_from_the_command_line() {
     assert!(out.contains("\"t\": 0.2"), "{out}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The model `bondsim generate chain --n N` writes.
+fn chain(n: usize) -> bondsim::analysis::Prepared {
+    let (code, source, err) = bondsim(&["generate", "chain", "--n", &n.to_string()]);
+    assert_eq!(code, Some(0), "{err}");
+    prepared(&source)
+}
+
+/// The generated chain is fixed at x1 (its spring to the wall) and free at xN, each damper
+/// beside its spring (c = (c/k) k: proportional damping). Its stiffness matrix, k times
+/// tridiag(-1, 2, -1) with a last diagonal entry of 1, has the eigenvalues
+/// 4 k sin^2((2j - 1) pi / (2 (2N + 1))), so w_j = 2 sqrt(k/m) sin((2j - 1) pi / (2 (2N + 1)))
+/// and, from m s^2 + (c/k) k_j s + k_j = 0, zeta_j = c w_j / (2 k).
+fn chain_closed_form(n: usize, j: usize) -> (f64, f64) {
+    let (m, k, c) = (1e-3f64, 1000.0f64, 0.05f64);
+    let pi = std::f64::consts::PI;
+    let w = 2.0 * (k / m).sqrt() * ((2 * j - 1) as f64 * pi / (2.0 * (2 * n + 1) as f64)).sin();
+    (w / (2.0 * pi), c * w / (2.0 * k))
+}
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// On a chain of 200 masses (402 unknowns) the sparse path's lowest 10 modes are the dense
+/// path's to 1e-8 in frequency and damping ratio, and both are the closed form to 1e-9; their
+/// shapes are normalised alike (1 J of kinetic energy, the same amplitudes); the modes nearest
+/// 100 Hz agree too.
+#[test]
+fn sparse_and_dense_modes_agree_on_a_chain_and_are_its_closed_form() {
+    use linear::{ModeSolver, ModesRequest};
+    let n = 200;
+    let p = chain(n);
+    let op = linear::start_point(&p).unwrap();
+    let dense = linear::modes_with(
+        &p,
+        &op,
+        &ModesRequest {
+            solver: Some(ModeSolver::Dense),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(dense.complete && dense.modes.len() == n && dense.solver == ModeSolver::Dense);
+    let sparse = linear::modes_with(
+        &p,
+        &op,
+        &ModesRequest {
+            count: Some(10),
+            solver: Some(ModeSolver::Sparse),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(!sparse.complete && sparse.solver == ModeSolver::Sparse);
+    assert_eq!(sparse.modes.len(), 10);
+    for (j, (d, s)) in dense.modes.iter().zip(&sparse.modes).enumerate() {
+        let (hz, zeta) = chain_closed_form(n, j + 1);
+        for (what, x, y) in [
+            ("frequency", s.natural_hz, d.natural_hz),
+            ("zeta", s.damping_ratio, d.damping_ratio),
+        ] {
+            assert!(
+                relative(x, y) < 1e-8,
+                "mode {}: {what} {x} against {y}",
+                j + 1
+            );
+        }
+        assert!(
+            relative(d.natural_hz, hz) < 1e-9,
+            "{} vs {hz}",
+            d.natural_hz
+        );
+        assert!(
+            relative(d.damping_ratio, zeta) < 1e-9,
+            "{} vs {zeta}",
+            d.damping_ratio
+        );
+        assert!(
+            relative(s.natural_hz, hz) < 1e-9,
+            "{} vs {hz}",
+            s.natural_hz
+        );
+        assert!(
+            relative(s.damping_ratio, zeta) < 1e-9,
+            "{} vs {zeta}",
+            s.damping_ratio
+        );
+        assert!(s.im > 0.0 && s.quality_factor.is_some());
+        // The same normalisation and the same amplitudes, component by component (the ones
+        // that carry energy: the rest are rounding of either eigenvector).
+        assert_eq!(s.normalised, linear::Normalisation::KineticEnergy);
+        assert_eq!(d.normalised, s.normalised);
+        let kinetic: f64 = s
+            .amplitudes
+            .iter()
+            .filter(|a| a.variable == "v")
+            .map(|a| a.energy)
+            .sum();
+        assert!((kinetic - 1.0).abs() < 1e-9, "{kinetic}");
+        let largest = d.amplitudes.iter().map(|a| a.magnitude).fold(0.0, f64::max);
+        for a in d.amplitudes.iter().filter(|a| a.magnitude > 1e-3 * largest) {
+            let b = s
+                .amplitudes
+                .iter()
+                .find(|b| b.component == a.component)
+                .unwrap_or_else(|| {
+                    panic!("mode {}: no {} in the sparse shape", j + 1, a.component)
+                });
+            assert!(
+                relative(b.magnitude, a.magnitude) < 1e-6,
+                "mode {}: {} {} against {}",
+                j + 1,
+                a.component,
+                b.magnitude,
+                a.magnitude
+            );
+            let turn = (b.phase_deg - a.phase_deg).rem_euclid(360.0);
+            assert!(
+                turn.min(360.0 - turn) < 1e-4,
+                "{}: {} against {}",
+                a.component,
+                b.phase_deg,
+                a.phase_deg
+            );
+        }
+        // The shapes over the states: phase 0 at the largest entry, on both paths.
+        assert!((s.shape[0].1 - 1.0).abs() < 1e-12 && (d.shape[0].1 - 1.0).abs() < 1e-12);
+    }
+    // A complex shift: the three modes nearest 100 Hz (2.5 Hz apart there).
+    let near = |solver| {
+        linear::modes_with(
+            &p,
+            &op,
+            &ModesRequest {
+                count: Some(3),
+                near_hz: 100.0,
+                solver: Some(solver),
+            },
+        )
+        .unwrap()
+        .modes
+    };
+    let (d, s) = (near(ModeSolver::Dense), near(ModeSolver::Sparse));
+    assert_eq!((d.len(), s.len()), (3, 3));
+    for (d, s) in d.iter().zip(&s) {
+        assert!(
+            relative(s.natural_hz, d.natural_hz) < 1e-8,
+            "{} vs {}",
+            s.natural_hz,
+            d.natural_hz
+        );
+        assert!(relative(s.damping_ratio, d.damping_ratio) < 1e-8);
+        assert!((s.natural_hz - 100.0).abs() < 4.0, "{}", s.natural_hz);
+    }
+}
+
+/// Beyond the dense path's size `modes` goes sparse on its own: a chain of 5000 masses (10^4
+/// states) gives its lowest 20 modes, the closed form to 1e-9; asking for all of them is
+/// refused before anything is allocated, naming the size and what to do instead.
+#[test]
+fn a_long_chains_lowest_modes_come_from_the_sparse_path() {
+    let n = 5000;
+    let p = chain(n);
+    assert!(p.reduced.y_vars.len() > linear::DENSE_LIMIT);
+    let op = linear::start_point(&p).unwrap();
+    let set = linear::modes_with(&p, &op, &linear::ModesRequest::default()).unwrap();
+    assert_eq!(set.solver, linear::ModeSolver::Sparse);
+    assert_eq!(
+        (set.states, set.modes.len()),
+        (2 * n, linear::SPARSE_MODES_COUNT)
+    );
+    for (j, m) in set.modes.iter().enumerate() {
+        let (hz, zeta) = chain_closed_form(n, j + 1);
+        assert!(
+            relative(m.natural_hz, hz) < 1e-9,
+            "mode {}: {} vs {hz}",
+            j + 1,
+            m.natural_hz
+        );
+        assert!(
+            relative(m.damping_ratio, zeta) < 1e-9,
+            "mode {}: {} vs {zeta}",
+            j + 1,
+            m.damping_ratio
+        );
+    }
+    let all = linear::ModesRequest {
+        count: Some(n),
+        ..Default::default()
+    };
+    let e = linear::modes_with(&p, &op, &all).unwrap_err();
+    assert!(
+        e.contains("of a model with 10000 states need a Krylov basis of")
+            && e.contains("ask for fewer (`--count`)")
+            && e.contains("`bondsim response`"),
+        "{e}"
+    );
+}
+
+/// A free body makes F_y singular at the default shift 0 (its rigid motion is the eigenvalue
+/// 0): the shift moves aside, and the sparse path finds the free mode and the oscillation,
+/// w^2 = k (1/m1 + 1/m2), as the dense path does.
+#[test]
+fn the_sparse_path_finds_a_free_bodys_zero_mode() {
+    use linear::{ModeSolver, ModesRequest};
+    let p = prepared(
+        r#"{ "format": "bondsim/1", "name": "free-pair",
+  "nodes": { "a": "translational", "b": "translational" },
+  "components": [
+    { "name": "m1", "type": "mass", "ports": { "p": "a" }, "m": "10 g" },
+    { "name": "m2", "type": "mass", "ports": { "p": "b" }, "m": "30 g" },
+    { "name": "k", "type": "spring", "ports": { "p": "a", "n": "b" }, "k": "1000 N/m" } ] }"#,
+    );
+    let op = linear::start_point(&p).unwrap();
+    let w = (1000.0f64 * (1.0 / 0.01 + 1.0 / 0.03)).sqrt();
+    let hz = w / (2.0 * std::f64::consts::PI);
+    for solver in [ModeSolver::Dense, ModeSolver::Sparse] {
+        let set = linear::modes_with(
+            &p,
+            &op,
+            &ModesRequest {
+                solver: Some(solver),
+                count: Some(2),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let m = &set.modes;
+        assert_eq!(m.len(), 2, "{solver:?}");
+        assert!(
+            m[0].re.abs() + m[0].im.abs() < 1e-9 * w,
+            "{solver:?}: {:?}",
+            m[0]
+        );
+        assert!(
+            relative(m[1].natural_hz, hz) < 1e-9,
+            "{solver:?}: {} vs {hz}",
+            m[1].natural_hz
+        );
+        assert!(m[1].damping_ratio.abs() < 1e-9, "{solver:?}");
+        assert!(set.complete, "{solver:?}");
+    }
+}
+
+/// `bondsim modes` from the command line: the header says which modes and how; a mode's
+/// line shows at most 12 amplitudes and counts the rest; bad flags are usage errors.
+#[test]
+fn modes_from_the_command_line_say_which_modes_they_show() {
+    let dir = std::env::temp_dir().join(format!("bondsim-modes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("chain.json");
+    let m = model.to_str().unwrap();
+    let (code, _, err) = bondsim(&["generate", "chain", "--n", "1001", "--out", m]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, out, err) = bondsim(&["modes", m, "--count", "3"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        out.starts_with("chain-1001: the 3 lowest modes about the start point, of 2002 states (sparse shift-invert;"),
+        "{out}"
+    );
+    let lines: Vec<&str> = out.lines().filter(|l| l.contains("= 1 J)")).collect();
+    assert_eq!(lines.len(), 3, "{out}");
+    assert!(
+        lines
+            .iter()
+            .all(|l| l.ends_with("and 1990 more (`--json` has every one)")),
+        "{out}"
+    );
+    let (code, out, err) = bondsim(&["modes", m, "--count", "2", "--near", "100", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["solver"], "sparse");
+    assert_eq!(v["complete"], false);
+    assert_eq!(v["modes"].as_array().unwrap().len(), 2);
+    assert_eq!(v["modes"][0]["amplitudes"].as_array().unwrap().len(), 2002);
+    let (code, _, err) = bondsim(&["modes", m, "--count", "0"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--count must be at least 1"), "{err}");
+    let (code, _, err) = bondsim(&["modes", m, "--near", "inf"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--near is a frequency in Hz"), "{err}");
+    // A small model lists every mode, as before.
+    let (code, out, _) = bondsim(&["modes", "models/msd.json"]);
+    assert_eq!(code, Some(0));
+    assert!(
+        out.starts_with("mass-spring-damper: modes about the start point (2 states)\n"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A motor stores energy in its rotor (J w^2/2): the clipper's modes are scaled to 1 J of
+/// kinetic energy counting the rotor and the cutter, and its free (rigid-body) mode, which
+/// stores none, is not scaled to energy at all.
+#[test]
+fn the_clippers_modes_count_the_rotors_kinetic_energy() {
+    let (code, out, err) = bondsim(&["modes", "models/clipper/ch5.json", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let modes = v["modes"].as_array().unwrap();
+    assert!(modes[0]["natural_hz"].as_f64().unwrap() < 1e-9);
+    assert_eq!(modes[0]["normalised"], "largest");
+    let m = &modes[1];
+    assert_eq!(m["normalised"], "kinetic_energy");
+    let amp = |c: &str, var: &str| {
+        m["amplitudes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["component"] == c && a["variable"] == var)
+            .unwrap()["magnitude"]
+            .as_f64()
+            .unwrap()
+    };
+    // J = 2.7e-7 kg*m^2, m = 3 g (models/clipper/ch5.json).
+    let kinetic =
+        0.5 * 2.7e-7 * amp("motor", "w").powi(2) + 0.5 * 0.003 * amp("cutter", "v").powi(2);
+    assert!((kinetic - 1.0).abs() < 1e-9, "{kinetic}");
+}

@@ -1,6 +1,8 @@
 //! `bondsim modes MODEL` and `bondsim response MODEL --input SOURCE --output comp.var`: linear
 //! analysis about the model's start point (a thin call into `analysis::linear` and
-//! `analysis::statespace`): modes with their damping, Q and energy-normalised shapes; Bode and
+//! `analysis::statespace`): modes with their damping, Q and energy-normalised shapes (every
+//! mode of a small model; of a large one the lowest, or those nearest `--near`, the header
+//! says which and how, and a mode line shows its 12 most energetic components); Bode and
 //! Nyquist plots, step and impulse responses, each saying what the linearization did to the
 //! model's non-smooth laws.
 
@@ -27,6 +29,13 @@ pub struct ModesArgs {
     /// one) instead of at the start point.
     #[arg(long, value_name = "ANALYSIS")]
     about: Option<String>,
+    /// How many modes, those nearest the shift (an oscillating pair counts once). Default:
+    /// every mode below 500 unknowns (dense), the lowest 20 above (sparse shift-invert).
+    #[arg(long, value_name = "K")]
+    count: Option<usize>,
+    /// The shift [Hz]: the modes nearest this frequency instead of the lowest.
+    #[arg(long, value_name = "FREQ")]
+    near: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -88,7 +97,25 @@ fn print_notes(notes: &[linear::Note]) -> Result<(), ExitCode> {
     super::out::write(super::out::Stream::Out, &text)
 }
 
+/// The most amplitudes a mode prints (the largest in energy); `--json` has them all.
+const PRINTED_AMPLITUDES: usize = 12;
+
 pub fn modes(args: ModesArgs) -> ExitCode {
+    if args.count == Some(0) {
+        errln!("error: --count must be at least 1");
+        return ExitCode::from(2);
+    }
+    if let Some(f) = args.near {
+        if !(f.is_finite() && f >= 0.0) {
+            errln!("error: --near is a frequency in Hz, 0 or more (got {f})");
+            return ExitCode::from(2);
+        }
+    }
+    let request = linear::ModesRequest {
+        count: args.count,
+        near_hz: args.near.unwrap_or(0.0),
+        solver: None,
+    };
     let p = match super::compile_model(&args.model, args.variant.as_deref(), &args.sets) {
         Ok(p) => p,
         Err(c) => return c,
@@ -98,11 +125,11 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         None => linear::start_point(&p),
     };
     let result = point.and_then(|op| {
-        let m = linear::modes(&p, &op)?;
+        let m = linear::modes_with(&p, &op, &request)?;
         let notes = linear::linearization_notes(&p, &op)?;
         Ok((op.t, m, notes))
     });
-    let (t, modes, notes) = match result {
+    let (t, set, notes) = match result {
         Ok(m) => m,
         Err(e) => {
             errln!("error: {e}");
@@ -113,7 +140,11 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         out_json!(&serde_json::json!({
             "model": p.model.name,
             "t": t,
-            "modes": modes,
+            "solver": set.solver,
+            "states": set.states,
+            "complete": set.complete,
+            "near_hz": request.near_hz,
+            "modes": set.modes,
             "linearization": notes,
         }));
         return ExitCode::SUCCESS;
@@ -122,11 +153,29 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         Some(name) => format!("the end of `{name}`, t = {}", format_sig(t, "s", 6)),
         None => "the start point".to_string(),
     };
-    outln!(
-        "{}: modes about {about} ({} states)",
-        p.model.name,
-        p.reduced.states().count()
-    );
+    if set.complete {
+        outln!(
+            "{}: modes about {about} ({} states)",
+            p.model.name,
+            set.states
+        );
+    } else {
+        let k = set.modes.len();
+        let which = match args.near {
+            Some(f) if f > 0.0 => format!("{k} modes nearest {}", format_sig(f, "Hz", 6)),
+            _ => format!("{k} lowest modes"),
+        };
+        let how = match set.solver {
+            linear::ModeSolver::Sparse => "sparse shift-invert",
+            linear::ModeSolver::Dense => "dense",
+        };
+        outln!(
+            "{}: the {which} about {about}, of {} states ({how}; `--count K` for more, `--near FREQ` for others)",
+            p.model.name,
+            set.states
+        );
+    }
+    let modes = &set.modes;
     outln!(
         "\n{:>14} {:>14} {:>10} {:>9}  {:<}",
         "natural",
@@ -135,12 +184,12 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         "Q",
         "shape (largest first)"
     );
-    for m in &modes {
+    for m in modes {
         let shape: Vec<String> = m
             .shape
             .iter()
             .take(4)
-            .map(|(n, mag, ph)| format!("{n} {:.3}@{:.0}deg", mag, ph.to_degrees()))
+            .map(|(n, mag, ph)| format!("{n} {:.3}@{}deg", mag, degrees(ph.to_degrees())))
             .collect();
         let kind = if m.re.abs() + m.im.abs() <= 1e-9 {
             format!("{:>14} {:>14} {:>10} {:>9}", "0 (free)", "-", "-", "-")
@@ -172,19 +221,32 @@ pub fn modes(args: ModesArgs) -> ExitCode {
                 Normalisation::PotentialEnergy => "peak potential energy 1/2 sum L i^2 = 1 J",
                 Normalisation::Largest => "largest amplitude 1",
             };
-            let parts: Vec<String> = m
-                .amplitudes
+            // The components holding the most energy in the mode, in the model's order.
+            let mut shown: Vec<usize> = (0..m.amplitudes.len()).collect();
+            if shown.len() > PRINTED_AMPLITUDES {
+                shown.sort_by(|&x, &y| m.amplitudes[y].energy.total_cmp(&m.amplitudes[x].energy));
+                shown.truncate(PRINTED_AMPLITUDES);
+                shown.sort_unstable();
+            }
+            let mut parts: Vec<String> = shown
                 .iter()
+                .map(|&k| &m.amplitudes[k])
                 .map(|a| {
                     format!(
-                        "{}.{} {} @{:.0}deg",
+                        "{}.{} {} @{}deg",
                         a.component,
                         a.variable,
                         format_sig(a.magnitude, &a.unit, 4),
-                        a.phase_deg
+                        degrees(a.phase_deg)
                     )
                 })
                 .collect();
+            if shown.len() < m.amplitudes.len() {
+                parts.push(format!(
+                    "and {} more (`--json` has every one)",
+                    m.amplitudes.len() - shown.len()
+                ));
+            }
             outln!("{:>16}({scaled}): {}", "", parts.join(", "));
         }
     }
@@ -192,6 +254,14 @@ pub fn modes(args: ModesArgs) -> ExitCode {
         return c;
     }
     ExitCode::SUCCESS
+}
+
+/// A phase to the degree in (-180, 180]: rounding noise shows neither as -0 nor as -180.
+fn degrees(d: f64) -> String {
+    let r = d.round();
+    let r = r - 360.0 * (r / 360.0).round();
+    let r = if r <= -180.0 { r + 360.0 } else { r };
+    format!("{}", if r == 0.0 { 0.0 } else { r })
 }
 
 /// Phases in degrees without jumps of 360: each point within 180 of the one before.

@@ -479,8 +479,7 @@ fn remover(variant: &str) -> String {
 /// command-line removal applies to every run, so every study runs it.
 fn study_runs(a: &crate::model::AnalysisDecl, variant: &str) -> bool {
     is_command_line(variant)
-        || a
-            .lists
+        || a.lists
             .iter()
             .filter(|l| l.0.value == "variants")
             .any(|l| l.1.iter().any(|v| v.value == variant))
