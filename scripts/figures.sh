@@ -37,4 +37,11 @@ done
 "$BONDSIM" response models/rlc.json --input source --output C1.v --from 10 --to 1000 --svg "$OUT/draw/rlc-bode.svg" \
   --nyquist "$OUT/draw/rlc-nyquist.svg" --step "$OUT/draw/rlc-step.svg" > /dev/null
 "$BONDSIM" run models/clipper/ch5.json --analysis steady --audit --out "$OUT/draw/audit" > "$OUT/draw/audit.txt" 2>/dev/null
+# The clipper lesson of docs/analogies.md (section 8): its Bode plot with and without springs,
+# and its modes about the start point.
+"$BONDSIM" response models/clipper/ch5.json --input supply --output cutter.v --variant base --variant no_springs \
+  --from 1 --to 10000 --svg "$OUT/draw/clipper-bode.svg" > /dev/null 2>&1
+"$BONDSIM" draw models/clipper/ch5.json --view impedance --svg "$OUT/draw/ch5-impedance.svg" 2>/dev/null
+"$BONDSIM" modes models/clipper/ch5.json > "$OUT/draw/clipper-modes.txt" 2>/dev/null
+"$BONDSIM" modes models/clipper/ch5.json --variant no_springs > "$OUT/draw/clipper-modes-no-springs.txt" 2>/dev/null
 echo "figures written to $OUT"
