@@ -696,12 +696,20 @@ impl Validator<'_> {
             }
             // A sweep over a target reports the target's measures (its inner transient's).
             let available: Vec<String> = if target.3 {
-                out.iter()
+                let transient = out
+                    .iter()
                     .find(|x| x.name == inner)
                     .and_then(|x| x.target.as_ref())
-                    .and_then(|t| snapshot.iter().find(|s| s.0 == t.analysis))
-                    .map(|s| s.2.clone())
-                    .unwrap_or_default()
+                    .and_then(|t| snapshot.iter().find(|s| s.0 == t.analysis));
+                match transient {
+                    Some(s) => s.2.clone(),
+                    // The target's transient has mistakes of its own, reported already: its
+                    // measures are unknown, not missing (no cascade of "does not declare").
+                    None => {
+                        bad.push(i);
+                        continue;
+                    }
+                }
             } else {
                 target.2.clone()
             };
