@@ -118,6 +118,17 @@ pub struct StartPoint {
 }
 
 impl Prepared {
+    /// The display unit of an output (`supply.power` -> `W`); None when it names no
+    /// component's variable.
+    pub fn output_unit(&self, output: &str) -> Option<String> {
+        let (comp, var) =
+            crate::validate::split_ref(output, |n| self.model.component(n).is_some())?;
+        let dim = self
+            .model
+            .component(comp)
+            .and_then(|(_, c)| c.variable_dim(var));
+        Some(crate::output::unit_of(dim))
+    }
     /// `comp.var` as an expression over the reduced system's variables.
     pub fn expr_of(&self, dotted: &str) -> Result<Expr, String> {
         let (comp, var) = crate::validate::split_ref(dotted, |n| self.model.component(n).is_some())

@@ -362,7 +362,7 @@ fn files(
             .collect();
         let unit = [a, b]
             .iter()
-            .find_map(|s| output_unit(&s.prepared, name))
+            .find_map(|s| s.prepared.output_unit(name))
             .unwrap_or_default();
         let y = if unit.is_empty() {
             name.clone()
@@ -426,13 +426,4 @@ fn highlights(
         }
     }
     (a, b)
-}
-
-fn output_unit(p: &Prepared, output: &str) -> Option<String> {
-    let (comp, var) = bondsim::validate::split_ref(output, |n| p.model.component(n).is_some())?;
-    let dim = p
-        .model
-        .component(comp)
-        .and_then(|(_, c)| c.variable_dim(var));
-    Some(bondsim::output::unit_of(dim))
 }

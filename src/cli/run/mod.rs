@@ -526,16 +526,7 @@ fn output_units(p: &Prepared, analysis: &Analysis) -> Vec<String> {
     analysis
         .outputs
         .iter()
-        .map(|o| {
-            let (comp, var) =
-                bondsim::validate::split_ref(&o.0, |n| p.model.component(n).is_some())
-                    .unwrap_or((&o.0, ""));
-            let dim = p
-                .model
-                .component(comp)
-                .and_then(|(_, c)| c.variable_dim(var));
-            bondsim::output::unit_of(dim)
-        })
+        .map(|o| p.output_unit(&o.0).unwrap_or_default())
         .collect()
 }
 
