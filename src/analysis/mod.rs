@@ -9,6 +9,7 @@
 
 pub mod audit;
 pub mod compare;
+pub mod compiled;
 mod eigen;
 pub mod hybrid;
 pub mod linear;
