@@ -79,6 +79,7 @@ codes! {
     CapacitorBetweenMovingNodes = "W301", "a capacitor between two moving mechanical nodes";
     DanglingNode = "W302", "a node that only one port touches";
     UnusedNode = "W303", "a node declared in `nodes` that no port uses";
+    NoSpread = "W401", "a Monte Carlo distribution with no spread: a relative tolerance of a parameter that is 0";
     InitialValueIgnored = "W501", "a start value that the reduced equations cannot honour";
     DefaultUsed = "N001", "a default that changes results was used";
     VariantDropsReader = "N002", "an output or measure left out of a variant that removes the component it reads";

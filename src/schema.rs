@@ -124,6 +124,18 @@ pub fn schema() -> Value {
                         { "type": "array", "items": { "type": "string" }, "description": "names of the measures to report" }
                     ] }),
                     "periodic" => json!({ "type": "object", "description": "run until periodic: angle, rtol, periods" }),
+                    "parameters" if *t == "monte_carlo" => json!({ "type": "object", "additionalProperties": {
+                        "type": "object", "required": ["distribution"],
+                        "properties": {
+                            "distribution": { "enum": ["normal", "uniform", "lognormal"] },
+                            "mean": { "$ref": "#/$defs/value" }, "sd": { "$ref": "#/$defs/value" },
+                            "from": { "$ref": "#/$defs/value" }, "to": { "$ref": "#/$defs/value" },
+                            "median": { "$ref": "#/$defs/value" }, "sigma": { "type": "number" },
+                            "tolerance": { "type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1,
+                                "description": "relative half-width: 3 sd of a normal, the half-width of a uniform, 3 sd of ln x for a lognormal" }
+                        }, "additionalProperties": false },
+                        "description": "parameter -> its distribution" }),
+                    "samples" | "seed" | "bins" => json!({ "type": "integer", "minimum": if *k == "seed" { 0 } else { 1 } }),
                     "parameters" => json!({ "type": "object", "description": "parameter -> range { from, to, step | count } or list of values" }),
                     "bracket" => json!({ "type": "array", "minItems": 2, "maxItems": 2, "items": { "$ref": "#/$defs/value" } }),
                     "error_test" => json!({ "enum": ["states", "all"] }),

@@ -14,6 +14,7 @@ mod eigen;
 pub mod hybrid;
 pub mod linear;
 mod measures;
+pub mod montecarlo;
 pub mod settle;
 pub mod shooting;
 pub mod statespace;

@@ -414,32 +414,62 @@ pub fn grid(spec: &SweepSpec) -> Vec<GridPoint> {
         .collect()
 }
 
-/// Runs a sweep over `inner` (a transient or a target of the same model) on all cores.
+/// Which part of a study to run: part `index` (counted from 1) of `count`
+/// (`bondsim run --shard 3/10`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// Reads `I/N` (1 <= I <= N).
+    pub fn parse(text: &str) -> Result<Shard, String> {
+        let bad = || {
+            format!("--shard {text}: expected I/N, part I of N counted from 1, such as --shard 1/4 ... --shard 4/4")
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse::<usize>().map_err(|_| bad())?,
+            n.trim().parse::<usize>().map_err(|_| bad())?,
+        );
+        if count == 0 || index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// This part's share of `n` items: contiguous, in order, the parts together all of them,
+    /// their sizes within one of each other.
+    pub fn range(self, n: usize) -> std::ops::Range<usize> {
+        let at = |k: usize| ((k as u128 * n as u128) / self.count as u128) as usize;
+        at(self.index - 1)..at(self.index)
+    }
+}
+
+/// The points a study runs, in table order, and its chains (runs made in order, each from its
+/// predecessor's final state when the study warm-starts), as indices into the points.
 ///
-/// Points that differ only in the last (fastest) parameter form a chain, run in order; chains
-/// run in parallel. Over a periodic analysis (or with `"continuation": true`) each point is
-/// warm-started from its predecessor's solution; over a plain transient every point starts from
-/// the model's initial values, so that it equals `bondsim run` with the same parameters. The
-/// chains do not depend on the number of threads, so neither do the results.
-pub fn run_sweep<'a>(
-    source: impl Into<crate::ModelText<'a>>,
-    sets: &[(String, String)],
-    spec: &SweepSpec,
-    inner: &Analysis,
-    progress: &(dyn Fn() + Sync),
-) -> Vec<SweepRow> {
-    let source: crate::ModelText = source.into();
+/// A sweep's points are its grid, its chains the points that differ only in the last
+/// parameter; a Monte Carlo study's points are its samples for each variant (the same samples
+/// for every variant), each its own chain. A shard takes a contiguous part of the chains, so
+/// every point of it is computed as in the whole study; only its points are drawn.
+pub fn study_points(spec: &SweepSpec, shard: Option<Shard>) -> (Vec<GridPoint>, Vec<Vec<usize>>) {
+    if let Some(mc) = &spec.monte_carlo {
+        let total = spec.variants.len() * mc.samples;
+        let range = shard.map_or(0..total, |s| s.range(total));
+        let points: Vec<GridPoint> = range
+            .map(|k| {
+                (
+                    spec.variants[k / mc.samples].clone(),
+                    super::montecarlo::sample(mc, k % mc.samples),
+                )
+            })
+            .collect();
+        let chains = (0..points.len()).map(|i| vec![i]).collect();
+        return (points, chains);
+    }
     let points = grid(spec);
-    let dims = parameter_dims(source, None, sets);
-    // Whether a point starts from its predecessor's final state: the transient that each point
-    // finally runs decides (see `validate::warm_starts`).
-    let transient_name = inner.target.as_ref().map_or(&inner.name, |t| &t.analysis);
-    let warm_ok = analysis_named(source, None, sets, transient_name)
-        .is_some_and(|a| crate::validate::warm_starts(spec.continuation, &a));
-    // The measures the table shows, and the one a target solves for.
-    // Every point computes all the measures of its analysis, as `bondsim run` does: a measure
-    // fewer is an integrated state fewer, which changes the steps and so the last digits.
-    let needed: Option<Vec<String>> = None;
     let mut chains: Vec<Vec<usize>> = Vec::new();
     for (i, (v, params)) in points.iter().enumerate() {
         let key = |j: usize| {
@@ -455,6 +485,69 @@ pub fn run_sweep<'a>(
             _ => chains.push(vec![i]),
         }
     }
+    let Some(shard) = shard else {
+        return (points, chains);
+    };
+    let mine = &chains[shard.range(chains.len())];
+    let (Some(first), Some(last)) = (mine.first(), mine.last()) else {
+        return (Vec::new(), Vec::new());
+    };
+    let (p0, p1) = (first[0], last[last.len() - 1] + 1);
+    let local: Vec<Vec<usize>> = mine
+        .iter()
+        .map(|c| c.iter().map(|i| i - p0).collect())
+        .collect();
+    (points[p0..p1].to_vec(), local)
+}
+
+/// How many points a study has in all (every shard's together).
+pub fn study_size(spec: &SweepSpec) -> usize {
+    match &spec.monte_carlo {
+        Some(mc) => spec.variants.len() * mc.samples,
+        None => grid(spec).len(),
+    }
+}
+
+/// Runs a sweep over `inner` (a transient or a target of the same model) on all cores.
+///
+/// Points that differ only in the last (fastest) parameter form a chain, run in order; chains
+/// run in parallel. Over a periodic analysis (or with `"continuation": true`) each point is
+/// warm-started from its predecessor's solution; over a plain transient every point starts from
+/// the model's initial values, so that it equals `bondsim run` with the same parameters. The
+/// chains do not depend on the number of threads, so neither do the results. A Monte Carlo
+/// study runs the same way, each sample from the model's start values.
+pub fn run_sweep<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    sets: &[(String, String)],
+    spec: &SweepSpec,
+    inner: &Analysis,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRow> {
+    run_sweep_shard(source, sets, spec, inner, None, progress)
+}
+
+/// [`run_sweep`] of one shard's points only (all of them for None): its rows are exactly those
+/// rows of the whole study's table.
+pub fn run_sweep_shard<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    sets: &[(String, String)],
+    spec: &SweepSpec,
+    inner: &Analysis,
+    shard: Option<Shard>,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRow> {
+    let source: crate::ModelText = source.into();
+    let (points, chains) = study_points(spec, shard);
+    let dims = parameter_dims(source, None, sets);
+    // Whether a point starts from its predecessor's final state: the transient that each point
+    // finally runs decides (see `validate::warm_starts`).
+    let transient_name = inner.target.as_ref().map_or(&inner.name, |t| &t.analysis);
+    let warm_ok = analysis_named(source, None, sets, transient_name)
+        .is_some_and(|a| crate::validate::warm_starts(spec.continuation, &a));
+    // The measures the table shows, and the one a target solves for.
+    // Every point computes all the measures of its analysis, as `bondsim run` does: a measure
+    // fewer is an integrated state fewer, which changes the steps and so the last digits.
+    let needed: Option<Vec<String>> = None;
     let mut rows: Vec<(usize, SweepRow)> = chains
         .par_iter()
         .flat_map_iter(|chain| {

@@ -146,6 +146,23 @@ pub fn describe_analysis(a: &bondsim::validate::Analysis) -> String {
             variants(&t.variants)
         );
     }
+    if let Some(mc) = a
+        .sweep
+        .as_ref()
+        .and_then(|sw| sw.monte_carlo.as_ref().map(|mc| (sw, mc)))
+    {
+        let (sw, mc) = mc;
+        let names: Vec<&str> = mc.distributions.iter().map(|d| d.0.as_str()).collect();
+        return format!(
+            "{}: Monte Carlo study of `{}`, {} (seed {}) of {}, for {}",
+            a.name,
+            sw.analysis,
+            bondsim::output::counted(mc.samples, "sample"),
+            mc.seed,
+            names.join(", "),
+            variants(&sw.variants)
+        );
+    }
     if let Some(sw) = &a.sweep {
         let params: Vec<String> = sw
             .parameters

@@ -64,6 +64,7 @@ mod explain;
 mod generate;
 mod linear;
 mod linearize;
+mod merge;
 mod run;
 mod verify;
 
@@ -106,6 +107,8 @@ enum Command {
     /// Compare two topologies: two files, or variants of one (`--variant no_springs`): the
     /// network, the compiled system and, with `--analysis`, every measure side by side.
     Diff(diff::Args),
+    /// Join the parts of a sharded study (`run --shard I/N --out DIR`) into its whole table.
+    Merge(merge::Args),
     /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
     /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
     Draw(draw::Args),
@@ -183,6 +186,7 @@ fn dispatch(command: Command) -> ExitCode {
         Command::Explain(args) => explain::run(args),
         Command::Draw(args) => draw::run(args),
         Command::Diff(args) => diff::run(args),
+        Command::Merge(args) => merge::run(args),
         Command::Modes(args) => linear::modes(args),
         Command::Response(args) => linear::response(args),
         Command::Linearize(args) => linearize::run(args),

@@ -209,6 +209,18 @@ pub const ANALYSIS_TYPES: &[(&str, &[&str])] = &[
         ],
     ),
     (
+        "monte_carlo",
+        &[
+            "analysis",
+            "parameters",
+            "variants",
+            "measures",
+            "samples",
+            "seed",
+            "bins",
+        ],
+    ),
+    (
         "target",
         &[
             "analysis",

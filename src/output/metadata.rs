@@ -32,7 +32,7 @@ pub struct Provenance {
 }
 
 /// A column of a table with its unit (empty for a number without one).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct Column {
     pub name: String,
     pub unit: String,

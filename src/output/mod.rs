@@ -12,6 +12,7 @@ pub mod files;
 pub mod metadata;
 pub mod plot;
 pub mod png;
+pub mod shards;
 
 /// `1, "unknown"` -> `1 unknown`; `3, "unknown"` -> `3 unknowns`: every count a user reads
 /// agrees with its noun (the nouns counted all take a plain `s`).

@@ -153,7 +153,7 @@ impl Validator<'_> {
     }
 
     /// A whole number between `min` and `max`.
-    fn count(
+    pub(super) fn count(
         &mut self,
         v: &Spanned<ValueSrc>,
         what: &str,
@@ -505,9 +505,13 @@ impl Validator<'_> {
                     variants,
                     measures,
                     continuation: a.continuation.as_ref().map(|c| c.value),
+                    monte_carlo: None,
                 }),
                 ..base
             });
+        }
+        if a.kind.value == "monte_carlo" {
+            return self.monte_carlo(a, m, inner, variants, base, ok);
         }
         // target
         let need = |v: &mut Self, key: &str, example: &str| -> Option<String> {
@@ -678,7 +682,7 @@ impl Validator<'_> {
             };
             if target.0 == a.name
                 || (a.target.is_some() && target.1 != "transient")
-                || (a.sweep.is_some() && target.1 == "sweep")
+                || (a.sweep.is_some() && matches!(target.1.as_str(), "sweep" | "monte_carlo"))
             {
                 bad.push(i);
                 self.push(
@@ -690,7 +694,7 @@ impl Validator<'_> {
                         ),
                     )
                     .at_loc(&loc)
-                    .help("a target runs a transient; a sweep runs a transient or a target"),
+                    .help("a target runs a transient; a sweep or a Monte Carlo study runs a transient or a target"),
                 );
                 continue;
             }
@@ -779,7 +783,7 @@ impl Validator<'_> {
                 );
                 continue;
             }
-            if a.kind.value == "sweep" || a.kind.value == "target" {
+            if matches!(a.kind.value.as_str(), "sweep" | "target" | "monte_carlo") {
                 if let Some(x) = self.study(a, m) {
                     out.push(x);
                 }

@@ -23,6 +23,7 @@
 //!   targets and the analyses they run, and the names of analyses, measures and variants.
 
 mod analyses;
+mod montecarlo;
 mod parameters;
 mod ports;
 mod values;
@@ -303,7 +304,46 @@ pub struct SweepSpec {
     /// `continuation`: each point starts from its neighbour's final state (None: by the inner
     /// analysis, see [`warm_starts`]).
     pub continuation: Option<bool>,
+    /// A Monte Carlo study: its points are random samples of `monte_carlo.distributions`
+    /// instead of the grid of `parameters` (which then lists the names, with no values).
+    pub monte_carlo: Option<MonteCarloSpec>,
 }
+
+/// A Monte Carlo study's sampling (`"type": "monte_carlo"`): sample i draws every parameter
+/// from its distribution with a random stream that depends only on the seed, i and the
+/// parameter's place, so that any shard of the samples is the same numbers as the whole run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MonteCarloSpec {
+    pub samples: usize,
+    pub seed: u64,
+    /// Bins of each measure's histogram.
+    pub bins: usize,
+    /// Each varied top-level parameter and its distribution, in the order written.
+    pub distributions: Vec<(String, Distribution)>,
+}
+
+/// A parameter's distribution, in SI units.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "distribution", rename_all = "snake_case")]
+pub enum Distribution {
+    Normal {
+        mean: f64,
+        sd: f64,
+    },
+    Uniform {
+        from: f64,
+        to: f64,
+    },
+    /// ln(x) is normal with mean ln(median) and standard deviation `sigma`.
+    Lognormal {
+        median: f64,
+        sigma: f64,
+    },
+}
+
+/// The most samples a Monte Carlo study may have (per variant); shard larger studies' runs with
+/// `--shard`, which only draws its own samples.
+pub const MAX_MONTE_CARLO_SAMPLES: usize = 10_000_000;
 
 /// The most grid points a sweep may have (the product over its parameters), per variant.
 pub const MAX_SWEEP_POINTS: usize = 100_000;

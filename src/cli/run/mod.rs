@@ -75,6 +75,12 @@ pub struct Args {
     /// Write CSV files and SVG plots of the results into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Run part I of N of a sweep or Monte Carlo study (`--shard 3/10`, counted from 1), and
+    /// write its rows as `NAME_part-I-of-N.csv` under --out; `bondsim merge DIR` joins the
+    /// parts into the table one whole run writes. The split is deterministic: any machine may
+    /// run any part.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
     /// Print the wall time of each stage (read, validate, ..., integrate) on stderr.
     #[arg(long)]
     timings: bool,
@@ -165,8 +171,31 @@ pub fn run(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     }
+    let shard = match &args.shard {
+        None => None,
+        Some(text) => match study::Shard::parse(text) {
+            Ok(s) if analysis.sweep.is_some() && args.out.is_some() => Some(s),
+            Ok(_) if analysis.sweep.is_none() => {
+                errln!(
+                    "error: --shard splits a sweep or a Monte Carlo study; `{}` is a {}",
+                    analysis.name,
+                    analysis.kind
+                );
+                return ExitCode::from(2);
+            }
+            Ok(_) => {
+                errln!("error: --shard writes its part of the table under --out DIR; give --out DIR (the same for every part, then `bondsim merge DIR`)");
+                return ExitCode::from(2);
+            }
+            Err(e) => {
+                errln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+    };
     let ctx = Context {
         model_name: &p.model.name,
+        shard,
         source: text,
         file: &file,
         sets: &sets,
@@ -208,10 +237,11 @@ pub fn run(args: Args) -> ExitCode {
             .find(|(n, _)| spec.parameters.iter().any(|(p, _)| p == n))
         {
             errln!(
-                "error: --set {name}=... sets a parameter that sweep `{}` varies; the sweep would override it at every point",
+                "error: --set {name}=... sets a parameter that {} `{}` varies; the study would override it at every point",
+                if spec.monte_carlo.is_some() { "Monte Carlo study" } else { "sweep" },
                 analysis.name
             );
-            errln!("  = help: leave out --set {name}, or change the sweep's values in the model");
+            errln!("  = help: leave out --set {name}, or change the study's values in the model");
             return ExitCode::from(2);
         }
     }
@@ -301,7 +331,12 @@ fn command_line_edits(
     let Some(chosen) = chosen else {
         return Ok((edits, None));
     };
-    if !args.variants.is_empty() && matches!(chosen.kind.value.as_str(), "target" | "sweep") {
+    if !args.variants.is_empty()
+        && matches!(
+            chosen.kind.value.as_str(),
+            "target" | "sweep" | "monte_carlo"
+        )
+    {
         edits.study_variants = Some((chosen.name.value.clone(), args.variants.clone()));
     }
     // The transient that finally runs: a sweep runs a target or a transient, a target a transient.
@@ -339,10 +374,10 @@ fn command_line_edits(
     if args.sweeps.is_empty() {
         return Ok((edits, None));
     }
-    if chosen.kind.value == "sweep" {
+    if matches!(chosen.kind.value.as_str(), "sweep" | "monte_carlo") {
         return Err(format!(
-            "--sweep sweeps a transient or a target; `{}` is a sweep already: name its inner analysis with --analysis",
-            chosen.name.value
+            "--sweep sweeps a transient or a target; `{}` is a {} already: name its inner analysis with --analysis",
+            chosen.name.value, chosen.kind.value
         ));
     }
     for flag in &args.sweeps {
@@ -439,6 +474,8 @@ fn print_timings(t: &[(&'static str, Duration)], unknowns: usize) -> Result<(), 
 struct Context<'a> {
     /// The model's `name` (validated once, not again for the report).
     model_name: &'a str,
+    /// `--shard I/N`: the part of a study to run.
+    shard: Option<study::Shard>,
     source: bondsim::ModelText<'a>,
     file: &'a str,
     sets: &'a [(String, String)],

@@ -1,6 +1,7 @@
 //! Targets and sweeps: their runs, tables, reports and plots.
 
 use super::*;
+use bondsim::output::shards::SummaryRow;
 
 pub(super) fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     let Some(spec) = &a.target else {
@@ -244,7 +245,7 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     let Some(inner) = p.model.analyses.iter().find(|x| x.name == spec.analysis) else {
         return ExitCode::from(2);
     };
-    let total = study::grid(&spec).len() as u64;
+    let total = study::study_points(&spec, ctx.shard).0.len() as u64;
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -253,7 +254,9 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let started = Instant::now();
-    let rows = study::run_sweep(ctx.source, ctx.sets, &spec, inner, &|| bar.inc(1));
+    let rows = study::run_sweep_shard(ctx.source, ctx.sets, &spec, inner, ctx.shard, &|| {
+        bar.inc(1)
+    });
     bar.finish_and_clear();
     let wall = started.elapsed();
     let wanted: Vec<String> = if spec.measures.is_empty() {
@@ -269,8 +272,9 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         spec.measures.clone()
     };
     let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
+    let mut summary = None;
     if let Some(dir) = &ctx.args.out {
-        if let Err(e) = sweep_files(
+        match sweep_files(
             ctx,
             dir,
             p,
@@ -280,16 +284,31 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
             &wanted,
             target_param.as_deref(),
         ) {
-            errln!("error: {e}");
-            return ExitCode::from(2);
+            Ok(s) => summary = s,
+            Err(e) => {
+                errln!("error: {e}");
+                return ExitCode::from(2);
+            }
         }
+    }
+    // A whole Monte Carlo study is reported by its summary; without --out it is computed from
+    // the rows as the table file would hold them (the same numbers).
+    if spec.monte_carlo.is_some() && ctx.shard.is_none() && summary.is_none() {
+        summary = Some(summary_of_rows(&rows, &wanted));
     }
     if ctx.args.json {
         let v = serde_json::json!({
             "model": p.model.name,
             "file": ctx.file,
-            "analysis": { "name": a.name, "type": "sweep", "runs": spec.analysis,
-                          "parameters": spec.parameters.iter().map(|(n, v)| serde_json::json!({ "name": n, "values": v })).collect::<Vec<_>>() },
+            "analysis": study_settings(a, &spec, &wanted),
+            "shard": ctx.shard.map(|s| shard_json(s, &spec, rows.len())),
+            "summary": summary.as_ref().map(|rows| rows.iter().map(|r| serde_json::json!({
+                "variant": r.variant, "measure": r.measure, "unit": r.unit,
+                "runs": r.summary.runs, "missing": r.summary.missing,
+                "mean": json_number(r.summary.mean), "sd": json_number(r.summary.sd),
+                "min": json_number(r.summary.min), "max": json_number(r.summary.max),
+                "quantiles": r.summary.quantiles.iter().map(|(q, v)| (format!("{q}"), json_number(*v))).collect::<serde_json::Map<_, _>>(),
+            })).collect::<Vec<_>>()),
             "set": set_map(ctx.sets),
             "wall_time_s": wall.as_secs_f64(),
             "measures": serde_json::Map::new(),
@@ -312,6 +331,8 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         let mut v = v;
         v["provenance"] = ctx.provenance.json(serde_json::Value::Null, &[]);
         out_json!(&v);
+    } else if let Some(summary) = &summary {
+        out!("{}", monte_carlo_text(p, a, &spec, &rows, summary, wall));
     } else {
         out!(
             "{}",
@@ -440,10 +461,14 @@ pub(super) fn sweep_files(
     rows: &[SweepRow],
     wanted: &[String],
     target_param: Option<&str>,
-) -> Result<(), String> {
+) -> Result<Option<Vec<SummaryRow>>, String> {
     use bondsim::output::csv::{Cell, Writer};
     use bondsim::output::files::file_in;
-    let path = file_in(dir, &[&a.name], "csv")?;
+    let stem = match ctx.shard {
+        Some(s) => bondsim::output::shards::part_stem(&a.name, s.index, s.count),
+        None => a.name.clone(),
+    };
+    let path = file_in(dir, &[&stem], "csv")?;
     let pnames: Vec<&str> = spec.parameters.iter().map(|x| x.0.as_str()).collect();
     let mut cols: Vec<String> = target_param
         .map(|t| vec![t.to_string()])
@@ -488,14 +513,22 @@ pub(super) fn sweep_files(
         w.finish()
     })
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    write_meta(
-        ctx,
-        &path,
-        serde_json::json!({ "name": a.name, "type": "sweep", "runs": spec.analysis }),
-        &columns,
-    )?;
+    let mut record = ctx
+        .provenance
+        .json(study_settings(a, spec, wanted), &columns);
+    if let Some(s) = ctx.shard {
+        // A part's table alone: the plots and the summary are made from the merged table.
+        record["shard"] = shard_json(s, spec, rows.len());
+        bondsim::output::metadata::write(&bondsim::output::metadata::sidecar(&path), &record)?;
+        return Ok(None);
+    }
+    bondsim::output::metadata::write(&bondsim::output::metadata::sidecar(&path), &record)?;
+    if spec.monte_carlo.is_some() {
+        let (summary, _) = bondsim::output::shards::monte_carlo_summary(&path, &record)?;
+        return Ok(Some(summary));
+    }
     let Some((xname, _)) = spec.parameters.first() else {
-        return Ok(());
+        return Ok(None);
     };
     // The swept parameter in the unit the model writes it in (`Tc` in mN*m, `f_drive` in Hz).
     let written = p
@@ -585,5 +618,186 @@ pub(super) fn sweep_files(
             )?;
         }
     }
-    Ok(())
+    Ok(None)
+}
+
+/// What a study's table is, for its record and `--json`: a sweep's grid, or a Monte Carlo
+/// study's sampling and the measures its summary covers.
+fn study_settings(
+    a: &Analysis,
+    spec: &bondsim::validate::SweepSpec,
+    wanted: &[String],
+) -> serde_json::Value {
+    match &spec.monte_carlo {
+        Some(mc) => serde_json::json!({
+            "name": a.name, "type": "monte_carlo", "runs": spec.analysis,
+            "samples": mc.samples, "seed": mc.seed, "bins": mc.bins,
+            "variants": spec.variants.iter().map(|v| v.as_deref().unwrap_or("base")).collect::<Vec<_>>(),
+            "parameters": mc.distributions.iter().map(|(n, d)| {
+                let mut v = serde_json::to_value(d).unwrap_or_default();
+                v["name"] = n.clone().into();
+                v
+            }).collect::<Vec<_>>(),
+            "measures": wanted,
+        }),
+        None => serde_json::json!({
+            "name": a.name, "type": "sweep", "runs": spec.analysis,
+            "parameters": spec.parameters.iter().map(|(n, v)| serde_json::json!({ "name": n, "values": v })).collect::<Vec<_>>(),
+        }),
+    }
+}
+
+/// A part's place in the whole study (`shard` of its record).
+fn shard_json(
+    s: study::Shard,
+    spec: &bondsim::validate::SweepSpec,
+    rows: usize,
+) -> serde_json::Value {
+    // The first row of this part in the whole table: the rows of the parts before it.
+    let first: usize = (1..s.index)
+        .map(|k| {
+            study::study_points(
+                spec,
+                Some(study::Shard {
+                    index: k,
+                    count: s.count,
+                }),
+            )
+            .0
+            .len()
+        })
+        .sum();
+    serde_json::json!({ "index": s.index, "count": s.count, "first_row": first, "rows": rows, "of": study::study_size(spec) })
+}
+
+/// The summary of a Monte Carlo study from its rows (the numbers its table holds).
+fn summary_of_rows(rows: &[SweepRow], wanted: &[String]) -> Vec<SummaryRow> {
+    let mut variants: Vec<String> = Vec::new();
+    for r in rows {
+        let v = r.variant.clone().unwrap_or_else(|| "base".into());
+        if !variants.contains(&v) {
+            variants.push(v);
+        }
+    }
+    let mut out = Vec::new();
+    for v in &variants {
+        for m in wanted {
+            let of_variant = rows
+                .iter()
+                .filter(|r| r.variant.as_deref().unwrap_or("base") == v);
+            let values: Vec<f64> = of_variant
+                .clone()
+                .map(|r| row_value(r, m, None).map_or(f64::NAN, |x| x.0))
+                .collect();
+            let unit = of_variant
+                .filter_map(|r| row_value(r, m, None))
+                .map(|x| x.1)
+                .next()
+                .unwrap_or_default();
+            out.push(SummaryRow {
+                variant: v.clone(),
+                measure: m.clone(),
+                unit,
+                summary: bondsim::analysis::montecarlo::summarize(&values),
+            });
+        }
+    }
+    out
+}
+
+/// The report of a whole Monte Carlo study: each measure's spread per variant.
+fn monte_carlo_text(
+    p: &Prepared,
+    a: &Analysis,
+    spec: &bondsim::validate::SweepSpec,
+    rows: &[SweepRow],
+    summary: &[SummaryRow],
+    wall: Duration,
+) -> String {
+    let mut out = String::new();
+    let Some(mc) = &spec.monte_carlo else {
+        return out;
+    };
+    let _ = writeln!(
+        out,
+        "{}: Monte Carlo study `{}`: {} of `{}` (seed {}), {} in {:.2} s on {}",
+        p.model.name,
+        a.name,
+        counted(mc.samples, "sample"),
+        spec.analysis,
+        mc.seed,
+        counted(rows.len(), "run"),
+        wall.as_secs_f64(),
+        counted(rayon::current_num_threads(), "thread")
+    );
+    for (name, d) in &mc.distributions {
+        // In the unit the model writes the parameter in (`f_res` in Hz, not rad/s).
+        let param = p.model.parameters.iter().find(|x| &x.name == name);
+        let (unit, scale) = param
+            .and_then(|x| bondsim::output::written_unit(&x.text))
+            .or_else(|| {
+                param
+                    .and_then(|x| x.dim.known())
+                    .map(|d| (bondsim::output::unit_of(Some(d)), 1.0))
+            })
+            .unwrap_or_else(|| (String::new(), 1.0));
+        let f = |x: f64| {
+            format!("{} {unit}", format_sig(x / scale, "", 5))
+                .trim_end()
+                .to_string()
+        };
+        let _ = writeln!(
+            out,
+            "  {name}: {}",
+            match *d {
+                bondsim::validate::Distribution::Normal { mean, sd } =>
+                    format!("normal, mean {}, sd {}", f(mean), f(sd)),
+                bondsim::validate::Distribution::Uniform { from, to } =>
+                    format!("uniform from {} to {}", f(from), f(to)),
+                bondsim::validate::Distribution::Lognormal { median, sigma } => format!(
+                    "lognormal, median {}, sigma of ln {}",
+                    f(median),
+                    format_sig(sigma, "", 4)
+                ),
+            }
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\n{:<12} {:<10} {:>6} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "variant", "measure", "runs", "mean", "sd", "min", "5 %", "median", "95 %", "max"
+    );
+    for r in summary {
+        let s = &r.summary;
+        let q = |p: f64| {
+            s.quantiles
+                .iter()
+                .find(|x| x.0 == p)
+                .map_or(f64::NAN, |x| x.1)
+        };
+        let f = |x: f64| format_sig(x, &r.unit, 5);
+        let _ = writeln!(
+            out,
+            "{:<12} {:<10} {:>6} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}",
+            r.variant,
+            r.measure,
+            s.runs,
+            f(s.mean),
+            f(s.sd),
+            f(s.min),
+            f(q(0.05)),
+            f(q(0.5)),
+            f(q(0.95)),
+            f(s.max)
+        );
+    }
+    let missing: usize = summary.iter().map(|r| r.summary.missing).max().unwrap_or(0);
+    if missing > 0 {
+        let _ = writeln!(
+            out,
+            "({} gave no value; left out of the statistics)",
+            counted(missing, "run")
+        );
+    }
+    out
 }
