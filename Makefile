@@ -3,7 +3,7 @@
 
 CARGO ?= cargo
 
-.PHONY: deps demo test explore build docs figures
+.PHONY: deps demo test explore build docs figures python
 
 deps:
 	@scripts/deps.sh
@@ -18,8 +18,15 @@ demo: build
 
 # Release build: the solver reference runs are slow unoptimised. The property tests' seed is
 # fixed so that every run, and CI, tries the same cases: a red suite always means a change.
+# Then the Python package (scripts/python.sh): built into .venv from the same target/, its tests
+# and the notebook docs/notebooks/clipper.ipynb executed.
 test: deps
 	PROPTEST_RNG_SEED=$${PROPTEST_RNG_SEED:-20261213} $(CARGO) test --release --locked
+	scripts/python.sh --test --after-cargo-test
+
+# The Python package alone, installed into .venv (docs/python.md).
+python: deps
+	scripts/python.sh
 
 # The property tests with fresh random seeds and 100 times the cases, to find new failures; a
 # failure's seed is saved in a *.proptest-regressions file, to commit with the fix.

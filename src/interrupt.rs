@@ -25,3 +25,9 @@ pub fn request() {
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::Relaxed)
 }
+
+/// Withdraws the request once the work it stopped has returned: a process that goes on after an
+/// interruption (the Python package, after a KeyboardInterrupt) runs its next analyses in full.
+pub fn clear() {
+    REQUESTED.store(false, Ordering::SeqCst);
+}
