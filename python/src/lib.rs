@@ -529,15 +529,7 @@ impl NativeModel {
             Some(v) => v.into_iter().map(|v| as_variant(Some(v))).collect(),
             None => spec.variants.clone(),
         };
-        let unit = |param: &str| {
-            p.model
-                .parameters
-                .iter()
-                .find(|x| x.name == param)
-                .and_then(|x| x.dim.known())
-                .map(|d| bondsim::output::unit_of(Some(d)))
-                .unwrap_or_default()
-        };
+        let unit = |param: &str| p.parameter_unit(param);
         let results = solve(py, || {
             use rayon::prelude::*;
             list.par_iter()
@@ -620,15 +612,7 @@ impl NativeModel {
             spec.measures.clone()
         };
         let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
-        let unit_of_parameter = |n: &str| {
-            p.model
-                .parameters
-                .iter()
-                .find(|x| x.name == n)
-                .and_then(|x| x.dim.known())
-                .map(|d| bondsim::output::unit_of(Some(d)))
-                .unwrap_or_default()
-        };
+        let unit_of_parameter = |n: &str| p.parameter_unit(n);
         // The columns of the CLI's CSV (src/cli/run/studies.rs, `sweep_files`).
         let value_of = |r: &study::SweepRow, c: &str| -> Option<(f64, String)> {
             if Some(c) == target_param.as_deref() {

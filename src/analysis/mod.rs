@@ -131,6 +131,24 @@ impl Prepared {
             .and_then(|(_, c)| c.variable_dim(var));
         Some(crate::output::unit_of(dim))
     }
+    /// The unit a top-level parameter's SI values are labelled with ("" for an unknown name or
+    /// a dimensionless one). A frequency is `Hz` when the model writes it in Hz: 1/s is both Hz
+    /// and rad/s, and the model's own unit says which it means (`f_drive` = 100 is 100 Hz,
+    /// not 100 rad/s); any other value in its dimension's SI unit, as [`output_unit`] does.
+    ///
+    /// [`output_unit`]: Prepared::output_unit
+    pub fn parameter_unit(&self, name: &str) -> String {
+        let Some(p) = self.model.parameters.iter().find(|x| x.name == name) else {
+            return String::new();
+        };
+        let dim = p.dim.known();
+        let written = crate::output::written_unit(&p.text);
+        if dim == Some(crate::units::Dim::FREQUENCY) && written.is_some_and(|w| w.0 == "Hz") {
+            return "Hz".into();
+        }
+        dim.map(|d| crate::output::unit_of(Some(d)))
+            .unwrap_or_default()
+    }
     /// `comp.var` as an expression over the reduced system's variables.
     pub fn expr_of(&self, dotted: &str) -> Result<Expr, String> {
         let (comp, var) = crate::validate::split_ref(dotted, |n| self.model.component(n).is_some())

@@ -241,14 +241,7 @@ fn results(
                         r.problem.unwrap_or_default()
                     ));
                 }
-                let unit = s
-                    .prepared
-                    .model
-                    .parameters
-                    .iter()
-                    .find(|p| p.name == spec.parameter)
-                    .map(|p| bondsim::output::unit_of(p.dim.known()))
-                    .unwrap_or_default();
+                let unit = s.prepared.parameter_unit(&spec.parameter);
                 let mut ms = vec![found(&spec.parameter, r.value, unit)];
                 ms.extend(r.measures);
                 Ok(ms)

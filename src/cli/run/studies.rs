@@ -14,14 +14,7 @@ pub(super) fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         .map(|v| study::run_target(ctx.source, ctx.sets, spec, v.as_deref()))
         .collect();
     let wall = started.elapsed();
-    let unit_of_param = p
-        .model
-        .parameters
-        .iter()
-        .find(|x| x.name == spec.parameter)
-        .and_then(|x| x.dim.known())
-        .map(|d| bondsim::output::unit_of(Some(d)))
-        .unwrap_or_default();
+    let unit_of_param = p.parameter_unit(&spec.parameter);
     if let Some(dir) = &ctx.args.out {
         let path = match bondsim::output::files::file_in(dir, &[&a.name], "csv") {
             Ok(path) => path,
@@ -474,15 +467,7 @@ pub(super) fn sweep_files(
         .map(|t| vec![t.to_string()])
         .unwrap_or_default();
     cols.extend(wanted.iter().cloned());
-    let unit_of_parameter = |name: &str| {
-        p.model
-            .parameters
-            .iter()
-            .find(|x| x.name == name)
-            .and_then(|x| x.dim.known())
-            .map(|d| bondsim::output::unit_of(Some(d)))
-            .unwrap_or_default()
-    };
+    let unit_of_parameter = |name: &str| p.parameter_unit(name);
     let columns: Vec<Column> = std::iter::once(column("variant", ""))
         .chain(pnames.iter().map(|n| column(n, &unit_of_parameter(n))))
         .chain(cols.iter().map(|c| {
