@@ -551,13 +551,27 @@ class Model:
         name: str,
         variants: Optional[Sequence[str]] = None,
         set: Optional[Mapping[str, Value]] = None,
+        shard: Optional[Tuple[int, int]] = None,
     ) -> Table:
-        """A sweep analysis, on all cores: its table, as the CLI's CSV holds it."""
+        """A sweep or Monte Carlo study, on all cores: its table, as the CLI's CSV holds it.
+        `shard=(i, n)`: part i of n only (counted from 1), the rows `bondsim run --shard i/n`
+        writes."""
         return Table(
             json.loads(
-                self._native.sweep(name, None if variants is None else list(variants), _sets(set))
+                self._native.sweep(
+                    name, None if variants is None else list(variants), _sets(set), shard
+                )
             )
         )
+
+    def study_points(
+        self, name: str, shard: Optional[Tuple[int, int]] = None
+    ) -> List[Tuple[str, Dict[str, float]]]:
+        """The points of a sweep or Monte Carlo study (of part `shard=(i, n)` only), in table
+        order: (variant, {parameter: value in SI}). A Monte Carlo study's samples are drawn
+        exactly as the CLI draws them, so mapping `Compiled.run` over them (on Dask, say) gives
+        the study's rows."""
+        return [(v, p) for v, p in json.loads(self._native.study_points(name, shard))]
 
     def modes(
         self,

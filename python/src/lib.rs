@@ -556,14 +556,23 @@ impl NativeModel {
 
     /// A sweep, as `bondsim run --analysis NAME --out DIR` runs it: the table of its CSV file
     /// (columns, units, rows in grid order), as JSON.
-    #[pyo3(signature = (name, variants=None, sets=Vec::new()))]
+    /// A Monte Carlo study is a sweep over its samples. `shard`: (I, N), part I of N of the
+    /// study (`bondsim run --shard I/N`), whose rows are those rows of the whole table.
+    #[pyo3(signature = (name, variants=None, sets=Vec::new(), shard=None))]
     fn sweep(
         &self,
         py: Python<'_>,
         name: String,
         variants: Option<Vec<String>>,
         sets: Vec<(String, SetValue)>,
+        shard: Option<(usize, usize)>,
     ) -> PyResult<String> {
+        let shard = match shard {
+            None => None,
+            Some((i, n)) => Some(study::Shard::parse(&format!("{i}/{n}")).map_err(|e| {
+                plain_error(py, Code::BadAnalysis, e.replace("--shard", "shard"), None)
+            })?),
+        };
         let sets = self.sets(sets);
         let first = variants.as_ref().and_then(|v| v.first().cloned());
         let p = self.compile(py, first.as_deref(), &sets)?;
@@ -597,7 +606,7 @@ impl NativeModel {
             ));
         };
         let rows = solve(py, || {
-            study::run_sweep(self.source(), &sets, &spec, inner, &|| {})
+            study::run_sweep_shard(self.source(), &sets, &spec, inner, shard, &|| {})
         })?;
         let wanted: Vec<String> = if spec.measures.is_empty() {
             rows.iter()
@@ -665,6 +674,43 @@ impl NativeModel {
             "warnings": rows.iter().map(|r| r.warnings.clone()).collect::<Vec<_>>(),
         })
         .to_string())
+    }
+
+    /// The points a sweep or Monte Carlo study runs (of part `shard` = (I, N) only, when
+    /// given), in table order: [variant, {parameter: SI value}] as JSON, the samples drawn as
+    /// the CLI draws them.
+    #[pyo3(signature = (name, shard=None))]
+    fn study_points(
+        &self,
+        py: Python<'_>,
+        name: String,
+        shard: Option<(usize, usize)>,
+    ) -> PyResult<String> {
+        let p = self.compile(py, None, &[])?;
+        let a = self.analysis(py, &p, Some(&name))?;
+        let Some(spec) = &a.sweep else {
+            return Err(wrong_kind(py, &a, "study_points"));
+        };
+        let shard = match shard {
+            None => None,
+            Some((i, n)) => Some(study::Shard::parse(&format!("{i}/{n}")).map_err(|e| {
+                plain_error(py, Code::BadAnalysis, e.replace("--shard", "shard"), None)
+            })?),
+        };
+        let (points, _) = study::study_points(spec, shard);
+        let out: Vec<Value> = points
+            .iter()
+            .map(|(v, params)| {
+                json!([
+                    v.as_deref().unwrap_or(bondsim::model::BASE_VARIANT),
+                    params
+                        .iter()
+                        .map(|(n, x)| (n.clone(), bondsim::output::json_f64(*x)))
+                        .collect::<serde_json::Map<_, _>>()
+                ])
+            })
+            .collect();
+        Ok(Value::Array(out).to_string())
     }
 
     /// The modes about the start point (or the end of transient `about`), as `bondsim modes
