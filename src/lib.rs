@@ -138,20 +138,32 @@ pub fn check_source<'a>(source: impl Into<ModelText<'a>>) -> Checked {
     };
     let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
     let mut notes = Vec::new();
-    let base = validate::validate(&model, None, &mut report).and_then(|b| {
+    let base = validate::validate(&model, None, &mut report);
+    // Without variants, the model as written is not needed past validation: free it before the
+    // equations are built (at 10^5 masses it is hundreds of MB). The variants are made from it.
+    let model = (!model.variants.is_empty()).then_some(model);
+    let base = base.and_then(|mut b| {
         notes = validate::default_notes(&b);
         let net = network::Network::build(&b);
         network::check(&b, &net, &declared, &mut report);
+        drop(net);
+        b.netlist = Vec::new();
         check_structure(b, &mut report)
     });
     let mut variants = Vec::new();
-    for v in &model.variants {
-        let Some(vm) = validate::apply_variant(&model, &v.name.value, &mut report) else {
+    for (model, v) in model
+        .iter()
+        .flat_map(|m| m.variants.iter().map(move |v| (m, v)))
+    {
+        let Some(vm) = validate::apply_variant(model, &v.name.value, &mut report) else {
             continue;
         };
-        if let Some(c) = validate::validate(&vm, Some(&v.name.value), &mut report) {
+        if let Some(mut c) = validate::validate(&vm, Some(&v.name.value), &mut report) {
+            drop(vm);
             let net = network::Network::build(&c);
             network::check(&c, &net, &declared, &mut report);
+            drop(net);
+            c.netlist = Vec::new();
             variants.extend(check_structure(c, &mut report));
         }
     }
@@ -253,7 +265,7 @@ pub fn compile_source<'a>(
         return done(report);
     }
     let variant = variant.filter(|v| *v != model::BASE_VARIANT);
-    let Some(checked) = validate::validate(&m, variant, &mut report) else {
+    let Some(mut checked) = validate::validate(&m, variant, &mut report) else {
         return done(report);
     };
     // The model as written is not needed past validation: free it before the equations are
@@ -263,6 +275,7 @@ pub fn compile_source<'a>(
     let net = network::Network::build(&checked);
     network::check(&checked, &net, &declared, &mut report);
     drop(net);
+    checked.netlist = Vec::new();
     if report.has_errors() {
         return done(report);
     }

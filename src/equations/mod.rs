@@ -267,12 +267,13 @@ fn node_var_name(domain: Domain, node: &str) -> String {
 /// Builds the flat DAE of a validated model. Errors are internal inconsistencies (a reference
 /// validation let through), reported as text.
 pub fn assemble(m: &Checked) -> Result<Dae, String> {
-    // Most components bring one or two unknowns and equations, and a few observables: reserving
-    // that much spares copying large lists while they grow.
+    // Most components bring one or two unknowns, and a few observables: reserving that much
+    // spares copying large lists while they grow. The equations are counted before they are
+    // made, and their list reserved exactly then.
     let guess = 2 * m.components.len() + m.nodes.len();
     let mut dae = Dae {
         variables: Vec::with_capacity(guess),
-        equations: Vec::with_capacity(guess),
+        equations: Vec::new(),
         observables: Vec::with_capacity(3 * m.components.len()),
         initial: Vec::new(),
         breakpoints: Vec::new(),
@@ -427,6 +428,12 @@ pub fn assemble(m: &Checked) -> Result<Dae, String> {
             }
         }
     }
+    // The equations are reserved at their count (the guess above left over 40 % of their list
+    // unused on the chain), and what the observables do not use of theirs is given back, before
+    // the large lists of the equations are made.
+    dae.observables.shrink_to_fit();
+    dae.equations
+        .reserve_exact(pending_eqs.len() + kcl.iter().filter(|t| !t.is_empty()).count());
     // Resolve dotted references (in parameters that accept model variables) everywhere.
     let lookup = dae.observables.clone();
     let resolve = |e: &Expr| resolve_refs(e, m, &lookup, 0);

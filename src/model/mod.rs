@@ -290,7 +290,7 @@ pub fn read(source: &str, report: &mut Report) -> Option<Model> {
         return None;
     };
     let mut r = Reader { report, file: None };
-    Some(r.model(&root))
+    Some(r.model(root))
 }
 
 pub(crate) struct Reader<'r> {
@@ -504,9 +504,23 @@ impl Reader<'_> {
         }
     }
 
-    fn model(&mut self, root: &Value) -> Model {
+    fn model(&mut self, mut root: Value) -> Model {
         let mut m = Model::default();
-        let Some(o) = self.object(root, "") else {
+        // The components' trees are taken out of the tree and each is freed once read: the
+        // tree is about 17 times the file and the model about 13 times, and holding both whole
+        // was the peak of reading a large network. (The first `components` is the one kept.)
+        let mut owned_components = match &mut root {
+            Value::Object(o) => o
+                .properties
+                .iter_mut()
+                .find(|p| p.name.as_str() == "components")
+                .and_then(|p| match &mut p.value {
+                    Value::Array(a) => Some(std::mem::take(&mut a.elements)),
+                    _ => None,
+                }),
+            _ => None,
+        };
+        let Some(o) = self.object(&root, "") else {
             return m;
         };
         for p in self.props(o, "") {
@@ -517,7 +531,12 @@ impl Reader<'_> {
                 "description" => m.description = self.string(&p.value, key),
                 "parameters" => m.parameters = self.params_object(&p.value, key),
                 "nodes" => m.nodes = self.nodes_object(&p.value, key),
-                "components" => m.components = self.components_array(&p.value, key),
+                "components" => {
+                    m.components = match owned_components.take() {
+                        Some(elements) => self.component_list(elements, key),
+                        None => self.components_array(&p.value, key),
+                    }
+                }
                 "variants" => {
                     if let Some(vo) = self.object(&p.value, key) {
                         for q in self.props(vo, key) {
@@ -611,19 +630,29 @@ impl Reader<'_> {
     }
 
     fn components_array(&mut self, v: &Value, key: &str) -> Vec<ComponentDecl> {
-        let mut out = Vec::new();
         match v {
-            Value::Array(a) => {
-                // Reserved at once: a component declaration is large, and growing the list by
-                // doubling copied 10^5 of them over and over.
-                out.reserve_exact(a.elements.len());
-                for (i, c) in a.elements.iter().enumerate() {
-                    if let Some(c) = self.component(c, &format!("{key}[{i}]")) {
-                        out.push(c);
-                    }
-                }
+            Value::Array(a) => self.component_list(a.elements.iter(), key),
+            other => {
+                self.wrong_type(other, key, "an array of components");
+                Vec::new()
             }
-            other => self.wrong_type(other, key, "an array of components"),
+        }
+    }
+
+    /// The components of an array's elements, borrowed or owned (then each is dropped once read).
+    fn component_list<'v, V: std::borrow::Borrow<Value<'v>>>(
+        &mut self,
+        elements: impl IntoIterator<Item = V, IntoIter: ExactSizeIterator>,
+        key: &str,
+    ) -> Vec<ComponentDecl> {
+        let elements = elements.into_iter();
+        // Reserved at once: a component declaration is large, and growing the list by doubling
+        // copied 10^5 of them over and over.
+        let mut out = Vec::with_capacity(elements.len());
+        for (i, c) in elements.enumerate() {
+            if let Some(c) = self.component(c.borrow(), &format!("{key}[{i}]")) {
+                out.push(c);
+            }
         }
         out
     }

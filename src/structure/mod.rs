@@ -349,22 +349,23 @@ pub fn reduce_timed(
     // masses ordered trees made the tapes stage 0.39 -> 0.28 s (keeping the residuals that need
     // no substitution where they were, and rebuilding only the others, made the Jacobian pass
     // 40 -> 74 ms and the tapes 225 -> 295 ms on the ladder). The removed equations' residuals
-    // are never read again.
+    // are never read again: they are freed with the originals, not kept to the end.
     //
     // The variables of each equation are read once, from the copy just made while it is in
     // cache: the structural check, Pantelides and the Jacobian's size all need them.
-    let mut originals = Vec::with_capacity(active.len());
+    let mut originals = Vec::with_capacity(dae.equations.len());
     let mut inc = graph::Compressed::with_capacity(dae.equations.len(), 4 * dae.equations.len());
     let mut residual: Vec<Expr> = dae
         .equations
         .iter_mut()
         .zip(&removed)
         .map(|(e, &gone)| {
+            let original = std::mem::replace(&mut e.residual, sym::num(0.0));
             if gone {
                 inc.push([]);
+                originals.push(original);
                 return sym::num(0.0);
             }
-            let original = std::mem::replace(&mut e.residual, sym::num(0.0));
             let substituted = subst(&original);
             originals.push(original);
             push_vars(&mut inc, &substituted);

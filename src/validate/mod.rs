@@ -380,7 +380,9 @@ pub struct Checked {
     pub parameters: Vec<ParamValue>,
     pub nodes: Vec<Node>,
     pub components: Vec<Component>,
-    /// Every component's ports, flattened ([`PortEnd`]).
+    /// Every component's ports, flattened ([`PortEnd`]). Read by [`crate::network::Network::build`]
+    /// only, and emptied once the network is checked (`lib.rs`: at 10^5 masses, 24 MB that no
+    /// later stage reads).
     pub netlist: Vec<PortEnd>,
     pub analyses: Vec<Analysis>,
     pub variants: Vec<String>,

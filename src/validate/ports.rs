@@ -180,7 +180,8 @@ impl Validator<'_> {
                 self.push(d);
                 continue;
             };
-            let mut ports = Vec::new();
+            // Exactly sized: a list grown by pushing holds 4, and a network's ports are many.
+            let mut ports = Vec::with_capacity(kind.ports.len());
             for (port, node) in &c.ports {
                 let Some(def) = kind.port(&port.value) else {
                     let pnames: Vec<&str> = kind.ports.iter().map(|p| p.name).collect();
@@ -273,6 +274,7 @@ impl Validator<'_> {
             }
             // Keep the kind's port order, whatever the file's order.
             ports.sort_by_key(|p| kind.ports.iter().position(|d| d.name == p.port));
+            ports.shrink_to_fit();
             let groups = kind
                 .ports
                 .iter()

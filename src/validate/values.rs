@@ -27,7 +27,9 @@ impl Validator<'_> {
         for c in comps.0 {
             let cname = c.decl.name.value.clone();
             let kind = c.kind;
-            let mut params: Vec<CParam> = Vec::new();
+            // At most one a parameter of the kind, and exactly sized (below): a network's
+            // components are most of the checked model, and a list grown by pushing holds 4.
+            let mut params: Vec<CParam> = Vec::with_capacity(kind.params.len());
             let given: Vec<&Param> = c.decl.params.iter().collect();
             // A misspelt parameter whose suggestion is a missing one is reported once, as the typo.
             let mut suggested: Vec<&str> = c.decl.unreadable.iter().map(String::as_str).collect();
@@ -235,6 +237,7 @@ impl Validator<'_> {
                     },
                 }
             }
+            params.shrink_to_fit();
             let component = out.len() as u32;
             netlist.extend(c.ports.iter().map(|pc| PortEnd {
                 component,
