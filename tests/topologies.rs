@@ -686,7 +686,8 @@ fn every_table_has_its_metadata_beside_it() {
         "remove": ["damper"],
         "sweep": ["k=[500 N/m, 1 kN/m]"],
         "settings_changed": { "stop": "20 ms" },
-        "analysis_settings": { "name": "free-sweep", "type": "sweep", "runs": "free" },
+        "analysis_settings": { "name": "free-sweep", "type": "sweep", "runs": "free",
+                               "parameters": [{ "name": "k", "values": [500.0, 1000.0] }] },
         "columns": [
             { "name": "variant", "unit": "" },
             { "name": "k", "unit": "N/m" },
