@@ -608,30 +608,12 @@ impl NativeModel {
         let rows = solve(py, || {
             study::run_sweep_shard(self.source(), &sets, &spec, inner, shard, &|| {})
         })?;
-        let wanted: Vec<String> = if spec.measures.is_empty() {
-            rows.iter()
-                .flat_map(|r| r.measures.iter().map(|m| m.name.clone()))
-                .fold(Vec::new(), |mut acc, n| {
-                    if !acc.contains(&n) {
-                        acc.push(n);
-                    }
-                    acc
-                })
-        } else {
-            spec.measures.clone()
-        };
+        let wanted = study::reported_measures(&spec, &rows);
         let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
         let unit_of_parameter = |n: &str| p.parameter_unit(n);
         // The columns of the CLI's CSV (src/cli/run/studies.rs, `sweep_files`).
-        let value_of = |r: &study::SweepRow, c: &str| -> Option<(f64, String)> {
-            if Some(c) == target_param.as_deref() {
-                return r.target.as_ref().map(|t| (t.value, String::new()));
-            }
-            r.measures
-                .iter()
-                .find(|m| m.name == c)
-                .map(|m| (m.value, m.unit.clone()))
-        };
+        let value_of =
+            |r: &study::SweepRow, c: &str| study::row_value(r, c, target_param.as_deref());
         let mut cols: Vec<String> = target_param.iter().cloned().collect();
         cols.extend(wanted.iter().cloned());
         let pnames: Vec<&str> = spec.parameters.iter().map(|x| x.0.as_str()).collect();

@@ -391,6 +391,33 @@ pub struct SweepRow {
     pub from_rest: Option<Vec<MeasureValue>>,
 }
 
+/// The measures a study's table shows: the study's `measures`, or else every measure its rows
+/// computed, in the order first met.
+pub fn reported_measures(spec: &SweepSpec, rows: &[SweepRow]) -> Vec<String> {
+    if !spec.measures.is_empty() {
+        return spec.measures.clone();
+    }
+    let mut names: Vec<String> = Vec::new();
+    for m in rows.iter().flat_map(|r| &r.measures) {
+        if !names.contains(&m.name) {
+            names.push(m.name.clone());
+        }
+    }
+    names
+}
+
+/// One cell of a study's table and its unit: the value a target found (the column named after
+/// its parameter, `target_param`; its unit is the parameter's) or a measure.
+pub fn row_value(r: &SweepRow, name: &str, target_param: Option<&str>) -> Option<(f64, String)> {
+    if Some(name) == target_param {
+        return r.target.as_ref().map(|t| (t.value, String::new()));
+    }
+    r.measures
+        .iter()
+        .find(|m| m.name == name)
+        .map(|m| (m.value, m.unit.clone()))
+}
+
 /// A point of a sweep's grid: a variant and a value for each swept parameter.
 pub type GridPoint = (Option<String>, Vec<(String, f64)>);
 

@@ -1,6 +1,7 @@
 //! Targets and sweeps: their runs, tables, reports and plots.
 
 use super::*;
+use bondsim::analysis::study::row_value;
 use bondsim::output::shards::SummaryRow;
 
 pub(super) fn target(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
@@ -252,18 +253,7 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
     });
     bar.finish_and_clear();
     let wall = started.elapsed();
-    let wanted: Vec<String> = if spec.measures.is_empty() {
-        rows.iter()
-            .flat_map(|r| r.measures.iter().map(|m| m.name.clone()))
-            .fold(Vec::new(), |mut acc, n| {
-                if !acc.contains(&n) {
-                    acc.push(n);
-                }
-                acc
-            })
-    } else {
-        spec.measures.clone()
-    };
+    let wanted = study::reported_measures(&spec, &rows);
     let target_param = inner.target.as_ref().map(|t| t.parameter.clone());
     let mut summary = None;
     if let Some(dir) = &ctx.args.out {
@@ -366,20 +356,6 @@ pub(super) fn sweep(ctx: &Context, p: &Prepared, a: &Analysis) -> ExitCode {
         return ExitCode::from(1);
     }
     ExitCode::SUCCESS
-}
-
-pub(super) fn row_value(
-    r: &SweepRow,
-    name: &str,
-    target_param: Option<&str>,
-) -> Option<(f64, String)> {
-    if Some(name) == target_param {
-        return r.target.as_ref().map(|t| (t.value, String::new()));
-    }
-    r.measures
-        .iter()
-        .find(|m| m.name == name)
-        .map(|m| (m.value, m.unit.clone()))
 }
 
 pub(super) fn sweep_text(
