@@ -3,10 +3,14 @@
 
 CARGO ?= cargo
 
-.PHONY: deps demo test explore build docs figures python
+.PHONY: deps deps-browser demo test explore build docs figures python web
 
 deps:
 	@scripts/deps.sh
+
+# Chromium, for the workbench's browser tests (tests/browser.rs).
+deps-browser:
+	@scripts/deps-browser.sh
 
 build: deps
 	$(CARGO) build --release --locked
@@ -19,8 +23,9 @@ demo: build
 # Release build: the solver reference runs are slow unoptimised. The property tests' seed is
 # fixed so that every run, and CI, tries the same cases: a red suite always means a change.
 # Then the Python package (scripts/python.sh): built into .venv from the same target/, its tests
-# and the notebook docs/notebooks/clipper.ipynb executed.
-test: deps
+# and the notebook docs/notebooks/clipper.ipynb executed. deps-browser installs Chromium for
+# tests/browser.rs.
+test: deps deps-browser
 	PROPTEST_RNG_SEED=$${PROPTEST_RNG_SEED:-20261213} $(CARGO) test --release --locked
 	scripts/python.sh --test --after-cargo-test
 
@@ -85,3 +90,8 @@ fuzz-run-%:
 FUZZ_SMOKE_RUNS ?= 5000
 fuzz-smoke:
 	@$(MAKE) --no-print-directory fuzz FUZZ_RUNS=$(FUZZ_SMOKE_RUNS)
+
+# Rebuilds the workbench's page (web/ -> assets/web/app.js, app.css; committed, so that building
+# bondsim never needs Node): the npm registry's packages as package-lock.json pins them.
+web:
+	cd web && npm ci --no-audit --no-fund && npm run build

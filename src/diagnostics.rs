@@ -344,6 +344,13 @@ pub struct Report {
 }
 
 impl Report {
+    /// What `bondsim check --json` prints for `file` (and `bondsim serve`'s `/api/check`
+    /// answers): whether it is valid, and every diagnostic with its JSON path, line and column.
+    pub fn to_json(&self, file: &str, source: &str) -> serde_json::Value {
+        let items: Vec<_> = self.items.iter().map(|d| d.to_json(source)).collect();
+        serde_json::json!({ "file": file, "valid": !self.has_errors(), "diagnostics": items })
+    }
+
     pub fn push(&mut self, d: Diagnostic) {
         // The same finding reached along two routes (a variant repeating the base) prints once.
         if !self.items.contains(&d) {

@@ -19,6 +19,7 @@ pub mod model;
 pub mod network;
 pub mod output;
 pub mod schema;
+pub mod serve;
 pub mod solver;
 pub mod structure;
 pub mod threads;

@@ -23,9 +23,7 @@ pub fn run(args: Args) -> ExitCode {
     let outcome = bondsim::check_source(super::model_text(&source, &args.model));
     let report = &outcome.report;
     if args.json {
-        let items: Vec<_> = report.items.iter().map(|d| d.to_json(&source)).collect();
-        let v = serde_json::json!({ "file": file, "valid": !report.has_errors(), "diagnostics": items });
-        out_json!(&v);
+        out_json!(&report.to_json(&file, &source));
     } else {
         if !report.items.is_empty() {
             err!("{}", report.render(&file, &source));

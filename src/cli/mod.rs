@@ -66,6 +66,7 @@ mod linear;
 mod linearize;
 mod merge;
 mod run;
+mod serve;
 mod verify;
 
 #[derive(Parser)]
@@ -112,6 +113,9 @@ enum Command {
     /// Draw the model as an SVG: `--view circuit` (the mobility-analog circuit), `bondgraph`
     /// (junctions, causal strokes) or `mechanical` (masses, springs, dampers).
     Draw(draw::Args),
+    /// The workbench in the browser: edit a model, see it drawn, run it and plot it, on
+    /// http://127.0.0.1:PORT/ (loopback only unless `--host` says otherwise).
+    Serve(serve::Args),
     /// Write a generated model for scaling studies: a mass-spring-damper chain, an RLC ladder or
     /// a gear train of angle-modulated transformers.
     Generate(generate::Args),
@@ -185,6 +189,7 @@ fn dispatch(command: Command) -> ExitCode {
         Command::Generate(args) => generate::run(args),
         Command::Explain(args) => explain::run(args),
         Command::Draw(args) => draw::run(args),
+        Command::Serve(args) => serve::run(args),
         Command::Diff(args) => diff::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Modes(args) => linear::modes(args),

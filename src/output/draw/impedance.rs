@@ -536,6 +536,7 @@ pub fn dual(scene: &Scene) -> Dual {
             order: order.into_iter().map(|(_, u)| u).collect(),
             components: scene.components.clone(),
             marks: scene.marks.clone(),
+            grouped: scene.grouped,
         },
         notes,
         mechanical: any_mechanical,

@@ -115,6 +115,12 @@ pub fn draw(p: &Prepared, view: View) -> String {
 
 /// The picture of `p` in `view` with the components `h` names marked, and a legend entry for
 /// each kind of mark it uses. Names of components `p` does not have are ignored.
+/// [`draw`] with every element in a group naming its component (`<g data-component=NAME
+/// class="element">`): the workbench's pictures, which it colours and moves by a run's values.
+pub fn draw_grouped(p: &Prepared, view: View) -> String {
+    render(Scene::of(p).grouped(), view).finish()
+}
+
 pub fn draw_highlighted(p: &Prepared, view: View, h: &Highlights) -> String {
     render(Scene::of(p).highlighted(h), view).finish()
 }
@@ -192,15 +198,21 @@ fn highlight_legend(svg: &mut svg::Svg, scene: &Scene) {
 /// Opens the group of a marked element's component, with its mark's pen, and says whether it
 /// did: [`end_mark`] closes it. Unmarked elements are drawn as `draw` draws them.
 fn begin_mark(svg: &mut svg::Svg, scene: &Scene, e: &Elem) -> bool {
-    let Some(mark) = scene.mark_of(e) else {
+    let mark = scene.mark_of(e);
+    if mark.is_none() && !scene.grouped {
         return false;
-    };
+    }
     let name = scene
         .components
         .get(e.component)
         .map_or(e.name.as_str(), |s| s.as_str());
-    svg.begin_group(name, mark.class());
-    svg.set_pen(Some(mark.pen()));
+    match mark {
+        Some(mark) => {
+            svg.begin_group(name, mark.class());
+            svg.set_pen(Some(mark.pen()));
+        }
+        None => svg.begin_group(name, "element"),
+    }
     true
 }
 
@@ -337,6 +349,10 @@ pub struct Scene {
     pub components: Vec<String>,
     /// Each component's highlight, by the same index.
     pub marks: Vec<Option<Mark>>,
+    /// Every element drawn inside a group naming its component (`class="element"` when it
+    /// is not marked), for the workbench to colour and move; off for files, whose pictures
+    /// stay as they were.
+    pub grouped: bool,
 }
 
 impl Scene {
@@ -386,7 +402,14 @@ impl Scene {
             order: m.layout_order.clone(),
             components: m.components.iter().map(|c| c.name.clone()).collect(),
             marks: vec![None; m.components.len()],
+            grouped: false,
         }
+    }
+
+    /// The scene with every element in its component's group.
+    pub fn grouped(mut self) -> Scene {
+        self.grouped = true;
+        self
     }
 
     /// The scene with the components `h` names marked.
