@@ -511,7 +511,10 @@ fn outline(m: &crate::validate::Checked) -> Value {
         .iter()
         .map(|p| {
             let unit = p.dim.known().filter(|d| !d.is_none()).map(|d| d.unit());
-            json!({ "name": p.name, "value": p.value, "unit": unit, "text": p.text })
+            // The unit the model writes the value in (`3 g`, `0.2 mN*m`): sliders show it.
+            let written = crate::output::written_unit(&p.text)
+                .map(|(unit, scale)| json!({ "unit": unit, "scale": scale }));
+            json!({ "name": p.name, "value": p.value, "unit": unit, "text": p.text, "written": written })
         })
         .collect();
     json!({

@@ -8,6 +8,13 @@ const PREFIXES = [
 // Units that take no prefix in bondsim's output either.
 const PLAIN = new Set(["", "rad", "rad/s", "kg*m^2", "N*m*s/rad", "V*s/rad", "N*s/m", "kg"]);
 
+// A value in the unit the model writes it in (`written`: {unit, scale}, scale = SI per unit),
+// else as formatSI does.
+export function formatWritten(value, written, unit, digits = 6) {
+  if (!written || !Number.isFinite(value)) return formatSI(value, unit, digits);
+  return `${String(Number((value / written.scale).toPrecision(digits)))} ${written.unit}`;
+}
+
 export function formatSI(value, unit = "", digits = 6) {
   // A parameter's dimension 1/s is read as a frequency.
   if (unit === "1/s") unit = "Hz";

@@ -6,7 +6,7 @@ import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import * as api from "./api.js";
 import { createEditor, setText } from "./editor.js";
-import { formatSI } from "./format.js";
+import { formatSI, formatWritten } from "./format.js";
 
 const $ = (id) => document.getElementById(id);
 const state = {
@@ -521,18 +521,18 @@ function fillSliders() {
       input.name = p.name;
       const shown = document.createElement("span");
       shown.className = "value";
-      shown.textContent = formatSI(p.value, p.unit);
+      shown.textContent = formatWritten(p.value, p.written, p.unit);
       const reset = document.createElement("button");
       reset.textContent = "reset";
       reset.onclick = () => {
         input.value = 0;
         delete state.sets[p.name];
-        shown.textContent = formatSI(p.value, p.unit);
+        shown.textContent = formatWritten(p.value, p.written, p.unit);
         slid();
       };
       input.addEventListener("input", () => {
         const v = p.value * Math.pow(4, +input.value);
-        shown.textContent = formatSI(v, p.unit);
+        shown.textContent = formatWritten(v, p.written, p.unit);
         state.sets[p.name] = `${v} ${p.unit}`;
         slid();
       });
