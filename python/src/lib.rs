@@ -892,8 +892,6 @@ impl NativeModel {
             compiled,
             file: self.file.clone(),
             text: self.text.clone(),
-            dir: self.dir.clone(),
-            base_sets: sets,
             analysis: a,
             units,
         })
@@ -908,8 +906,6 @@ struct NativeCompiled {
     /// model refuses is compiled again to report the diagnostics with their places.
     file: String,
     text: String,
-    dir: Option<PathBuf>,
-    base_sets: Vec<(String, String)>,
     analysis: Analysis,
     units: Vec<String>,
 }
@@ -918,21 +914,7 @@ impl NativeCompiled {
     /// The error of a run: the model's diagnostics when it refuses these values (compiled again,
     /// as the run did, to have them with their places), else the run's failure.
     fn run_error(&self, py: Python<'_>, sets: &[(String, String)], failure: String) -> PyErr {
-        let mut all: Vec<(String, String)> = self
-            .base_sets
-            .iter()
-            .filter(|(n, _)| !sets.iter().any(|s| &s.0 == n))
-            .cloned()
-            .collect();
-        all.extend(sets.iter().cloned());
-        let source = ModelText {
-            text: &self.text,
-            dir: self.dir.as_deref(),
-            edits: None,
-        };
-        let report = solve(py, || {
-            bondsim::compile_source(source, self.compiled.variant(), &all).report
-        });
+        let report = solve(py, || self.compiled.compile_at(sets).report);
         match report {
             Ok(r) if r.has_errors() => report_error(py, &self.file, &self.text, &r),
             _ => plain_error(py, Code::SolverFailed, failure, None),

@@ -122,11 +122,11 @@ impl CompiledAnalysis {
         }
     }
 
-    /// Runs the transient with `sets` applied after the base overrides (a later value of the
-    /// same name wins). `keep_samples`: keep every output sample (`Outcome::rows`), not only the
-    /// measures. Err: the model's mistake at these values, or the run's failure, in the model's
-    /// terms.
-    pub fn run(&self, sets: &[(String, String)], keep_samples: bool) -> Result<Outcome, String> {
+    /// The model compiled with `sets` applied after the base overrides, as [`run`] compiles it:
+    /// its report holds the diagnostics of values the model refuses, with their places.
+    ///
+    /// [`run`]: CompiledAnalysis::run
+    pub fn compile_at(&self, sets: &[(String, String)]) -> crate::Compiled {
         let mut all: Vec<(String, String)> = self
             .base_sets
             .iter()
@@ -139,7 +139,15 @@ impl CompiledAnalysis {
             dir: self.dir.as_deref(),
             edits: Some(&self.edits),
         };
-        let c = crate::compile_source(source, self.variant.as_deref(), &all);
+        crate::compile_source(source, self.variant.as_deref(), &all)
+    }
+
+    /// Runs the transient with `sets` applied after the base overrides (a later value of the
+    /// same name wins). `keep_samples`: keep every output sample (`Outcome::rows`), not only the
+    /// measures. Err: the model's mistake at these values, or the run's failure, in the model's
+    /// terms.
+    pub fn run(&self, sets: &[(String, String)], keep_samples: bool) -> Result<Outcome, String> {
+        let c = self.compile_at(sets);
         let Some(p) = c.prepared else {
             let errors: Vec<String> = c
                 .report
