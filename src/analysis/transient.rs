@@ -266,21 +266,56 @@ pub struct Request<'a> {
 
 /// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
 /// solved by the projection (robust at sharp friction switches), IDACalcIC only if that fails.
+///
+/// `warm_step`: only a branch changed (a sign, a friction's direction), and the states and
+/// their time scales go on as before, so IDA's first step is a fraction of the last one instead
+/// of its own guess from the derivatives (0.001 of the distance to the next output, cut to
+/// `0.5 / |y'|`): on the clipper that guess was 10^3 times too small, and each of its four
+/// restarts a revolution spent some 25 steps doubling back to its size. After an input's jump
+/// or a reset of the states the old step says nothing, and IDA chooses.
 fn restart(
     ida: &mut Ida<CompiledDae>,
     t: f64,
     mut y: Vec<f64>,
     mut yp: Vec<f64>,
     tout1: f64,
+    warm_step: bool,
+    warm: &mut Option<WarmRestart>,
 ) -> Result<(), IdaError> {
     let projected = y.len() <= PROJECT_LIMIT && ida.system().project(t, &mut y, &mut yp).is_some();
-    ida.reinit(t, &y, &yp)?;
-    if projected {
-        Ok(())
+    let h = if warm_step {
+        RESTART_STEP_FRACTION * ida.last_step().abs()
     } else {
-        ida.calc_ic(tout1)
+        0.0
+    };
+    let h = if h.is_finite() { h } else { 0.0 };
+    ida.set_init_step(h);
+    ida.reinit(t, &y, &yp)?;
+    if !projected {
+        ida.calc_ic(tout1)?;
     }
+    *warm = (h > 0.0).then(|| WarmRestart {
+        t,
+        y: ida.y().to_vec(),
+        yp: ida.yp().to_vec(),
+    });
+    Ok(())
 }
+
+/// A restart whose first step came from the step before it, kept until IDA returns from it:
+/// when IDA fails there (the error test failing ten times from that step: a fast transient the
+/// old step size knew nothing of), the same restart is made again with IDA's own first step.
+struct WarmRestart {
+    t: f64,
+    y: Vec<f64>,
+    yp: Vec<f64>,
+}
+
+/// The first step after a restart at a branch change, as a fraction of the last step before it:
+/// order 1 on a step the higher orders took is too long for the error test, a quarter of it
+/// mostly passes (measured on the clipper: 1 and 0.5 fail the first step more often, 0.1
+/// doubles more; 0.25 took the fewest steps).
+const RESTART_STEP_FRACTION: f64 = 0.25;
 
 /// A run that needs more IDA steps than this, over all its restarts, is stopped: a model with
 /// absurd values would otherwise restart at every event for ever (the clipper needs 10^4).
@@ -709,6 +744,7 @@ pub fn run_request(
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
     let (mut reset_burst, mut last_reset) = (0usize, f64::NEG_INFINITY);
     let mut close_roots = 0usize;
+    let mut warm_restart: Option<WarmRestart> = None;
     // The friction that switched last (for a chattering message), and per friction the largest
     // velocity and static limit seen (the scale of a missed crossing).
     let mut last_hybrid: Option<usize> = None;
@@ -766,7 +802,22 @@ pub fn run_request(
             let reached = match solved {
                 Ok(reached) => {
                     close_roots = 0;
+                    warm_restart = None;
                     reached
+                }
+                // A restart's first step, taken from the step before it, failed: the same
+                // restart again with the first step IDA chooses.
+                Err(IdaError::Failed { .. }) if warm_restart.is_some() => {
+                    let Some(w) = warm_restart.take() else {
+                        continue;
+                    };
+                    outcome.stats = outcome.stats.plus(&ida.stats());
+                    ida.set_init_step(0.0);
+                    if let Err(e) = ida.reinit(w.t, &w.y, &w.yp) {
+                        fail(&mut ida, e, &mut outcome, t);
+                        break 'run;
+                    }
+                    continue;
                 }
                 // IDA refuses to go on when an event function is still zero just after the
                 // root it returned (IDA_ILL_INPUT, "root found at and very near"): a kink
@@ -779,7 +830,15 @@ pub fn run_request(
                     close_roots += 1;
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                     outcome.stats = outcome.stats.plus(&ida.stats());
-                    if let Err(e) = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step)) {
+                    if let Err(e) = restart(
+                        &mut ida,
+                        t,
+                        y,
+                        yp,
+                        tout.max(t + 1e-9 * s.step),
+                        false,
+                        &mut warm_restart,
+                    ) {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
@@ -905,7 +964,15 @@ pub fn run_request(
                         break 'run;
                     }
                     outcome.stats = outcome.stats.plus(&ida.stats());
-                    if let Err(e) = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step)) {
+                    if let Err(e) = restart(
+                        &mut ida,
+                        t,
+                        y,
+                        yp,
+                        tout.max(t + 1e-9 * s.step),
+                        false,
+                        &mut warm_restart,
+                    ) {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
@@ -951,7 +1018,15 @@ pub fn run_request(
                     // Restart on the new branch: fresh algebraic values and derivatives.
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
                     outcome.stats = outcome.stats.plus(&ida.stats());
-                    let restarted = restart(&mut ida, t, y, yp, tout.max(t + 1e-9 * s.step));
+                    let restarted = restart(
+                        &mut ida,
+                        t,
+                        y,
+                        yp,
+                        tout.max(t + 1e-9 * s.step),
+                        true,
+                        &mut warm_restart,
+                    );
                     if let Err(e) = restarted {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
@@ -985,7 +1060,7 @@ pub fn run_request(
                         let switches = super::hybrid::settle(ida.system(), b, &y, &yp, &[]);
                         outcome.hybrid_switches += switches.changed.len();
                         outcome.stats = outcome.stats.plus(&ida.stats());
-                        let restarted = restart(&mut ida, b, y, yp, next);
+                        let restarted = restart(&mut ida, b, y, yp, next, false, &mut warm_restart);
                         if let Err(e) = restarted {
                             fail(&mut ida, e, &mut outcome, t);
                             break 'run;
@@ -1018,7 +1093,7 @@ pub fn run_request(
             if ida.system().check_modes(t, &y, &yp) || hybrid_missed {
                 outcome.mode_switches += 1;
                 outcome.stats = outcome.stats.plus(&ida.stats());
-                if let Err(e) = restart(&mut ida, t, y, yp, t + s.step) {
+                if let Err(e) = restart(&mut ida, t, y, yp, t + s.step, true, &mut warm_restart) {
                     fail(&mut ida, e, &mut outcome, t);
                     break 'run;
                 }

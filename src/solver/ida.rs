@@ -750,6 +750,20 @@ impl<S: Dae> Ida<S> {
         Ok(())
     }
 
+    /// The step size IDA used last (0 before the first step).
+    pub fn last_step(&self) -> f64 {
+        let mut h = 0.0;
+        // SAFETY: valid handle and out-pointer.
+        unsafe { sys::IDAGetLastStep(self.mem, &mut h) };
+        h
+    }
+
+    /// The first step IDA tries after the next (re)initialization; 0 lets IDA choose.
+    pub fn set_init_step(&mut self, h: f64) {
+        // SAFETY: valid handle; IDASetInitStep stores the value (IDAReInit keeps it).
+        unsafe { sys::IDASetInitStep(self.mem, h) };
+    }
+
     /// Whether algebraic unknowns are left out of the local error test from now on.
     pub fn set_suppress_algebraic(&mut self, on: bool) {
         // SAFETY: valid handle; IDASetSuppressAlg stores the flag, and the id vector it relies on

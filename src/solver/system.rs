@@ -380,21 +380,14 @@ impl CompiledDae {
 
     /// Solves `F(t, y, y') = 0` for the algebraic entries of `y` and the derivatives of the
     /// states, the states held fixed: Newton with the exact Jacobian, refactored only when the
-    /// chord iteration stops contracting. Returns the final residual norm, or None when the
-    /// iteration failed.
+    /// chord iteration stops contracting. Returns the residual norm before the last Newton step
+    /// (a bound on the final one), or None when the iteration failed.
     pub fn project(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
         self.resize_projection();
-        // The factorization of the previous sample usually still converges (a chord iteration);
-        // when it does not, start again from the same point with Newton proper.
-        if self.projection.factored() {
-            let (y0, yp0) = (y.to_vec(), yp.to_vec());
-            if let Some(norm) = self.newton(t, y, yp, false) {
-                return Some(norm);
-            }
-            y.copy_from_slice(&y0);
-            yp.copy_from_slice(&yp0);
-        }
-        self.newton(t, y, yp, true)
+        // The factorization of the previous sample usually still converges (a chord
+        // iteration); when it stops contracting, Newton proper goes on from the best iterate.
+        let chord = self.projection.factored();
+        self.newton(t, y, yp, !chord)
     }
 
     /// [`CompiledDae::project`], failing also when the equations are singular or nearly so at
@@ -408,8 +401,8 @@ impl CompiledDae {
             Some(s) => s.pivot_range(),
             None => {
                 let d = &self.projection.lu;
-                (0..d.perm.len()).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
-                    let u = d.lu[(i, i)].abs();
+                (0..d.n).fold((f64::INFINITY, 0.0f64), |(lo, hi), i| {
+                    let u = d.diagonal(i).abs();
                     (lo.min(u), hi.max(u))
                 })
             }
@@ -432,25 +425,44 @@ impl CompiledDae {
         self.projection.resize(self.n, pattern);
     }
 
-    /// Newton on the consistent-point equations; `refactor`: a fresh Jacobian at every
-    /// iteration, otherwise the stored factorization, abandoned as soon as it fails to contract.
+    /// Newton on the consistent-point equations. `refactor`: a fresh Jacobian at every
+    /// iteration; otherwise the stored factorization first (a chord iteration), and Newton
+    /// proper from the best iterate as soon as the chord fails to cut the residual fivefold.
     fn newton(&mut self, t: f64, y: &mut [f64], yp: &mut [f64], refactor: bool) -> Option<f64> {
         let n = self.n;
         let mut p = std::mem::take(&mut self.projection);
+        let mut fresh = refactor || !p.factored();
         let mut result = None;
         let (mut last_norm, mut last_step) = (f64::INFINITY, f64::INFINITY);
-        for _it in 0..12 {
+        // The iterate before the last step, to return to when a chord step made things worse.
+        let (mut y_prev, mut yp_prev) = (Vec::new(), Vec::new());
+        let mut it = 0;
+        while it < 12 {
+            it += 1;
             self.residual.eval_in_modes(t, y, yp, &self.modes, &mut p.r);
             let norm = p.r.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-            if !norm.is_finite() {
-                break;
-            }
             if norm == 0.0 {
                 result = Some(0.0);
                 break;
             }
-            // A stale factorization must contract quickly to be worth keeping.
-            if norm > if refactor { 0.5 } else { 0.2 } * last_norm {
+            let ratio = norm / last_norm;
+            // False for NaN too: a non-finite residual is no contraction.
+            let (fast, contracting, better) = (ratio <= 0.2, ratio <= 0.5, norm < last_norm);
+            if !fresh && !fast && !y_prev.is_empty() {
+                // A stale factorization must contract quickly to be worth keeping: Newton
+                // proper from here, or from the iterate before when this one is worse.
+                if !better {
+                    y.copy_from_slice(&y_prev);
+                    yp.copy_from_slice(&yp_prev);
+                }
+                fresh = true;
+                last_norm = f64::INFINITY;
+                continue;
+            }
+            if !norm.is_finite() {
+                break;
+            }
+            if !contracting {
                 // Not contracting: at rounding level after tiny steps, or failing.
                 if last_step < 1e-8 {
                     result = Some(norm.min(last_norm));
@@ -458,7 +470,7 @@ impl CompiledDae {
                 break;
             }
             last_norm = norm;
-            if refactor || !p.factored() {
+            if fresh {
                 if let Some(lu) = p.sparse.as_mut() {
                     self.eval_jacobian_tape(t, y, yp);
                     for (e, &at) in self.layout.iter().zip(&self.csc_position) {
@@ -493,13 +505,13 @@ impl CompiledDae {
                     break;
                 }
             } else {
-                for i in 0..n {
-                    p.rhs[(i, 0)] = p.delta[i];
-                }
-                p.lu.solve(&mut p.rhs);
-                for i in 0..n {
-                    p.delta[i] = p.rhs[(i, 0)];
-                }
+                p.lu.solve(&mut p.delta);
+            }
+            if !fresh {
+                y_prev.clear();
+                y_prev.extend_from_slice(y);
+                yp_prev.clear();
+                yp_prev.extend_from_slice(yp);
             }
             let mut step = 0.0f64;
             let mut finite = true;
@@ -519,9 +531,17 @@ impl CompiledDae {
                 break;
             }
             last_step = step;
-            if step < 1e-11 {
-                self.residual.eval_in_modes(t, y, yp, &self.modes, &mut p.r);
-                result = Some(p.r.iter().fold(0.0f64, |a, b| a.max(b.abs())));
+            // Converged: a step this small (or, for a contracting chord, the next one it
+            // predicts) leaves the residual at rounding level, so it is not evaluated again;
+            // the norm before the step bounds it.
+            let next = if fresh || !(ratio > 0.0 && ratio.is_finite()) {
+                // Newton proper, or the chord's first step (no rate yet).
+                step
+            } else {
+                step * ratio
+            };
+            if next < 1e-11 {
+                result = Some(norm);
                 break;
             }
         }
@@ -539,7 +559,6 @@ struct ProjectionBuffers {
     /// Instead of `lu` from [`SPARSE_PROJECTION_FROM`] unknowns, with its values in CSC order.
     sparse: Option<super::sparse::SparseLu>,
     values: Vec<f64>,
-    rhs: faer::Mat<f64>,
     delta: Vec<f64>,
     r: Vec<f64>,
     dy: Vec<f64>,
@@ -552,7 +571,6 @@ impl Default for ProjectionBuffers {
             lu: DenseLu::new(0),
             sparse: None,
             values: Vec::new(),
-            rhs: faer::Mat::zeros(0, 1),
             delta: Vec::new(),
             r: Vec::new(),
             dy: Vec::new(),
@@ -589,9 +607,8 @@ impl ProjectionBuffers {
             None => self.sparse = None,
         }
         if self.sparse.is_none() {
-            if self.lu.perm.len() != n {
+            if self.lu.n != n {
                 self.lu = DenseLu::new(n);
-                self.rhs = faer::Mat::zeros(n, 1);
             }
             self.dy.resize(n * n, 0.0);
             self.dyp.resize(n * n, 0.0);
@@ -601,13 +618,17 @@ impl ProjectionBuffers {
     }
 }
 
-/// faer's partial-pivoting LU with every buffer allocated once: the projection factors and
-/// solves thousands of tiny systems per run, where allocation would cost more than arithmetic.
+/// A dense LU with partial pivoting, written out for the projection's small systems (the
+/// clipper's 8 unknowns): it factors and solves thousands of them per run, where faer's general
+/// blocked LU spent most of its time in set-up (its 8 x 8 factor cost 14 times the
+/// arithmetic). Every buffer is allocated once; `lu` is column-major and holds L (unit lower)
+/// and U together.
 struct DenseLu {
-    lu: faer::Mat<f64>,
+    n: usize,
+    lu: Vec<f64>,
+    /// Row `perm[k]` of the matrix is row k of the factor.
     perm: Vec<usize>,
-    perm_inv: Vec<usize>,
-    scratch: faer::dyn_stack::MemBuffer,
+    work: Vec<f64>,
     factored: bool,
 }
 
@@ -619,50 +640,98 @@ impl Default for DenseLu {
 
 impl DenseLu {
     fn new(n: usize) -> DenseLu {
-        use faer::linalg::lu::partial_pivoting::{factor, solve};
-        let req =
-            factor::lu_in_place_scratch::<usize, f64>(n, n, faer::Par::Seq, Default::default()).or(
-                solve::solve_in_place_scratch::<usize, f64>(n, 1, faer::Par::Seq),
-            );
         DenseLu {
-            lu: faer::Mat::zeros(n, n),
-            perm: vec![0; n],
-            perm_inv: vec![0; n],
-            scratch: faer::dyn_stack::MemBuffer::new(req),
+            n,
+            lu: vec![0.0; n * n],
+            perm: (0..n).collect(),
+            work: vec![0.0; n],
             factored: false,
         }
     }
 
     fn factor(&mut self, a: impl Fn(usize, usize) -> f64) {
-        let n = self.perm.len();
+        let n = self.n;
+        let lu = &mut self.lu;
         for j in 0..n {
             for i in 0..n {
-                self.lu[(i, j)] = a(i, j);
+                lu[j * n + i] = a(i, j);
             }
         }
-        faer::linalg::lu::partial_pivoting::factor::lu_in_place(
-            self.lu.as_mut(),
-            &mut self.perm,
-            &mut self.perm_inv,
-            faer::Par::Seq,
-            faer::dyn_stack::MemStack::new(&mut self.scratch),
-            Default::default(),
-        );
+        for (k, p) in self.perm.iter_mut().enumerate() {
+            *p = k;
+        }
+        for k in 0..n {
+            // The largest entry of column k at or below the diagonal is the pivot (NaN never
+            // wins, so a NaN column leaves a NaN pivot that the caller's checks see).
+            let mut p = k;
+            let mut best = lu[k * n + k].abs();
+            for i in k + 1..n {
+                let v = lu[k * n + i].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            if p != k {
+                self.perm.swap(k, p);
+                for j in 0..n {
+                    lu.swap(j * n + k, j * n + p);
+                }
+            }
+            let pivot = lu[k * n + k];
+            if pivot == 0.0 {
+                // A singular column: the solve divides by zero and gives non-finite values,
+                // which Newton rejects.
+                continue;
+            }
+            let inv = 1.0 / pivot;
+            for i in k + 1..n {
+                lu[k * n + i] *= inv;
+            }
+            for j in k + 1..n {
+                let u = lu[j * n + k];
+                if u != 0.0 {
+                    let (left, right) = lu.split_at_mut(j * n);
+                    let lcol = &left[k * n + k + 1..k * n + n];
+                    for (x, l) in right[k + 1..n].iter_mut().zip(lcol) {
+                        *x -= l * u;
+                    }
+                }
+            }
+        }
         self.factored = true;
     }
 
-    /// Solves in place; the in-place factor holds L (unit lower) and U (upper) together.
-    fn solve(&mut self, rhs: &mut faer::Mat<f64>) {
-        let n = self.perm.len();
-        let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, n);
-        faer::linalg::lu::partial_pivoting::solve::solve_in_place(
-            self.lu.as_ref(),
-            self.lu.as_ref(),
-            perm,
-            rhs.as_mut(),
-            faer::Par::Seq,
-            faer::dyn_stack::MemStack::new(&mut self.scratch),
-        );
+    /// Solves `A x = b` in place.
+    fn solve(&mut self, b: &mut [f64]) {
+        let n = self.n;
+        let lu = &self.lu;
+        let x = &mut self.work;
+        for (k, &p) in self.perm.iter().enumerate() {
+            x[k] = b[p];
+        }
+        for j in 0..n {
+            let xj = x[j];
+            if xj != 0.0 {
+                for i in j + 1..n {
+                    x[i] -= lu[j * n + i] * xj;
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            x[j] /= lu[j * n + j];
+            let xj = x[j];
+            if xj != 0.0 {
+                for i in 0..j {
+                    x[i] -= lu[j * n + i] * xj;
+                }
+            }
+        }
+        b.copy_from_slice(x);
+    }
+
+    fn diagonal(&self, i: usize) -> f64 {
+        self.lu[i * self.n + i]
     }
 }
 
