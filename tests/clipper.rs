@@ -266,6 +266,60 @@ fn a_sweep_gives_the_same_table_on_one_thread_as_on_all() {
     }
 }
 
+/// A target sweep continues each point from its neighbour (its cycle, its return map, a first
+/// guess on the line through the last two answers, one revolution reported): every row must
+/// still be the target a cold run finds, to the analysis's `periodic.rtol` (1e-5).
+#[test]
+fn a_continued_target_sweep_agrees_with_cold_targets_to_its_periodic_rtol() {
+    let src = source("models/clipper/ch5.json");
+    let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
+    let sweep = p
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == "sweep_mu_x")
+        .unwrap();
+    let mut spec = sweep.sweep.clone().unwrap();
+    spec.parameters[0].1.truncate(4);
+    let inner = p
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == spec.analysis)
+        .unwrap();
+    let rows = study::run_sweep(&src, &[], &spec, inner, &|| {});
+    assert_eq!(rows.len(), 8);
+    let target = inner.target.clone().unwrap();
+    for r in &rows {
+        let mu = r.parameters[0].1;
+        let sets = [("mu_x".to_string(), format!("{mu}"))];
+        let cold = study::run_target(&src, &sets, &target, r.variant.as_deref());
+        assert!(cold.converged, "{:?}", cold.problem);
+        let continued = r.target.as_ref().unwrap();
+        assert!(continued.converged, "{:?}", continued.problem);
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert!(
+            rel(continued.value, cold.value) < 1e-5,
+            "mu_x = {mu} {:?}: V {} continued, {} cold",
+            r.variant,
+            continued.value,
+            cold.value
+        );
+        for m in &cold.measures {
+            let c = r.measures.iter().find(|x| x.name == m.name).unwrap();
+            assert!(
+                rel(c.value, m.value) < 1e-5,
+                "mu_x = {mu} {:?}: {} {} continued, {} cold",
+                r.variant,
+                m.name,
+                c.value,
+                m.value
+            );
+        }
+        assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    }
+}
+
 #[test]
 fn every_clipper_model_answers_the_json_contract() {
     let mut models: Vec<String> = std::fs::read_dir("models/clipper")

@@ -115,6 +115,7 @@ pub fn time_point(p: &Prepared, name: &str, at: f64) -> Result<OperatingPoint, S
         periodic: None,
         keep_samples: false,
         warm_start: None,
+        warm_return_map: None,
         revolutions: None,
         starts_on_section: false,
         sample_states: false,

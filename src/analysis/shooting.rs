@@ -45,6 +45,18 @@ enum Section {
     Time,
 }
 
+/// The return map's Jacobian `J = dP/dz - I` at a cycle, over the states `unknowns` (IDA's
+/// indices): kept in a run's outcome so that a neighbouring run of a study starts Newton with
+/// it instead of finite differences, a revolution per state.
+#[derive(Debug)]
+pub struct ReturnMap {
+    pub unknowns: Vec<usize>,
+    pub jacobian: faer::Mat<f64>,
+    /// The cycle's period, and each unknown's size over it (Newton's weights).
+    pub period: f64,
+    pub scale: Vec<f64>,
+}
+
 /// One revolution from a state, counting it.
 type ShotFn<'a> = dyn FnMut(&[f64], &mut usize) -> Result<Shot, String> + 'a;
 
@@ -219,6 +231,7 @@ fn revolve(
         periodic: req.periodic,
         keep_samples: samples,
         warm_start: start.or(req.warm_start.filter(|_| t0 == s.start)),
+        warm_return_map: None,
         revolutions: Some(revolutions),
         starts_on_section: start.is_some(),
         // The run-in also measures the states' sizes, which weigh Newton's residual and steps.
@@ -239,6 +252,15 @@ fn revolve(
     Ok(Shot { outcome, end })
 }
 
+/// Each Newton unknown's size: the largest magnitude its state had over a revolution, and at
+/// least `floor` (atol / rtol).
+fn scale_of(state_scale: &[f64], unknowns: &[usize], floor: f64) -> Vec<f64> {
+    unknowns
+        .iter()
+        .map(|&i| state_scale.get(i).copied().unwrap_or(0.0).max(floor))
+        .collect()
+}
+
 fn weighted_max(v: &[f64], scale: &[f64]) -> f64 {
     v.iter()
         .zip(scale)
@@ -250,7 +272,7 @@ fn shoot(
     p: &Prepared,
     s: &Settings,
     req: &Request,
-    (_section, unknowns): (Section, Vec<usize>),
+    (section, unknowns): (Section, Vec<usize>),
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
     let per = req.periodic.ok_or("not periodic")?;
@@ -259,49 +281,56 @@ fn shoot(
     let mut stats = crate::solver::Stats::default();
     let mut mode_switches = 0usize;
     let mut noop = |_: f64| {};
-    // Run-in: a few revolutions bring the state near the cycle (one from a neighbour's cycle).
-    let run_in = if req.warm_start.is_some() {
-        1
-    } else {
-        per.periods.clamp(2, 5)
-    };
-    let first = revolve(
-        p,
-        s,
-        req,
-        None,
-        s.start,
-        s.stop - s.start,
-        run_in,
-        Role::RunIn,
-        progress,
-    )?;
-    integrated += run_in;
-    stats = stats.plus(&first.outcome.stats);
-    mode_switches += first.outcome.mode_switches;
-    let t_section = first.outcome.settle.as_ref().map_or(s.start, |st| st.time);
-    // The last revolution's duration: a shot may take a few times as long before it is cut.
-    let period = first
-        .outcome
-        .settle
-        .as_ref()
-        .map(|st| (st.time - s.start) / st.periods.max(1) as f64)
-        .unwrap_or(s.stop - s.start);
-    let budget = (4.0 * period).min(s.stop - s.start).max(period);
     let floor = (s.atol / s.rtol).max(f64::MIN_POSITIVE);
-    let scale: Vec<f64> = unknowns
-        .iter()
-        .map(|&i| {
-            first
+    // A neighbour's cycle (a study's previous point) ended on the section of a state angle:
+    // Newton starts there, with the neighbour's period and state sizes, and no run-in.
+    let neighbour = req
+        .warm_return_map
+        .filter(|m| m.unknowns == unknowns && m.scale.len() == nz)
+        .filter(|_| matches!(section, Section::State(_)) && !req.keep_samples);
+    let (first, t_section, period, scale, mut x) = match (
+        neighbour,
+        req.warm_start
+            .filter(|w| w.len() > unknowns.iter().max().copied().unwrap_or(0)),
+    ) {
+        (Some(m), Some(w)) => (None, s.start, m.period, m.scale.clone(), w.to_vec()),
+        _ => {
+            // Run-in: a few revolutions bring the state near the cycle (one from a
+            // neighbour's cycle).
+            let run_in = if req.warm_start.is_some() {
+                1
+            } else {
+                per.periods.clamp(2, 5)
+            };
+            let first = revolve(
+                p,
+                s,
+                req,
+                None,
+                s.start,
+                s.stop - s.start,
+                run_in,
+                Role::RunIn,
+                progress,
+            )?;
+            integrated += run_in;
+            stats = stats.plus(&first.outcome.stats);
+            mode_switches += first.outcome.mode_switches;
+            let t_section = first.outcome.settle.as_ref().map_or(s.start, |st| st.time);
+            // The last revolution's duration: a shot may take a few times as long before
+            // it is cut.
+            let period = first
                 .outcome
-                .state_scale
-                .get(i)
-                .copied()
-                .unwrap_or(0.0)
-                .max(floor)
-        })
-        .collect();
-    let mut x = first.end.clone();
+                .settle
+                .as_ref()
+                .map(|st| (st.time - s.start) / st.periods.max(1) as f64)
+                .unwrap_or(s.stop - s.start);
+            let scale = scale_of(&first.outcome.state_scale, &unknowns, floor);
+            let x = first.end.clone();
+            (Some(first), t_section, period, scale, x)
+        }
+    };
+    let budget = (4.0 * period).min(s.stop - s.start).max(period);
     // Every shot starts at the section time: for a time section that is the phase of the
     // drive; for a state section time does not matter.
     let mut shot = |x: &[f64], integrated: &mut usize| -> Result<Shot, String> {
@@ -339,9 +368,15 @@ fn shoot(
         extra += 1;
     }
     let newton_start = x.clone();
-    let mut jacobian: Option<faer::Mat<f64>> = None;
+    // A neighbour's Jacobian (a study's previous point) is Newton's first, kept as long as it
+    // cuts the residual fivefold a step, as a Jacobian of this run's own would be.
+    let mut jacobian: Option<faer::Mat<f64>> = req
+        .warm_return_map
+        .filter(|m| m.unknowns == unknowns && m.jacobian.nrows() == nz && m.jacobian.ncols() == nz)
+        .map(|m| m.jacobian.clone());
+    let mut neighbours = jacobian.is_some();
     let h_rel = s.rtol.cbrt().clamp(1e-5, 1e-2);
-    let mut jacobian_at: Vec<f64> = Vec::new();
+    let mut jacobian_at: Vec<f64> = if neighbours { x.clone() } else { Vec::new() };
     // dP/dz by forward differences, one revolution per state: J = dP/dz - I.
     let fd_jacobian = |x: &[f64],
                        end: &[f64],
@@ -372,7 +407,7 @@ fn shoot(
     let (end_start, r_start) = (end.clone(), r.clone());
     let mut forced: Vec<Vec<f64>> = Vec::new();
     let mut iterations = 0;
-    let (x, distance, held, multipliers) = 'attempts: loop {
+    let (x, distance, held, multipliers, at_cycle) = 'attempts: loop {
         let mut converged = None;
         let mut last_step = f64::INFINITY;
         while iterations < MAX_NEWTON {
@@ -381,6 +416,7 @@ fn shoot(
             if fresh {
                 jacobian = Some(fd_jacobian(&x, &end, &mut shot, &mut integrated)?);
                 jacobian_at = x.clone();
+                neighbours = false;
             }
             let Some(j) = &jacobian else { break };
             let Some((dz, neutral)) = newton_step(j, &r, &scale, cut, &forced) else {
@@ -462,8 +498,10 @@ fn shoot(
             .zip(&scale)
             .map(|(&i, sc)| ((x[i] - jacobian_at.get(i).copied().unwrap_or(f64::NAN)) / sc).abs())
             .fold(0.0, f64::max);
+        // A neighbour's Jacobian that Newton converged with is taken as this cycle's: the
+        // study's points are close, and a fresh one costs a revolution per state.
         let at_cycle = match jacobian {
-            Some(j) if moved <= 1e-3 => j,
+            Some(j) if moved <= 1e-3 || neighbours => j,
             _ => {
                 let end = shot(&x, &mut integrated)?.end;
                 fd_jacobian(&x, &end, &mut shot, &mut integrated)?
@@ -496,7 +534,7 @@ fn shoot(
             .map(|(c, &i)| ((x[i] - newton_start[i]) / scale[c]).abs())
             .fold(0.0, f64::max);
         if moved <= 10.0 * tol + 2.0 * h_rel * path {
-            break 'attempts (x, distance, held, multipliers);
+            break 'attempts (x, distance, held, multipliers, at_cycle);
         }
         if !forced.is_empty() {
             return Err(format!(
@@ -508,9 +546,24 @@ fn shoot(
         end = end_start.clone();
         r = r_start.clone();
         jacobian = None;
+        neighbours = false;
         iterations = 0;
     };
-    // The reported run: the measures' periods on the cycle found.
+    // The reported run: the measures' periods on the cycle found. A study's point continued
+    // from its neighbour (it came with the neighbour's return map) takes its default windows
+    // over one revolution instead of `periods`: on a cycle found to 0.1 periodic.rtol the
+    // revolutions agree to that, and the four more were half the point's cost. A single run,
+    // and a chain's first point, report `periods` revolutions.
+    let continued = req.warm_return_map.is_some();
+    let default_periods = if continued { 1 } else { per.periods };
+    let per_report = crate::validate::Periodic {
+        periods: default_periods,
+        ..per.clone()
+    };
+    let report_req = Request {
+        periodic: Some(&per_report),
+        ..*req
+    };
     let periods = req
         .measures
         .iter()
@@ -518,13 +571,13 @@ fn shoot(
             crate::validate::Window::Periods { n, .. } => Some(n),
             _ => None,
         })
-        .chain([per.periods])
+        .chain([default_periods])
         .max()
-        .unwrap_or(per.periods);
+        .unwrap_or(default_periods);
     let last = revolve(
         p,
         s,
-        req,
+        &report_req,
         Some(&x),
         t_section,
         budget * periods as f64,
@@ -543,7 +596,10 @@ fn shoot(
             .zip(&scale)
             .map(|(&i, sc)| ((last.end[i] - x[i]) / sc).abs())
             .fold(0.0, f64::max);
-        if drift.is_nan() || drift > 10.0 * per.rtol {
+        // Over fewer revolutions than `periods` a slow mode drifts less: the bound shrinks
+        // with them, so that one revolution is as strict a test as five.
+        let share = (periods as f64 / per.periods.max(1) as f64).min(1.0);
+        if drift.is_nan() || drift > 10.0 * per.rtol * share {
             return Err(format!(
                 "the cycle found drifts by {drift:.1e} of the states' sizes over the {} reported: a slow motion was taken for a conserved quantity",
                 crate::output::counted(periods, "revolution")
@@ -551,22 +607,37 @@ fn shoot(
         }
     }
     let mut out = last.outcome;
+    let cycle_period = out
+        .settle
+        .as_ref()
+        .map(|st| (st.time - t_section) / st.periods.max(1) as f64)
+        .filter(|x| x.is_finite() && *x > 0.0)
+        .unwrap_or(period);
+    out.return_map = Some(std::sync::Arc::new(ReturnMap {
+        unknowns: unknowns.clone(),
+        jacobian: at_cycle,
+        period: cycle_period,
+        scale: scale_of(&out.state_scale, &unknowns, floor),
+    }));
     out.stats = out.stats.plus(&stats);
     out.mode_switches += mode_switches;
-    if req.keep_samples {
-        // The run-in's samples first, then the cycle's: the samples show how the run began,
-        // and then the steady state (the rest of the transient is what shooting skipped).
-        let mut times = first.outcome.times;
-        let mut rows = first.outcome.rows;
-        times.append(&mut out.times);
-        rows.append(&mut out.rows);
-        out.times = times;
-        out.rows = rows;
+    if let Some(first) = first {
+        if req.keep_samples {
+            // The run-in's samples first, then the cycle's: the samples show how the run
+            // began, and then the steady state (the rest of the transient is what shooting
+            // skipped).
+            let mut times = first.outcome.times;
+            let mut rows = first.outcome.rows;
+            times.append(&mut out.times);
+            rows.append(&mut out.rows);
+            out.times = times;
+            out.rows = rows;
+        }
+        let mut events = first.outcome.events;
+        events.append(&mut out.events);
+        out.events = events;
+        out.unrefined_samples += first.outcome.unrefined_samples;
     }
-    let mut events = first.outcome.events;
-    events.append(&mut out.events);
-    out.events = events;
-    out.unrefined_samples += first.outcome.unrefined_samples;
     let time = out.settle.as_ref().map_or(t_section, |st| st.time);
     out.settle = Some(Settle {
         settled: true,

@@ -10,6 +10,7 @@
 //! not print; progress goes through a callback.
 
 use super::transient::{self, MeasureValue, Outcome, Settings};
+use super::Prepared;
 use crate::validate::{Analysis, SweepSpec, TargetSpec};
 use rayon::prelude::*;
 
@@ -36,9 +37,9 @@ pub struct TargetResult {
     pub problem: Option<String>,
     /// Warnings of the run at the value found (see [`Outcome::warnings`]).
     pub warnings: Vec<String>,
-    /// The state the run at the value found ended in (a warm start for a neighbouring target).
+    /// Where the run at the value found ended (a warm start for a neighbouring target).
     #[serde(skip)]
-    pub final_state: Vec<f64>,
+    pub final_state: transient::WarmStart,
 }
 
 /// Compiles the model with a variant and parameter values, and runs one of its transients.
@@ -58,7 +59,7 @@ pub fn evaluate_from<'a>(
     variant: Option<&str>,
     sets: &[(String, String)],
     analysis: &str,
-    warm: Option<&[f64]>,
+    warm: Option<&transient::WarmStart>,
     only: Option<&[String]>,
 ) -> Result<Outcome, String> {
     let source: crate::ModelText = source.into();
@@ -85,7 +86,7 @@ pub fn evaluate_from<'a>(
     if let Some(keep) = only {
         a.measures.retain(|m| keep.contains(&m.name));
     }
-    let o = transient::run_analysis_from(&p, &a, &s, false, warm, &mut |_| {})?;
+    let o = transient::run_analysis_warm(&p, &a, &s, false, warm, &mut |_| {})?;
     if let Some(f) = &o.failure {
         return Err(format!("the run of `{analysis}` failed: {f}"));
     }
@@ -100,14 +101,17 @@ fn parameter_dims(
 ) -> Vec<(String, Option<crate::units::Dim>)> {
     crate::compile_source(source, variant, sets)
         .prepared
-        .map(|p| {
-            p.model
-                .parameters
-                .iter()
-                .map(|x| (x.name.clone(), x.dim.known()))
-                .collect()
-        })
+        .as_ref()
+        .map(dims_of)
         .unwrap_or_default()
+}
+
+fn dims_of(p: &Prepared) -> Vec<(String, Option<crate::units::Dim>)> {
+    p.model
+        .parameters
+        .iter()
+        .map(|x| (x.name.clone(), x.dim.known()))
+        .collect()
 }
 
 /// An analysis of the model as compiled with a variant and parameter values.
@@ -155,10 +159,26 @@ pub fn run_target_from<'a>(
     sets: &[(String, String)],
     spec: &TargetSpec,
     variant: Option<&str>,
-    hint: Option<(f64, Vec<f64>, Option<f64>)>,
+    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
     only: Option<&[String]>,
 ) -> TargetResult {
     let source: crate::ModelText = source.into();
+    let base = crate::compile_source(source, variant, sets).prepared;
+    run_target_on(source, sets, spec, variant, hint, only, base.as_ref())
+}
+
+/// [`run_target_from`] with the model already compiled at `sets` (`base`; None: it does not
+/// compile there), from which the parameters' dimensions, the inner analysis and the
+/// parameter's own value are read: one compile per target instead of one per question.
+fn run_target_on(
+    source: crate::ModelText<'_>,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
+    only: Option<&[String]>,
+    base: Option<&Prepared>,
+) -> TargetResult {
     let mut result = TargetResult {
         variant: variant.map(str::to_string),
         parameter: spec.parameter.clone(),
@@ -170,20 +190,24 @@ pub fn run_target_from<'a>(
         measures: Vec::new(),
         problem: None,
         warnings: Vec::new(),
-        final_state: Vec::new(),
+        final_state: transient::WarmStart::default(),
     };
-    let dims = parameter_dims(source, variant, sets);
+    let dims = base.map(dims_of).unwrap_or_default();
     let hint_x = hint.as_ref().map(|h| h.0);
     let hint_slope = hint.as_ref().and_then(|h| h.2);
     // A periodic analysis: each run starts from where the nearest earlier one ended (the
     // periodic state moves little with the parameter, so the transient to steady state is
     // short). A plain transient: every run from the model's initial values, as `bondsim run`.
-    let warm_ok = analysis_named(source, variant, sets, &spec.analysis)
-        .is_some_and(|inner| crate::validate::warm_starts(spec.continuation, &inner));
-    let mut warm: Vec<(f64, Vec<f64>)> = hint
+    let warm_ok = base
+        .and_then(|p| p.model.analyses.iter().find(|a| a.name == spec.analysis))
+        .is_some_and(|inner| crate::validate::warm_starts(spec.continuation, inner));
+    // The neighbour's state starts the first run only: its parameter value is not the first
+    // guess's (a chain extrapolates that), so it is keyed by NaN, which sorts after every
+    // distance of this target's own runs.
+    let mut warm: Vec<(f64, transient::WarmStart)> = hint
         .into_iter()
         .filter(|_| warm_ok)
-        .map(|h| (h.0, h.1))
+        .map(|h| (f64::NAN, h.1))
         .collect();
     let mut eval = |x: f64,
                     result: &mut TargetResult|
@@ -197,13 +221,13 @@ pub fn run_target_from<'a>(
             variant,
             &with_set(sets, &dims, &spec.parameter, x),
             &spec.analysis,
-            start.as_deref(),
+            start.as_ref(),
             only,
         )?;
         if warm_ok {
-            warm.push((x, o.final_state.clone()));
+            warm.push((x, o.warm_start()));
         }
-        result.final_state = o.final_state.clone();
+        result.final_state = o.warm_start();
         result.warnings = o.warnings.clone();
         let m = o
             .measure(&spec.measure)
@@ -225,15 +249,13 @@ pub fn run_target_from<'a>(
     let (lo, hi) = spec.bracket;
     // First the secant method from the model's own value of the parameter: near the answer,
     // warm-started runs are short. The bracket catches what it cannot do.
-    let own = crate::compile_source(source, variant, sets)
-        .prepared
-        .and_then(|p| {
-            p.model
-                .parameters
-                .iter()
-                .find(|x| x.name == spec.parameter)
-                .map(|x| x.value)
-        });
+    let own = base.and_then(|p| {
+        p.model
+            .parameters
+            .iter()
+            .find(|x| x.name == spec.parameter)
+            .map(|x| x.value)
+    });
     let x0 = hint_x
         .or(own)
         .filter(|v| *v > lo && *v < hi)
@@ -579,7 +601,9 @@ pub fn run_sweep_shard<'a>(
         .par_iter()
         .flat_map_iter(|chain| {
             let mut out = Vec::new();
-            let mut previous: Option<(f64, Vec<f64>, Option<f64>)> = None;
+            let mut previous: Option<(f64, transient::WarmStart, Option<f64>)> = None;
+            // The chain's last two answers of a target, with their points' parameters.
+            let mut answers: Vec<(&[(String, f64)], f64)> = Vec::new();
             for &i in chain {
                 let (variant, params) = &points[i];
                 let mut s: Vec<(String, String)> = sets.to_vec();
@@ -590,8 +614,9 @@ pub fn run_sweep_shard<'a>(
                     Some(t) => {
                         // The target's own settings may depend on the swept parameters
                         // (`"value": "f_drive"`): read them from the model as set for this point.
-                        let here = crate::compile_source(source, variant.as_deref(), &s)
-                            .prepared
+                        let base = crate::compile_source(source, variant.as_deref(), &s).prepared;
+                        let here = base
+                            .as_ref()
                             .and_then(|p| {
                                 p.model
                                     .analyses
@@ -603,15 +628,17 @@ pub fn run_sweep_shard<'a>(
                         // The neighbour's answer is always a good first guess for the
                         // parameter; its final state is a start only under continuation.
                         let hint = previous.take().map(|(x, state, slope)| {
-                            (x, if warm_ok { state } else { Vec::new() }, slope)
+                            let state = if warm_ok { state } else { Default::default() };
+                            (extrapolated(&answers, params).unwrap_or(x), state, slope)
                         });
-                        let tr = run_target_from(
+                        let tr = run_target_on(
                             source,
                             &s,
                             &here,
                             variant.as_deref(),
                             hint,
                             needed.as_deref(),
+                            base.as_ref(),
                         );
                         if tr.converged {
                             let slope = tr.iterations.len().checked_sub(2).and_then(|k| {
@@ -620,6 +647,9 @@ pub fn run_sweep_shard<'a>(
                                 d.is_finite().then_some(d)
                             });
                             previous = Some((tr.value, tr.final_state.clone(), slope));
+                            answers.push((&params[..], tr.value));
+                        } else {
+                            answers.clear();
                         }
                         SweepRow {
                             variant: variant.clone(),
@@ -638,11 +668,11 @@ pub fn run_sweep_shard<'a>(
                             variant.as_deref(),
                             &s,
                             &inner.name,
-                            warm.as_deref(),
+                            warm.as_ref(),
                             needed.as_deref(),
                         ) {
                             Ok(o) => {
-                                previous = Some((0.0, o.final_state.clone(), None));
+                                previous = Some((0.0, o.warm_start(), None));
                                 SweepRow {
                                     variant: variant.clone(),
                                     parameters: params.clone(),
@@ -690,6 +720,20 @@ pub fn run_sweep_shard<'a>(
         );
     }
     rows
+}
+
+/// A target's first guess at the next point of a chain: the line through the last two answers,
+/// along the one parameter that changes between them (the chain's), when the next point lies
+/// no further on than twice their distance. None: fewer than two answers, or no such line.
+fn extrapolated(answers: &[(&[(String, f64)], f64)], next: &[(String, f64)]) -> Option<f64> {
+    let [.., (a, xa), (b, xb)] = answers else {
+        return None;
+    };
+    let k = (0..b.len()).find(|&k| a.get(k).map(|p| p.1) != Some(b[k].1))?;
+    let (pa, pb, pn) = (a.get(k)?.1, b[k].1, next.get(k)?.1);
+    let same_elsewhere = (0..b.len()).all(|j| j == k || next.get(j).map(|p| p.1) == Some(b[j].1));
+    let ratio = (pn - pb) / (pb - pa);
+    (same_elsewhere && ratio.is_finite() && ratio.abs() <= 2.0).then(|| xb + ratio * (xb - xa))
 }
 
 /// The points of each warm-started chain that are run again from the model's start values:
@@ -747,6 +791,10 @@ fn check_from_rest(
         .collect();
     // Per point checked: the target's value (a target sweep) and the measures, from rest.
     type FromRest = Option<(Option<f64>, Vec<MeasureValue>)>;
+    let differs = |a: f64, b: f64| {
+        a.is_finite() && b.is_finite() && (a - b).abs() > spread * a.abs().max(b.abs())
+    };
+    let continued: &[SweepRow] = rows;
     let cold: Vec<(usize, FromRest)> = picked
         .par_iter()
         .map(|&i| {
@@ -760,6 +808,32 @@ fn check_from_rest(
                     let here = analysis_named(source, variant.as_deref(), &s, &inner.name)
                         .and_then(|a| a.target)
                         .unwrap_or_else(|| t.clone());
+                    // One run from rest at the continued answer first: when it reaches the
+                    // same cycle, so would the target from rest (the same cycle meets the goal
+                    // at the same value), and its few runs are spared.
+                    if let Some(tr) = &continued[i].target {
+                        let at = with_set(&s, dims, &tr.parameter, tr.value);
+                        let here_from_rest = evaluate_from(
+                            source,
+                            variant.as_deref(),
+                            &at,
+                            &here.analysis,
+                            None,
+                            needed,
+                        );
+                        if let Ok(o) = here_from_rest {
+                            let same = o.measures.iter().all(|m| {
+                                continued[i]
+                                    .measures
+                                    .iter()
+                                    .find(|x| x.name == m.name)
+                                    .is_none_or(|c| !differs(c.value, m.value))
+                            });
+                            if same {
+                                return (i, None);
+                            }
+                        }
+                    }
                     let cold = TargetSpec {
                         continuation: Some(false),
                         ..here
@@ -774,9 +848,6 @@ fn check_from_rest(
             (i, answer)
         })
         .collect();
-    let differs = |a: f64, b: f64| {
-        a.is_finite() && b.is_finite() && (a - b).abs() > spread * a.abs().max(b.abs())
-    };
     for (i, answer) in cold {
         let Some((value, measures)) = answer else {
             continue;
@@ -808,5 +879,30 @@ fn check_from_rest(
             ));
             row.from_rest = Some(measures);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::extrapolated;
+
+    fn point(values: &[f64]) -> Vec<(String, f64)> {
+        ["a", "b"]
+            .iter()
+            .zip(values)
+            .map(|(n, v)| (n.to_string(), *v))
+            .collect()
+    }
+
+    #[test]
+    fn a_targets_first_guess_follows_the_line_through_the_chains_last_two_answers() {
+        let (p1, p2) = (point(&[1.0, 0.1]), point(&[1.0, 0.2]));
+        let answers = [(&p1[..], 5.0), (&p2[..], 5.5)];
+        // Uneven steps along the changing parameter scale the line.
+        assert_eq!(extrapolated(&answers, &point(&[1.0, 0.4])), Some(6.5));
+        // Fewer than two answers, a step more than twice theirs, or another parameter changed.
+        assert_eq!(extrapolated(&answers[1..], &point(&[1.0, 0.3])), None);
+        assert_eq!(extrapolated(&answers, &point(&[1.0, 0.6])), None);
+        assert_eq!(extrapolated(&answers, &point(&[2.0, 0.3])), None);
     }
 }

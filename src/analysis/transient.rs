@@ -220,6 +220,9 @@ pub struct Outcome {
     /// The model's unknowns (IDA's `y`, without the measures' integrals) where the run ended:
     /// a warm start for a neighbouring run.
     pub final_state: Vec<f64>,
+    /// Shooting: the return map's Jacobian at the cycle found, the first Jacobian of a
+    /// neighbouring run that starts from [`Outcome::warm_start`].
+    pub return_map: Option<std::sync::Arc<super::shooting::ReturnMap>>,
     /// Per model unknown, the largest magnitude it had at the samples and marks of the last
     /// whole revolution (of the whole run when none completed; filled only for a periodic
     /// run): the scale the shooting method weighs its residual with.
@@ -232,12 +235,28 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Where this run ended, to start a neighbouring run from.
+    pub fn warm_start(&self) -> WarmStart {
+        WarmStart {
+            state: self.final_state.clone(),
+            return_map: self.return_map.clone(),
+        }
+    }
+
     pub fn measure(&self, name: &str) -> Option<f64> {
         self.measures
             .iter()
             .find(|m| m.name == name)
             .map(|m| m.value)
     }
+}
+
+/// Where a neighbouring run ended (a sweep's previous point, a target's nearest iteration):
+/// its state, and for a periodic run the return map's Jacobian at its cycle.
+#[derive(Clone, Debug, Default)]
+pub struct WarmStart {
+    pub state: Vec<f64>,
+    pub return_map: Option<std::sync::Arc<super::shooting::ReturnMap>>,
 }
 
 /// What a run computes besides integrating.
@@ -254,6 +273,9 @@ pub struct Request<'a> {
     /// Start from this state (a previous run's `final_state` of the same model, perhaps with
     /// other parameter values) instead of the components' start values.
     pub warm_start: Option<&'a [f64]>,
+    /// The neighbouring run's return map: shooting's first Jacobian instead of finite
+    /// differences (a revolution per state).
+    pub warm_return_map: Option<&'a super::shooting::ReturnMap>,
     /// Stop at the end of this many revolutions of the periodic angle, settled or not (the
     /// shooting method's return map).
     pub revolutions: Option<usize>,
@@ -364,6 +386,24 @@ pub fn run_analysis_from(
     warm_start: Option<&[f64]>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
+    let warm = warm_start.map(|w| WarmStart {
+        state: w.to_vec(),
+        return_map: None,
+    });
+    run_analysis_warm(p, a, s, keep_samples, warm.as_ref(), progress)
+}
+
+/// [`run_analysis`] from where a neighbouring run ended ([`Outcome::warm_start`]).
+pub fn run_analysis_warm(
+    p: &Prepared,
+    a: &Analysis,
+    s: &Settings,
+    keep_samples: bool,
+    warm: Option<&WarmStart>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
+    let warm_start = warm.map(|w| &w.state[..]);
+    let warm_return_map = warm.and_then(|w| w.return_map.as_deref());
     let outputs: Vec<String> = a.outputs.iter().map(|o| o.0.clone()).collect();
     let req = Request {
         outputs: &outputs,
@@ -372,6 +412,7 @@ pub fn run_analysis_from(
         periodic: a.periodic.as_ref(),
         keep_samples,
         warm_start,
+        warm_return_map,
         revolutions: None,
         starts_on_section: false,
         sample_states: false,
@@ -586,6 +627,7 @@ pub fn run_request(
         measures: Vec::new(),
         settle: None,
         final_state: Vec::new(),
+        return_map: None,
         state_scale: Vec::new(),
         timings: vec![("tapes, start point, IDA set-up", clock.elapsed())],
         warnings: Vec::new(),
