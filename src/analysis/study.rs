@@ -813,12 +813,18 @@ fn check_from_rest(
                     // at the same value), and its few runs are spared.
                     if let Some(tr) = &continued[i].target {
                         let at = with_set(&s, dims, &tr.parameter, tr.value);
+                        // From rest, with the continued cycle's return map as Newton's first
+                        // Jacobian (renewed if the cycle rest reaches is another).
+                        let jacobian = transient::WarmStart {
+                            state: Vec::new(),
+                            return_map: tr.final_state.return_map.clone(),
+                        };
                         let here_from_rest = evaluate_from(
                             source,
                             variant.as_deref(),
                             &at,
                             &here.analysis,
-                            None,
+                            Some(&jacobian),
                             needed,
                         );
                         if let Ok(o) = here_from_rest {

@@ -402,7 +402,8 @@ pub fn run_analysis_warm(
     warm: Option<&WarmStart>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
-    let warm_start = warm.map(|w| &w.state[..]);
+    // A return map alone (a check from rest that borrows a neighbour's Jacobian) is no state.
+    let warm_start = warm.map(|w| &w.state[..]).filter(|s| !s.is_empty());
     let warm_return_map = warm.and_then(|w| w.return_map.as_deref());
     let outputs: Vec<String> = a.outputs.iter().map(|o| o.0.clone()).collect();
     let req = Request {
