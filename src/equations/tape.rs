@@ -635,9 +635,11 @@ impl Tape {
     /// Evaluates with the locked functions on the branches `modes` gives (+1 or -1 each; a mode
     /// that is 0, or out of range, evaluates the function as written).
     pub fn eval_in_modes(&mut self, t: f64, y: &[f64], yp: &[f64], modes: &[f64], out: &mut [f64]) {
-        let r = &mut self.regs;
-        for (k, op) in self.ops.iter().enumerate() {
-            let g = |a: u32| r[a as usize];
+        // Each operation writes its own register and reads earlier ones: the writes go through
+        // the zip (no index to check), the reads through cells.
+        let r = std::cell::Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
+        for (op, slot) in self.ops.iter().zip(r) {
+            let g = |a: u32| r[a as usize].get();
             let v = match *op {
                 Inst::Const(v) => v,
                 Inst::Y(i) => y.get(i as usize).copied().unwrap_or(f64::NAN),
@@ -693,10 +695,10 @@ impl Tape {
                 Inst::AddRY(a, j) => g(a) + y.get(j as usize).copied().unwrap_or(f64::NAN),
                 Inst::SubRY(a, j) => g(a) - y.get(j as usize).copied().unwrap_or(f64::NAN),
             };
-            r[k] = v;
+            slot.set(v);
         }
         for (o, &reg) in out.iter_mut().zip(&self.outputs) {
-            *o = r[reg as usize];
+            *o = r[reg as usize].get();
         }
     }
 }
