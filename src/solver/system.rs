@@ -384,10 +384,17 @@ impl CompiledDae {
     /// (a bound on the final one), or None when the iteration failed.
     pub fn project(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
         self.resize_projection();
-        // The factorization of the previous sample usually still converges (a chord
-        // iteration); when it stops contracting, Newton proper goes on from the best iterate.
-        let chord = self.projection.factored();
-        self.newton(t, y, yp, !chord)
+        // The previous sample's factorization, used again (a chord iteration), or, for a
+        // small system whose last solve took more than three residuals with it, a new one at
+        // this point: on the clipper's 0.6 s run the previous sample's, a few degrees of crank
+        // earlier, contracted by about 0.1 an iteration (4 residuals a sample, against 2 with
+        // a fresh one; 6 % of the run), while at rtol 1e-8 (the study's runs) it contracts
+        // fast. A sparse LU costs many residuals and is kept. Either goes on to Newton proper
+        // from its best iterate when the chord stops contracting.
+        if self.projection.sparse.is_none() && self.projection.last_residuals > 3 {
+            self.projection.invalidate();
+        }
+        self.newton(t, y, yp, false)
     }
 
     /// [`CompiledDae::project`], failing also when the equations are singular or nearly so at
@@ -431,7 +438,9 @@ impl CompiledDae {
     fn newton(&mut self, t: f64, y: &mut [f64], yp: &mut [f64], refactor: bool) -> Option<f64> {
         let n = self.n;
         let mut p = std::mem::take(&mut self.projection);
-        let mut fresh = refactor || !p.factored();
+        // `fresh`: Newton proper (a new Jacobian at every iteration). Otherwise the stored
+        // factorization, made here at the first iterate when there is none.
+        let mut fresh = refactor;
         let mut result = None;
         let (mut last_norm, mut last_step) = (f64::INFINITY, f64::INFINITY);
         // The iterate before the last step, to return to when a chord step made things worse.
@@ -470,7 +479,8 @@ impl CompiledDae {
                 break;
             }
             last_norm = norm;
-            if fresh {
+            let chord_from_here = !fresh && !p.factored();
+            if fresh || chord_from_here {
                 if let Some(lu) = p.sparse.as_mut() {
                     self.eval_jacobian_tape(t, y, yp);
                     for (e, &at) in self.layout.iter().zip(&self.csc_position) {
@@ -534,7 +544,7 @@ impl CompiledDae {
             // Converged: a step this small (or, for a contracting chord, the next one it
             // predicts) leaves the residual at rounding level, so it is not evaluated again;
             // the norm before the step bounds it.
-            let next = if fresh || !(ratio > 0.0 && ratio.is_finite()) {
+            let next = if fresh || chord_from_here || !(ratio > 0.0 && ratio.is_finite()) {
                 // Newton proper, or the chord's first step (no rate yet).
                 step
             } else {
@@ -545,6 +555,7 @@ impl CompiledDae {
                 break;
             }
         }
+        p.last_residuals = it;
         self.projection = p;
         result
     }
@@ -559,6 +570,8 @@ struct ProjectionBuffers {
     /// Instead of `lu` from [`SPARSE_PROJECTION_FROM`] unknowns, with its values in CSC order.
     sparse: Option<super::sparse::SparseLu>,
     values: Vec<f64>,
+    /// Residuals the last solve evaluated.
+    last_residuals: usize,
     delta: Vec<f64>,
     r: Vec<f64>,
     dy: Vec<f64>,
@@ -571,6 +584,7 @@ impl Default for ProjectionBuffers {
             lu: DenseLu::new(0),
             sparse: None,
             values: Vec::new(),
+            last_residuals: 0,
             delta: Vec::new(),
             r: Vec::new(),
             dy: Vec::new(),
