@@ -1,0 +1,64 @@
+//! Restarting IDA within a run: after an event changes a branch, an input jumps or states are
+//! reset, from a consistent point, with a first step that the kind of restart decides.
+//!
+//! Contract: [`restart`] leaves IDA reinitialized at `t` on a consistent point (the
+//! projection, else IDACalcIC), and records a [`WarmRestart`] when its first step came from the
+//! step before, so that the run can make the same restart again with IDA's own first step
+//! when that one fails.
+
+use super::PROJECT_LIMIT;
+use crate::solver::system::CompiledDae;
+use crate::solver::{Ida, IdaError};
+
+/// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
+/// solved by the projection (robust at sharp friction switches), IDACalcIC only if that fails.
+///
+/// `warm_step`: only a branch changed (a sign, a friction's direction), and the states and
+/// their time scales go on as before, so IDA's first step is a fraction of the last one instead
+/// of its own guess from the derivatives (0.001 of the distance to the next output, cut to
+/// `0.5 / |y'|`): on the clipper that guess was 10^3 times too small, and each of its four
+/// restarts a revolution spent some 25 steps doubling back to its size. After an input's jump
+/// or a reset of the states the old step says nothing, and IDA chooses.
+pub(super) fn restart(
+    ida: &mut Ida<CompiledDae>,
+    t: f64,
+    mut y: Vec<f64>,
+    mut yp: Vec<f64>,
+    tout1: f64,
+    warm_step: bool,
+    warm: &mut Option<WarmRestart>,
+) -> Result<(), IdaError> {
+    let projected = y.len() <= PROJECT_LIMIT && ida.system().project(t, &mut y, &mut yp).is_some();
+    let h = if warm_step {
+        RESTART_STEP_FRACTION * ida.last_step().abs()
+    } else {
+        0.0
+    };
+    let h = if h.is_finite() { h } else { 0.0 };
+    ida.set_init_step(h);
+    ida.reinit(t, &y, &yp)?;
+    if !projected {
+        ida.calc_ic(tout1)?;
+    }
+    *warm = (h > 0.0).then(|| WarmRestart {
+        t,
+        y: ida.y().to_vec(),
+        yp: ida.yp().to_vec(),
+    });
+    Ok(())
+}
+
+/// A restart whose first step came from the step before it, kept until IDA returns from it:
+/// when IDA fails there (the error test failing ten times from that step: a fast transient the
+/// old step size knew nothing of), the same restart is made again with IDA's own first step.
+pub(super) struct WarmRestart {
+    pub t: f64,
+    pub y: Vec<f64>,
+    pub yp: Vec<f64>,
+}
+
+/// The first step after a restart at a branch change, as a fraction of the last step before it:
+/// order 1 on a step the higher orders took is too long for the error test, a quarter of it
+/// mostly passes (measured on the clipper: 1 and 0.5 fail the first step more often, 0.1
+/// doubles more; 0.25 took the fewest steps).
+const RESTART_STEP_FRACTION: f64 = 0.25;
