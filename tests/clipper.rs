@@ -6,6 +6,7 @@ use common::bondsim;
 
 use bondsim::analysis::study;
 use bondsim::analysis::transient::{self, Settings};
+use bondsim::validate::{Analysis, SweepSpec};
 
 fn source(path: &str) -> String {
     std::fs::read_to_string(path).unwrap()
@@ -223,25 +224,28 @@ fn chapter_5_low_friction_savings_are_reproduced_within_6_points() {
     }
 }
 
-#[test]
-fn a_sweep_gives_the_same_table_on_one_thread_as_on_all() {
+/// The chapter 5 clipper's sweep `name` cut to its first `points` values, and the analysis it
+/// runs.
+fn ch5_sweep(name: &str, points: usize) -> (String, SweepSpec, Analysis) {
     let src = source("models/clipper/ch5.json");
-    let c = bondsim::compile_source(&src, None, &[]);
-    let p = c.prepared.unwrap();
-    let sweep = p
-        .model
-        .analyses
-        .iter()
-        .find(|a| a.name == "sweep_Tc")
-        .unwrap();
+    let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
+    let sweep = p.model.analyses.iter().find(|a| a.name == name).unwrap();
     let mut spec = sweep.sweep.clone().unwrap();
-    spec.parameters[0].1.truncate(3);
+    spec.parameters[0].1.truncate(points);
     let inner = p
         .model
         .analyses
         .iter()
         .find(|a| a.name == spec.analysis)
-        .unwrap();
+        .unwrap()
+        .clone();
+    (src, spec, inner)
+}
+
+#[test]
+fn a_sweep_gives_the_same_table_on_one_thread_as_on_all() {
+    let (src, spec, inner) = ch5_sweep("sweep_Tc", 3);
+    let inner = &inner;
     let all = study::run_sweep(&src, &[], &spec, inner, &|| {});
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -271,22 +275,8 @@ fn a_sweep_gives_the_same_table_on_one_thread_as_on_all() {
 /// still be the target a cold run finds, to the analysis's `periodic.rtol` (1e-5).
 #[test]
 fn a_continued_target_sweep_agrees_with_cold_targets_to_its_periodic_rtol() {
-    let src = source("models/clipper/ch5.json");
-    let p = bondsim::compile_source(&src, None, &[]).prepared.unwrap();
-    let sweep = p
-        .model
-        .analyses
-        .iter()
-        .find(|a| a.name == "sweep_mu_x")
-        .unwrap();
-    let mut spec = sweep.sweep.clone().unwrap();
-    spec.parameters[0].1.truncate(4);
-    let inner = p
-        .model
-        .analyses
-        .iter()
-        .find(|a| a.name == spec.analysis)
-        .unwrap();
+    let (src, spec, inner) = ch5_sweep("sweep_mu_x", 4);
+    let inner = &inner;
     let rows = study::run_sweep(&src, &[], &spec, inner, &|| {});
     assert_eq!(rows.len(), 8);
     let target = inner.target.clone().unwrap();
