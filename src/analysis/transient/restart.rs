@@ -17,7 +17,7 @@ use crate::solver::{Ida, IdaError};
 /// their time scales go on as before, so IDA's first step is a fraction of the last one instead
 /// of its own guess from the derivatives (0.001 of the distance to the next output, cut to
 /// `0.5 / |y'|`): on the clipper that guess was 10^3 times too small, and each of its four
-/// restarts a revolution spent some 25 steps doubling back to its size. After an input's jump
+/// restarts a revolution spent about a dozen steps doubling back to its size. After an input's jump
 /// or a reset of the states the old step says nothing, and IDA chooses.
 pub(super) fn restart(
     ida: &mut Ida<CompiledDae>,
@@ -57,8 +57,11 @@ pub(super) struct WarmRestart {
     pub yp: Vec<f64>,
 }
 
-/// The first step after a restart at a branch change, as a fraction of the last step before it:
-/// order 1 on a step the higher orders took is too long for the error test, a quarter of it
-/// mostly passes (measured on the clipper: 1 and 0.5 fail the first step more often, 0.1
-/// doubles more; 0.25 took the fewest steps).
-const RESTART_STEP_FRACTION: f64 = 0.25;
+/// The first step after a restart at a branch change, as a fraction of the last step before it.
+/// Order 1 on a step the higher orders took fails the error test, and an accepted long first
+/// step carries its order-1 error on: measured on the clipper's 0.6 s run (callgrind, and
+/// `--verify`'s estimate of the sampled cutter speed's error), IDA's own guess took 509 M
+/// instructions (error 2.8e-5 of the range), 0.25 339 M (1.8e-4), 0.03 324 M (9.3e-5), 0.01
+/// 331 M (4.4e-5), 0.003 333 M (9.5e-5); 0.01 also took the fewest on the ch5 steady run and a
+/// sweep at rtol 1e-8.
+const RESTART_STEP_FRACTION: f64 = 0.01;
