@@ -17,8 +17,8 @@ use crate::solver::{Ida, IdaError};
 /// their time scales go on as before, so IDA's first step is a fraction of the last one instead
 /// of its own guess from the derivatives (0.001 of the distance to the next output, cut to
 /// `0.5 / |y'|`): on the clipper that guess was 10^3 times too small, and each of its four
-/// restarts a revolution spent about a dozen steps doubling back to its size. After an input's jump
-/// or a reset of the states the old step says nothing, and IDA chooses.
+/// restarts a revolution spent about a dozen steps doubling back to its size. After an input's
+/// jump or a reset of the states the old step says nothing, and IDA chooses.
 pub(super) fn restart(
     ida: &mut Ida<CompiledDae>,
     t: f64,
