@@ -60,8 +60,8 @@ pub(super) struct WarmRestart {
 /// The first step after a restart at a branch change, as a fraction of the last step before it.
 /// Order 1 on a step the higher orders took fails the error test, and an accepted long first
 /// step carries its order-1 error on: measured on the clipper's 0.6 s run (callgrind, and
-/// `--verify`'s estimate of the sampled cutter speed's error), IDA's own guess took 509 M
-/// instructions (error 2.8e-5 of the range), 0.25 339 M (1.8e-4), 0.03 324 M (9.3e-5), 0.01
-/// 331 M (4.4e-5), 0.003 333 M (9.5e-5); 0.01 also took the fewest on the ch5 steady run and a
-/// sweep at rtol 1e-8.
+/// `--verify`'s estimate of the sampled cutter speed's error, of its range), 0.25 took 339 M
+/// instructions (1.8e-4), 0.03 324 M (9.3e-5), 0.01 331 M (4.4e-5), 0.003 333 M (9.5e-5), and
+/// IDA's own guess, with the rest unchanged, far more (the previous binary: 509 M, 2.8e-5);
+/// 0.01 also took the fewest on the ch5 steady run and on a sweep at rtol 1e-8.
 const RESTART_STEP_FRACTION: f64 = 0.01;
