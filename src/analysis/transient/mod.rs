@@ -26,7 +26,7 @@ use crate::validate::{Analysis, Measure, Periodic, Stat, Window};
 mod outcome;
 mod restart;
 pub use outcome::{Failure, MeasureValue, Outcome, Settle, WarmStart};
-use restart::{restart, WarmRestart};
+use restart::Restarts;
 
 /// Integration settings of one transient run, in SI units.
 #[derive(Clone, Debug, PartialEq)]
@@ -441,14 +441,8 @@ pub fn run_request(
     // While a friction is stuck its holding force (algebraic) decides when it breaks away: the
     // error test watches it, or IDA's long steps through a stuck phase would interpolate it
     // and find the break-away late (measured: 4 ms late on models/friction/brake.json).
-    let suppress_algebraic = opts.suppress_algebraic;
-    let watch_holding_forces = |ida: &mut Ida<CompiledDae>| {
-        if suppress_algebraic {
-            let stuck = ida.system().any_stuck();
-            ida.set_suppress_algebraic(!stuck);
-        }
-    };
-    watch_holding_forces(&mut ida);
+    let mut restarts = Restarts::new(opts.suppress_algebraic);
+    restarts.watch_holding_forces(&mut ida);
 
     // ----- recording -----
     // Samples every `step`: for the rows asked for, and for minima and maxima.
@@ -570,7 +564,6 @@ pub fn run_request(
     let (mut burst, mut last_switch) = (0usize, f64::NEG_INFINITY);
     let (mut reset_burst, mut last_reset) = (0usize, f64::NEG_INFINITY);
     let mut close_roots = 0usize;
-    let mut warm_restart: Option<WarmRestart> = None;
     // The friction that switched last (for a chattering message), and per friction the largest
     // velocity and static limit seen (the scale of a missed crossing).
     let mut last_hybrid: Option<usize> = None;
@@ -628,13 +621,13 @@ pub fn run_request(
             let reached = match solved {
                 Ok(reached) => {
                     close_roots = 0;
-                    warm_restart = None;
+                    restarts.warm = None;
                     reached
                 }
                 // A restart's first step, taken from the step before it, failed: the same
                 // restart again with the first step IDA chooses.
-                Err(IdaError::Failed { .. }) if warm_restart.is_some() => {
-                    let Some(w) = warm_restart.take() else {
+                Err(IdaError::Failed { .. }) if restarts.warm.is_some() => {
+                    let Some(w) = restarts.warm.take() else {
                         continue;
                     };
                     outcome.stats = outcome.stats.plus(&ida.stats());
@@ -655,20 +648,13 @@ pub fn run_request(
                 {
                     close_roots += 1;
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    outcome.stats = outcome.stats.plus(&ida.stats());
-                    if let Err(e) = restart(
-                        &mut ida,
-                        t,
-                        y,
-                        yp,
-                        tout.max(t + 1e-9 * s.step),
-                        false,
-                        &mut warm_restart,
-                    ) {
+                    let tout1 = tout.max(t + 1e-9 * s.step);
+                    if let Err(e) =
+                        restarts.at(&mut ida, &mut outcome.stats, t, y, yp, tout1, false)
+                    {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
-                    watch_holding_forces(&mut ida);
                     continue;
                 }
                 Err(e) => {
@@ -789,20 +775,13 @@ pub fn run_request(
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
-                    outcome.stats = outcome.stats.plus(&ida.stats());
-                    if let Err(e) = restart(
-                        &mut ida,
-                        t,
-                        y,
-                        yp,
-                        tout.max(t + 1e-9 * s.step),
-                        false,
-                        &mut warm_restart,
-                    ) {
+                    let tout1 = tout.max(t + 1e-9 * s.step);
+                    if let Err(e) =
+                        restarts.at(&mut ida, &mut outcome.stats, t, y, yp, tout1, false)
+                    {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
-                    watch_holding_forces(&mut ida);
                     // The restart took any branch switched at this event with it.
                     if switched {
                         outcome.mode_switches += 1;
@@ -843,21 +822,12 @@ pub fn run_request(
                     }
                     // Restart on the new branch: fresh algebraic values and derivatives.
                     let (y, yp) = (ida.y().to_vec(), ida.yp().to_vec());
-                    outcome.stats = outcome.stats.plus(&ida.stats());
-                    let restarted = restart(
-                        &mut ida,
-                        t,
-                        y,
-                        yp,
-                        tout.max(t + 1e-9 * s.step),
-                        true,
-                        &mut warm_restart,
-                    );
-                    if let Err(e) = restarted {
+                    let tout1 = tout.max(t + 1e-9 * s.step);
+                    if let Err(e) = restarts.at(&mut ida, &mut outcome.stats, t, y, yp, tout1, true)
+                    {
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
-                    watch_holding_forces(&mut ida);
                 }
                 if settled {
                     break 'run;
@@ -885,13 +855,12 @@ pub fn run_request(
                         // A stuck friction may not hold the new input.
                         let switches = super::hybrid::settle(ida.system(), b, &y, &yp, &[]);
                         outcome.hybrid_switches += switches.changed.len();
-                        outcome.stats = outcome.stats.plus(&ida.stats());
-                        let restarted = restart(&mut ida, b, y, yp, next, false, &mut warm_restart);
-                        if let Err(e) = restarted {
+                        if let Err(e) =
+                            restarts.at(&mut ida, &mut outcome.stats, b, y, yp, next, false)
+                        {
                             fail(&mut ida, e, &mut outcome, t);
                             break 'run;
                         }
-                        watch_holding_forces(&mut ida);
                     }
                     t = b;
                 }
@@ -918,12 +887,11 @@ pub fn run_request(
             }
             if ida.system().check_modes(t, &y, &yp) || hybrid_missed {
                 outcome.mode_switches += 1;
-                outcome.stats = outcome.stats.plus(&ida.stats());
-                if let Err(e) = restart(&mut ida, t, y, yp, t + s.step, true, &mut warm_restart) {
+                let tout1 = t + s.step;
+                if let Err(e) = restarts.at(&mut ida, &mut outcome.stats, t, y, yp, tout1, true) {
                     fail(&mut ida, e, &mut outcome, t);
                     break 'run;
                 }
-                watch_holding_forces(&mut ida);
             }
         }
         if t >= tout && sampling {

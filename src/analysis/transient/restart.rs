@@ -1,14 +1,15 @@
 //! Restarting IDA within a run: after an event changes a branch, an input jumps or states are
 //! reset, from a consistent point, with a first step that the kind of restart decides.
 //!
-//! Contract: [`restart`] leaves IDA reinitialized at `t` on a consistent point (the
-//! projection, else IDACalcIC), and records a [`WarmRestart`] when its first step came from the
-//! step before, so that the run can make the same restart again with IDA's own first step
-//! when that one fails.
+//! Contract: [`Restarts::at`] adds IDA's counts so far to the run's, leaves IDA reinitialized
+//! at `t` on a consistent point (the projection, else IDACalcIC), sets whether the error test
+//! watches the stuck frictions' holding forces, and keeps a [`WarmRestart`] when the first step
+//! came from the step before, so that the run can make the same restart again with IDA's own
+//! first step when that one fails.
 
 use super::PROJECT_LIMIT;
 use crate::solver::system::CompiledDae;
-use crate::solver::{Ida, IdaError};
+use crate::solver::{Ida, IdaError, Stats};
 
 /// Restarts IDA at `t` from the states in `y`: the algebraic unknowns and the derivatives are
 /// solved by the projection (robust at sharp friction switches), IDACalcIC only if that fails.
@@ -19,7 +20,7 @@ use crate::solver::{Ida, IdaError};
 /// `0.5 / |y'|`): on the clipper that guess was 10^3 times too small, and each of its four
 /// restarts a revolution spent about a dozen steps doubling back to its size. After an input's
 /// jump or a reset of the states the old step says nothing, and IDA chooses.
-pub(super) fn restart(
+fn restart(
     ida: &mut Ida<CompiledDae>,
     t: f64,
     mut y: Vec<f64>,
@@ -65,3 +66,48 @@ pub(super) struct WarmRestart {
 /// IDA's own guess, with the rest unchanged, far more (the previous binary: 509 M, 2.8e-5);
 /// 0.01 also took the fewest on the ch5 steady run and on a sweep at rtol 1e-8.
 const RESTART_STEP_FRACTION: f64 = 0.01;
+
+/// A run's restarts: the one whose first step came from the step before (until IDA returns
+/// from it), and whether the error test leaves algebraic unknowns out.
+pub(super) struct Restarts {
+    pub warm: Option<WarmRestart>,
+    suppress_algebraic: bool,
+}
+
+impl Restarts {
+    pub fn new(suppress_algebraic: bool) -> Restarts {
+        Restarts {
+            warm: None,
+            suppress_algebraic,
+        }
+    }
+
+    /// IDA's counts so far added to `stats` (IDAReInit starts them again), then [`restart`],
+    /// then the holding forces watched.
+    #[allow(clippy::too_many_arguments)]
+    pub fn at(
+        &mut self,
+        ida: &mut Ida<CompiledDae>,
+        stats: &mut Stats,
+        t: f64,
+        y: Vec<f64>,
+        yp: Vec<f64>,
+        tout1: f64,
+        warm_step: bool,
+    ) -> Result<(), IdaError> {
+        *stats = stats.plus(&ida.stats());
+        restart(ida, t, y, yp, tout1, warm_step, &mut self.warm)?;
+        self.watch_holding_forces(ida);
+        Ok(())
+    }
+
+    /// While a friction is stuck its holding force (algebraic) decides when it breaks away:
+    /// the error test watches it, or IDA's long steps through a stuck phase would interpolate
+    /// it and find the break-away late (measured: 4 ms late on models/friction/brake.json).
+    pub fn watch_holding_forces(&self, ida: &mut Ida<CompiledDae>) {
+        if self.suppress_algebraic {
+            let stuck = ida.system().any_stuck();
+            ida.set_suppress_algebraic(!stuck);
+        }
+    }
+}
