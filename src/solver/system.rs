@@ -44,7 +44,13 @@ pub struct CompiledDae {
     projection: ProjectionBuffers,
     /// The projection's factorization: None by size ([`SPARSE_PROJECTION_FROM`]), or as set.
     sparse_projection: Option<bool>,
+    /// The projection stops when the step it predicts next, relative to each unknown, is
+    /// below this ([`CompiledDae::set_projection_tolerance`]).
+    projection_tolerance: f64,
 }
+
+/// The projection's stopping rule when no run has set one: rounding level.
+pub const PROJECTION_TOLERANCE_FLOOR: f64 = 1e-11;
 
 /// From this many unknowns the consistent-point projection factors its matrix with faer's
 /// sparse LU on the Jacobian's pattern. Dense, a network of 2*10^4 unknowns asked for 6.4 GB of
@@ -178,6 +184,7 @@ impl CompiledDae {
             nonfinite: None,
             projection: ProjectionBuffers::default(),
             sparse_projection: None,
+            projection_tolerance: PROJECTION_TOLERANCE_FLOOR,
         })
     }
 
@@ -424,6 +431,17 @@ impl CompiledDae {
         self.projection = ProjectionBuffers::default();
     }
 
+    /// How close the projection takes its unknowns to the consistent point: a step below
+    /// `tolerance` of each unknown (plus 1e-6) is the last (not below
+    /// [`PROJECTION_TOLERANCE_FLOOR`]).
+    pub fn set_projection_tolerance(&mut self, tolerance: f64) {
+        self.projection_tolerance = if tolerance.is_finite() {
+            tolerance.max(PROJECTION_TOLERANCE_FLOOR)
+        } else {
+            PROJECTION_TOLERANCE_FLOOR
+        };
+    }
+
     fn resize_projection(&mut self) {
         let sparse = self
             .sparse_projection
@@ -550,7 +568,7 @@ impl CompiledDae {
             } else {
                 step * ratio
             };
-            if next < 1e-11 {
+            if next < self.projection_tolerance {
                 result = Some(norm);
                 break;
             }

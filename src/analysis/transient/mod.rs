@@ -51,6 +51,13 @@ pub struct Settings {
 pub const DEFAULT_RTOL: f64 = 1e-6;
 pub const DEFAULT_ATOL: f64 = 1e-9;
 
+/// How close a run's consistent points (its samples, its restarts) are taken to the equations,
+/// as a share of `rtol`: the projection's last step is below 1e-2 rtol of each unknown, 30
+/// times tighter than IDA's own corrector (0.33 of the error weights), while the states it
+/// starts from are right to rtol. 1e-11, as before, cost the clipper's 0.6 s run 10 % more
+/// instructions (356 M against 320 M, callgrind) for the same measures to 1e-11.
+const PROJECTION_SHARE_OF_RTOL: f64 = 1e-2;
+
 /// The accuracy rule: a periodic analysis that leaves `rtol` out integrates at
 /// `periodic.rtol / PERIODIC_TOLERANCE_RATIO`, and `atol` at 1e-3 of that (in SI units), so that
 /// its measures are right to `periodic.rtol`. Measured on the 26 independent clipper sets
@@ -329,6 +336,7 @@ pub fn run_request(
         reset_plan.push((e.direction, places));
     }
     let mut system = CompiledDae::new(r, &events)?;
+    system.set_projection_tolerance(PROJECTION_SHARE_OF_RTOL * s.rtol);
     let n = r.y_vars.len();
     let start = p.start_point();
     let (mut y, mut yp) = (start.y, start.yp);
