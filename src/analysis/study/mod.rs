@@ -1,0 +1,403 @@
+//! Studies: `target` (find the parameter value that makes a measure reach a value), here, and
+//! `sweep` (run an analysis over a grid of parameter values and variants, in parallel, in
+//! `sweep.rs`).
+//!
+//! Contract: every evaluation compiles the model afresh with its variant and parameter values
+//! (parameters are folded into constants at validation), so runs are independent and a sweep's
+//! table is identical whatever the number of threads. A target brackets its root first and
+//! fails with the measured ends when the bracket does not contain it; it uses the Illinois
+//! variant of regula falsi, which keeps the bracket. This module does not print; progress goes
+//! through a callback.
+
+mod sweep;
+
+use super::transient::{self, MeasureValue, Outcome, Settings};
+use super::Prepared;
+use crate::validate::{Analysis, TargetSpec};
+pub use sweep::{
+    grid, reported_measures, row_value, run_sweep, run_sweep_shard, study_points, study_size,
+    GridPoint, Shard, SweepRow,
+};
+
+/// One evaluation of the target's analysis.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Iteration {
+    pub parameter: f64,
+    pub measure: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TargetResult {
+    pub variant: Option<String>,
+    pub parameter: String,
+    /// The parameter value found (SI), NaN when not converged.
+    pub value: f64,
+    pub measure: String,
+    pub goal: f64,
+    pub converged: bool,
+    pub iterations: Vec<Iteration>,
+    /// Every measure of the inner analysis at the value found.
+    pub measures: Vec<MeasureValue>,
+    /// Why it did not converge, in the model's terms.
+    pub problem: Option<String>,
+    /// Warnings of the run at the value found (see [`Outcome::warnings`]).
+    pub warnings: Vec<String>,
+    /// Where the run at the value found ended (a warm start for a neighbouring target).
+    #[serde(skip)]
+    pub final_state: transient::WarmStart,
+}
+
+/// Compiles the model with a variant and parameter values, and runs one of its transients.
+pub fn evaluate<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+) -> Result<Outcome, String> {
+    let source: crate::ModelText = source.into();
+    evaluate_from(source, variant, sets, analysis, None, None)
+}
+
+/// [`evaluate`] from a warm start (a previous run's final state).
+pub fn evaluate_from<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+    warm: Option<&transient::WarmStart>,
+    only: Option<&[String]>,
+) -> Result<Outcome, String> {
+    let source: crate::ModelText = source.into();
+    let c = crate::compile_source(source, variant, sets);
+    let Some(p) = c.prepared else {
+        let first = c
+            .report
+            .items
+            .iter()
+            .find(|d| d.is_error())
+            .map(|d| d.message.clone())
+            .unwrap_or_else(|| "the model does not compile".into());
+        return Err(first);
+    };
+    let a = p
+        .model
+        .analyses
+        .iter()
+        .find(|a| a.name == analysis)
+        .ok_or_else(|| format!("no analysis `{analysis}`"))?;
+    let s = Settings::of(a);
+    // A study computes only the measures it reports: each mean is one more integrated state.
+    let mut a = a.clone();
+    if let Some(keep) = only {
+        a.measures.retain(|m| keep.contains(&m.name));
+    }
+    let o = transient::run_analysis_warm(&p, &a, &s, false, warm, &mut |_| {})?;
+    if let Some(f) = &o.failure {
+        return Err(format!("the run of `{analysis}` failed: {f}"));
+    }
+    Ok(o)
+}
+
+/// The dimension of each top-level parameter, to write swept values back in their units.
+fn parameter_dims(
+    source: crate::ModelText<'_>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+) -> Vec<(String, Option<crate::units::Dim>)> {
+    crate::compile_source(source, variant, sets)
+        .prepared
+        .as_ref()
+        .map(dims_of)
+        .unwrap_or_default()
+}
+
+fn dims_of(p: &Prepared) -> Vec<(String, Option<crate::units::Dim>)> {
+    p.model
+        .parameters
+        .iter()
+        .map(|x| (x.name.clone(), x.dim.known()))
+        .collect()
+}
+
+/// An analysis of the model as compiled with a variant and parameter values.
+fn analysis_named(
+    source: crate::ModelText<'_>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    name: &str,
+) -> Option<Analysis> {
+    crate::compile_source(source, variant, sets)
+        .prepared
+        .and_then(|p| p.model.analyses.iter().find(|a| a.name == name).cloned())
+}
+
+fn with_set(
+    sets: &[(String, String)],
+    dims: &[(String, Option<crate::units::Dim>)],
+    name: &str,
+    value: f64,
+) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = sets.iter().filter(|(n, _)| n != name).cloned().collect();
+    let text = match dims.iter().find(|d| d.0 == name).and_then(|d| d.1) {
+        Some(d) => d.si_text(value),
+        None => format!("{value:e}"),
+    };
+    out.push((name.to_string(), text));
+    out
+}
+
+/// Solves for the parameter value at which the measure equals the goal.
+pub fn run_target<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+) -> TargetResult {
+    let source: crate::ModelText = source.into();
+    run_target_from(source, sets, spec, variant, None, None)
+}
+
+/// [`run_target`] from a neighbouring solution: its parameter value is the first guess and its
+/// final state the first run's start.
+pub fn run_target_from<'a>(
+    source: impl Into<crate::ModelText<'a>>,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
+    only: Option<&[String]>,
+) -> TargetResult {
+    let source: crate::ModelText = source.into();
+    let base = crate::compile_source(source, variant, sets).prepared;
+    run_target_on(source, sets, spec, variant, hint, only, base.as_ref())
+}
+
+/// [`run_target_from`] with the model already compiled at `sets` (`base`; None: it does not
+/// compile there), from which the parameters' dimensions, the inner analysis and the
+/// parameter's own value are read: one compile per target instead of one per question.
+fn run_target_on(
+    source: crate::ModelText<'_>,
+    sets: &[(String, String)],
+    spec: &TargetSpec,
+    variant: Option<&str>,
+    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
+    only: Option<&[String]>,
+    base: Option<&Prepared>,
+) -> TargetResult {
+    let mut result = TargetResult {
+        variant: variant.map(str::to_string),
+        parameter: spec.parameter.clone(),
+        value: f64::NAN,
+        measure: spec.measure.clone(),
+        goal: spec.value,
+        converged: false,
+        iterations: Vec::new(),
+        measures: Vec::new(),
+        problem: None,
+        warnings: Vec::new(),
+        final_state: transient::WarmStart::default(),
+    };
+    let dims = base.map(dims_of).unwrap_or_default();
+    let hint_x = hint.as_ref().map(|h| h.0);
+    let hint_slope = hint.as_ref().and_then(|h| h.2);
+    // A periodic analysis: each run starts from where the nearest earlier one ended (the
+    // periodic state moves little with the parameter, so the transient to steady state is
+    // short). A plain transient: every run from the model's initial values, as `bondsim run`.
+    let warm_ok = base
+        .and_then(|p| p.model.analyses.iter().find(|a| a.name == spec.analysis))
+        .is_some_and(|inner| crate::validate::warm_starts(spec.continuation, inner));
+    // The neighbour's state starts the first run only: its parameter value is not the first
+    // guess's (a chain extrapolates that), so it is keyed by NaN, which sorts after every
+    // distance of this target's own runs.
+    let mut warm: Vec<(f64, transient::WarmStart)> = hint
+        .into_iter()
+        .filter(|_| warm_ok)
+        .map(|h| (f64::NAN, h.1))
+        .collect();
+    let mut eval = |x: f64,
+                    result: &mut TargetResult|
+     -> Result<(f64, Vec<MeasureValue>), String> {
+        let start = warm
+            .iter()
+            .min_by(|a, b| (a.0 - x).abs().total_cmp(&(b.0 - x).abs()))
+            .map(|w| w.1.clone());
+        let o = evaluate_from(
+            source,
+            variant,
+            &with_set(sets, &dims, &spec.parameter, x),
+            &spec.analysis,
+            start.as_ref(),
+            only,
+        )?;
+        if warm_ok {
+            warm.push((x, o.warm_start()));
+        }
+        result.final_state = o.warm_start();
+        result.warnings = o.warnings.clone();
+        let m = o
+            .measure(&spec.measure)
+            .ok_or_else(|| format!("`{}` reports no measure `{}`", spec.analysis, spec.measure))?;
+        result.iterations.push(Iteration {
+            parameter: x,
+            measure: m,
+        });
+        if !m.is_finite() {
+            return Err(format!(
+                "measure `{}` has no value at {} = {x} (its window never completed: is `stop` long enough?)",
+                spec.measure, spec.parameter
+            ));
+        }
+        Ok((m - spec.value, o.measures))
+    };
+    let goal_scale = spec.value.abs().max(f64::MIN_POSITIVE);
+    let close = |f: f64| f.abs() <= spec.tol * goal_scale;
+    let (lo, hi) = spec.bracket;
+    // First the secant method from the model's own value of the parameter: near the answer,
+    // warm-started runs are short. The bracket catches what it cannot do.
+    let own = base.and_then(|p| {
+        p.model
+            .parameters
+            .iter()
+            .find(|x| x.name == spec.parameter)
+            .map(|x| x.value)
+    });
+    let x0 = hint_x
+        .or(own)
+        .filter(|v| *v > lo && *v < hi)
+        .unwrap_or(0.5 * (lo + hi));
+    let mut secant: Option<(f64, Vec<MeasureValue>)> = None;
+    let mut seen: Vec<(f64, f64)> = Vec::new();
+    'secant: {
+        let (f0, ms0) = match eval(x0, &mut result) {
+            Ok(v) => v,
+            Err(e) => {
+                result.problem = Some(e);
+                return result;
+            }
+        };
+        seen.push((x0, f0));
+        if close(f0) {
+            secant = Some((x0, ms0));
+            break 'secant;
+        }
+        // The second point: the neighbour's slope predicts the answer; else a small step.
+        let h = 0.01 * (hi - lo);
+        let predicted = hint_slope
+            .filter(|s| s.is_finite() && *s != 0.0)
+            .map(|s| x0 - f0 / s)
+            .filter(|x| *x > lo && *x < hi && *x != x0);
+        let x1 = predicted.unwrap_or(if x0 + h < hi { x0 + h } else { x0 - h });
+        let (mut xa, mut fa, mut xb) = (x0, f0, x1);
+        for _ in 0..spec.max_iter.min(10) {
+            let (fb, ms) = match eval(xb, &mut result) {
+                Ok(v) => v,
+                Err(_) => break 'secant,
+            };
+            seen.push((xb, fb));
+            if close(fb) {
+                secant = Some((xb, ms));
+                break 'secant;
+            }
+            let slope = (fb - fa) / (xb - xa);
+            if !slope.is_finite() || slope == 0.0 {
+                break 'secant;
+            }
+            let next = xb - fb / slope;
+            if !(next > lo && next < hi) {
+                break 'secant;
+            }
+            (xa, fa, xb) = (xb, fb, next);
+        }
+    }
+    if let Some((x, ms)) = secant {
+        result.converged = true;
+        result.value = x;
+        result.measures = ms;
+        return result;
+    }
+    let (mut a, mut b) = spec.bracket;
+    let (mut fa, mut fb);
+    let mut best;
+    match (eval(a, &mut result), eval(b, &mut result)) {
+        (Ok(x), Ok(y)) => {
+            fa = x.0;
+            fb = y.0;
+            best = if x.0.abs() < y.0.abs() {
+                (a, x.1)
+            } else {
+                (b, y.1)
+            };
+        }
+        (Err(e), _) | (_, Err(e)) => {
+            result.problem = Some(e);
+            return result;
+        }
+    }
+    if fa * fb > 0.0 {
+        result.problem = Some(format!(
+            "the bracket does not contain the goal: {} = {} gives {} = {}, and {} = {} gives {}; widen `bracket`",
+            spec.parameter,
+            a,
+            spec.measure,
+            fa + spec.value,
+            spec.parameter,
+            b,
+            fb + spec.value
+        ));
+        return result;
+    }
+    for _ in 0..spec.max_iter {
+        if fa.abs() <= spec.tol * goal_scale {
+            best = (a, best.1);
+            result.converged = true;
+            break;
+        }
+        if fb.abs() <= spec.tol * goal_scale {
+            best = (b, best.1);
+            result.converged = true;
+            break;
+        }
+        let c = (a * fb - b * fa) / (fb - fa);
+        let c = if c.is_finite() && c > a.min(b) && c < a.max(b) {
+            c
+        } else {
+            0.5 * (a + b)
+        };
+        let (fc, ms) = match eval(c, &mut result) {
+            Ok(v) => v,
+            Err(e) => {
+                result.problem = Some(e);
+                return result;
+            }
+        };
+        best = (c, ms);
+        if fc.abs() <= spec.tol * goal_scale {
+            result.converged = true;
+            break;
+        }
+        if fc * fb < 0.0 {
+            a = b;
+            fa = fb;
+            b = c;
+            fb = fc;
+        } else {
+            // Illinois: halve the stale end's value so the bracket shrinks from both sides.
+            b = c;
+            fb = fc;
+            fa *= 0.5;
+        }
+    }
+    if result.converged {
+        result.value = best.0;
+        result.measures = best.1;
+    } else if result.problem.is_none() {
+        result.problem = Some(format!(
+            "no convergence in {} (tol {:e}); the last {} was {}",
+            crate::output::counted(spec.max_iter, "iteration"),
+            spec.tol,
+            spec.parameter,
+            best.0
+        ));
+    }
+    result
+}
