@@ -23,6 +23,19 @@ pub enum IdaError {
     InitialConditions { flag: String, meaning: &'static str },
 }
 
+impl IdaError {
+    /// A run stopped at `t` by bondsim rather than by IDA (an interrupt, chattering, too much
+    /// work): no step was being taken.
+    pub fn stopped(flag: &str, meaning: &'static str, t: f64) -> IdaError {
+        IdaError::Failed {
+            flag: flag.into(),
+            meaning,
+            t,
+            h: 0.0,
+        }
+    }
+}
+
 /// Solver statistics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Stats {

@@ -587,12 +587,7 @@ pub fn run_request(
     let mut last_revolution_scale: Vec<f64> = Vec::new();
     'run: while t < s.stop && !settled {
         if crate::interrupt::requested() {
-            let e = IdaError::Failed {
-                flag: "interrupted".into(),
-                meaning: "stopped on request (SIGINT or SIGTERM)",
-                t,
-                h: 0.0,
-            };
+            let e = IdaError::stopped("interrupted", "stopped on request (SIGINT or SIGTERM)", t);
             fail(&mut ida, e, &mut outcome, t);
             break 'run;
         }
@@ -774,12 +769,11 @@ pub fn run_request(
                     last_reset = t;
                     if reset_burst > 100 || outcome.stats.steps + ida.stats().steps > MAX_RUN_STEPS
                     {
-                        let e = IdaError::Failed {
-                            flag: "chattering".into(),
-                            meaning: "an event keeps resetting its states at the same instant (a bouncing contact whose bounces have shrunk to nothing: Zeno behaviour)",
+                        let e = IdaError::stopped(
+                            "chattering",
+                            "an event keeps resetting its states at the same instant (a bouncing contact whose bounces have shrunk to nothing: Zeno behaviour)",
                             t,
-                            h: 0.0,
-                        };
+                        );
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
@@ -819,12 +813,7 @@ pub fn run_request(
                         None
                     };
                     if let Some((flag, meaning)) = stop_reason {
-                        let e = IdaError::Failed {
-                            flag: flag.into(),
-                            meaning,
-                            t,
-                            h: 0.0,
-                        };
+                        let e = IdaError::stopped(flag, meaning, t);
                         fail(&mut ida, e, &mut outcome, t);
                         break 'run;
                     }
