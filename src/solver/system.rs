@@ -515,17 +515,16 @@ impl CompiledDae {
                 } else {
                     self.jacobian_parts(t, y, yp, &mut p.dy, &mut p.dyp);
                     let (dy, dyp, differential) = (&p.dy, &p.dyp, &self.differential);
-                    p.lu.factor(|i, j| {
-                        if differential[j] {
-                            dyp[j * n + i]
-                        } else {
-                            dy[j * n + i]
-                        }
+                    // Column j of the matrix: dF/dy' for a state (its derivative is solved
+                    // for), dF/dy for an algebraic unknown.
+                    p.lu.factor(|j| {
+                        let part = if differential[j] { dyp } else { dy };
+                        &part[j * n..(j + 1) * n]
                     });
                 }
             }
-            for i in 0..n {
-                p.delta[i] = -p.r[i];
+            for (d, r) in p.delta.iter_mut().zip(&p.r) {
+                *d = -r;
             }
             if let Some(lu) = p.sparse.as_mut() {
                 if !lu.solve(&mut p.delta) {
@@ -543,14 +542,15 @@ impl CompiledDae {
             }
             let mut step = 0.0f64;
             let mut finite = true;
-            for j in 0..n {
-                let d = p.delta[j];
+            for (((&d, &differential), y), yp) in p
+                .delta
+                .iter()
+                .zip(&self.differential)
+                .zip(y.iter_mut())
+                .zip(yp.iter_mut())
+            {
                 finite &= d.is_finite();
-                let z = if self.differential[j] {
-                    &mut yp[j]
-                } else {
-                    &mut y[j]
-                };
+                let z = if differential { yp } else { y };
                 step = step.max(d.abs() / (z.abs() + 1e-6));
                 *z += d;
             }
@@ -681,13 +681,12 @@ impl DenseLu {
         }
     }
 
-    fn factor(&mut self, a: impl Fn(usize, usize) -> f64) {
+    /// Factors the matrix whose column j is `column(j)` (n entries).
+    fn factor<'c>(&mut self, column: impl Fn(usize) -> &'c [f64]) {
         let n = self.n;
         let lu = &mut self.lu;
-        for j in 0..n {
-            for i in 0..n {
-                lu[j * n + i] = a(i, j);
-            }
+        for (j, dst) in lu.chunks_exact_mut(n.max(1)).enumerate().take(n) {
+            dst.copy_from_slice(column(j));
         }
         for (k, p) in self.perm.iter_mut().enumerate() {
             *p = k;
@@ -739,23 +738,27 @@ impl DenseLu {
         let n = self.n;
         let lu = &self.lu;
         let x = &mut self.work;
-        for (k, &p) in self.perm.iter().enumerate() {
-            x[k] = b[p];
+        for (xk, &p) in x.iter_mut().zip(&self.perm) {
+            *xk = b[p];
         }
-        for j in 0..n {
-            let xj = x[j];
+        // L (unit lower), then U, a column at a time: slices, so that the inner loops carry
+        // no index checks.
+        for (j, col) in lu.chunks_exact(n.max(1)).enumerate().take(n) {
+            let (head, tail) = x.split_at_mut(j + 1);
+            let xj = head[j];
             if xj != 0.0 {
-                for i in j + 1..n {
-                    x[i] -= lu[j * n + i] * xj;
+                for (xi, l) in tail.iter_mut().zip(&col[j + 1..]) {
+                    *xi -= l * xj;
                 }
             }
         }
-        for j in (0..n).rev() {
-            x[j] /= lu[j * n + j];
-            let xj = x[j];
+        for (j, col) in lu.chunks_exact(n.max(1)).enumerate().take(n).rev() {
+            let (head, tail) = x.split_at_mut(j);
+            tail[0] /= col[j];
+            let xj = tail[0];
             if xj != 0.0 {
-                for i in 0..j {
-                    x[i] -= lu[j * n + i] * xj;
+                for (xi, u) in head.iter_mut().zip(&col[..j]) {
+                    *xi -= u * xj;
                 }
             }
         }
