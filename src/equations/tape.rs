@@ -627,6 +627,29 @@ impl Tape {
         self.ops.len()
     }
 
+    /// Whether the tape reads no derivative and, of the unknowns, only those `allowed` marks
+    /// (an unknown past its end counts as not allowed).
+    pub fn reads_only(&self, allowed: &[bool]) -> bool {
+        let ok = |i: u32| allowed.get(i as usize).copied().unwrap_or(false);
+        self.ops.iter().all(|op| match *op {
+            Inst::Yp(_) | Inst::MulCYp(..) => false,
+            Inst::Y(i) | Inst::MulCY(_, i) | Inst::AddRY(_, i) | Inst::SubRY(_, i) => ok(i),
+            Inst::SubYY(i, j) => ok(i) && ok(j),
+            Inst::Const(_)
+            | Inst::Time
+            | Inst::Neg(_)
+            | Inst::Add(..)
+            | Inst::Sub(..)
+            | Inst::Mul(..)
+            | Inst::Div(..)
+            | Inst::PowI(..)
+            | Inst::Pow(..)
+            | Inst::Call(..)
+            | Inst::Locked(..)
+            | Inst::MulCR(..) => true,
+        })
+    }
+
     /// Evaluates every expression; `out` has one entry per compiled expression.
     pub fn eval(&mut self, t: f64, y: &[f64], yp: &[f64], out: &mut [f64]) {
         self.eval_in_modes(t, y, yp, &[], out)
@@ -708,6 +731,30 @@ mod tests {
     use super::*;
     use crate::equations::symbolic as sym;
     use crate::expr::parse;
+
+    /// A tape reads only the unknowns marked allowed (through every fused form: a scaled
+    /// load, a difference of loads, a register plus a load) and no derivative.
+    #[test]
+    fn a_tape_knows_whether_it_reads_only_the_unknowns_allowed() {
+        let slot = |k: usize| if k < 3 { Slot::Y(k) } else { Slot::Yp(k - 3) };
+        let compile = |e: Expr| Tape::compile(&[e], &slot).unwrap();
+        let y = Expr::Var;
+        let fused = [
+            sym::mul(sym::num(2.0), y(1)),
+            sym::sub(y(0), y(1)),
+            sym::add(sym::mul(y(0), y(0)), y(1)),
+            sym::sub(sym::call(crate::expr::Func::Sin, vec![y(0)]), y(1)),
+        ];
+        for e in fused {
+            let tape = compile(e.clone());
+            assert!(tape.reads_only(&[true, true, false]), "{e:?}");
+            assert!(!tape.reads_only(&[true, false, false]), "{e:?}");
+        }
+        // A derivative is never allowed, and an unknown past the marks is not.
+        assert!(!compile(sym::mul(sym::num(2.0), y(3))).reads_only(&[true; 3]));
+        assert!(!compile(y(2)).reads_only(&[true, true]));
+        assert!(compile(sym::num(1.0)).reads_only(&[]));
+    }
 
     /// Spring forces `k*(y[i] - y[i+1])` shared by a first list of equations and a second one
     /// n rows later, as an assembled chain has them: the operations per spring must not grow

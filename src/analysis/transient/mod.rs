@@ -465,6 +465,14 @@ pub fn run_request(
     // A consistent point at the integrator's current state.
     // Into buffers kept for the whole run: a fresh copy of y per sample was 3 MB of new memory
     // per sample at 10^5 masses.
+    //
+    // When every quantity a sample records is a function of the states and time alone (the
+    // clipper's outputs: the supply's power is its voltage times the winding's current), the
+    // projection, which holds the states, cannot change them: the sample is IDA's point as
+    // it is. It was 28 % of the clipper's 0.6 s run.
+    let states_suffice = [&out_tape, &angle_tape, &point_tape]
+        .iter()
+        .all(|tape| tape.reads_only(&r.differential));
     let consistent = |ida: &mut Ida<CompiledDae>,
                       t: f64,
                       unrefined: &mut usize,
@@ -474,7 +482,7 @@ pub fn run_request(
         ys.extend_from_slice(ida.y());
         yps.clear();
         yps.extend_from_slice(ida.yp());
-        if n <= PROJECT_LIMIT {
+        if n <= PROJECT_LIMIT && !states_suffice {
             let (y0, yp0) = (ys.clone(), yps.clone());
             if ida.system().project(t, ys, yps).is_none() {
                 *ys = y0;
