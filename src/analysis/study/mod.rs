@@ -45,6 +45,65 @@ pub struct TargetResult {
     /// Where the run at the value found ended (a warm start for a neighbouring target).
     #[serde(skip)]
     pub final_state: transient::WarmStart,
+    /// How the cycle's state moved with the parameter between the last two runs (per unit of
+    /// the parameter), when both were periodic runs continued on the same section.
+    #[serde(skip)]
+    pub state_slope: Option<Vec<f64>>,
+}
+
+/// What a chain's previous target hands the next one.
+#[derive(Clone, Debug, Default)]
+pub struct Hint {
+    /// The first guess at the parameter.
+    pub value: f64,
+    /// Where the first run starts.
+    pub state: transient::WarmStart,
+    /// The measure's slope in the parameter, from the neighbour's last two runs.
+    pub slope: Option<f64>,
+    /// The cycle's state's slope in the parameter, from the neighbour's last two runs.
+    pub state_slope: Option<Vec<f64>>,
+}
+
+/// The slope of the cycle's state in the parameter between runs at `xa` and `xb`: None unless
+/// both ended on a cycle with a return map over the same unknowns.
+fn state_slope(
+    (xa, a): (f64, &transient::WarmStart),
+    (xb, b): (f64, &transient::WarmStart),
+) -> Option<Vec<f64>> {
+    let (ma, mb) = (a.return_map.as_ref()?, b.return_map.as_ref()?);
+    let d = xb - xa;
+    let usable = ma.unknowns == mb.unknowns && a.state.len() == b.state.len();
+    (usable && d != 0.0 && d.is_finite()).then(|| {
+        a.state
+            .iter()
+            .zip(&b.state)
+            .map(|(p, q)| (q - p) / d)
+            .collect()
+    })
+}
+
+/// `start` moved by `by` units of the parameter along `slope`, in the Newton unknowns of its
+/// return map only (the section's angle stays); `start` itself when the sizes disagree.
+fn shifted(start: transient::WarmStart, by: f64, slope: &[f64]) -> transient::WarmStart {
+    let Some(map) = start.return_map.as_ref() else {
+        return start;
+    };
+    if slope.len() != start.state.len() || !by.is_finite() {
+        return start;
+    }
+    let mut state = start.state.clone();
+    for &i in &map.unknowns {
+        if let (Some(v), Some(s)) = (state.get_mut(i), slope.get(i)) {
+            let moved = *v + by * s;
+            if moved.is_finite() {
+                *v = moved;
+            }
+        }
+    }
+    transient::WarmStart {
+        state,
+        return_map: start.return_map.clone(),
+    }
 }
 
 /// Compiles the model with a variant and parameter values, and runs one of its transients.
@@ -164,7 +223,7 @@ pub fn run_target_from<'a>(
     sets: &[(String, String)],
     spec: &TargetSpec,
     variant: Option<&str>,
-    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
+    hint: Option<Hint>,
     only: Option<&[String]>,
 ) -> TargetResult {
     let source: crate::ModelText = source.into();
@@ -180,7 +239,7 @@ fn run_target_on(
     sets: &[(String, String)],
     spec: &TargetSpec,
     variant: Option<&str>,
-    hint: Option<(f64, transient::WarmStart, Option<f64>)>,
+    hint: Option<Hint>,
     only: Option<&[String]>,
     base: Option<&Prepared>,
 ) -> TargetResult {
@@ -196,10 +255,12 @@ fn run_target_on(
         problem: None,
         warnings: Vec::new(),
         final_state: transient::WarmStart::default(),
+        state_slope: None,
     };
     let dims = base.map(dims_of).unwrap_or_default();
-    let hint_x = hint.as_ref().map(|h| h.0);
-    let hint_slope = hint.as_ref().and_then(|h| h.2);
+    let hint_x = hint.as_ref().map(|h| h.value);
+    let hint_slope = hint.as_ref().and_then(|h| h.slope);
+    let hint_state_slope = hint.as_ref().and_then(|h| h.state_slope.clone());
     // A periodic analysis: each run starts from where the nearest earlier one ended (the
     // periodic state moves little with the parameter, so the transient to steady state is
     // short). A plain transient: every run from the model's initial values, as `bondsim run`.
@@ -212,15 +273,30 @@ fn run_target_on(
     let mut warm: Vec<(f64, transient::WarmStart)> = hint
         .into_iter()
         .filter(|_| warm_ok)
-        .map(|h| (f64::NAN, h.1))
+        .map(|h| (f64::NAN, h.state))
         .collect();
     let mut eval = |x: f64,
                     result: &mut TargetResult|
      -> Result<(f64, Vec<MeasureValue>), String> {
+        // From the nearest run's cycle, moved to this value along the cycle's slope in the
+        // parameter: this target's last two runs', else the neighbour's (on the clipper's
+        // `sweep_frequency` the second run's first residual fell from 5e-6 to 7e-6 of the
+        // states' sizes to 1e-8 to 4e-6, and the sweep took 20 % fewer instructions).
         let start = warm
             .iter()
             .min_by(|a, b| (a.0 - x).abs().total_cmp(&(b.0 - x).abs()))
-            .map(|w| w.1.clone());
+            .map(|(xn, w)| {
+                let own: Vec<&(f64, transient::WarmStart)> =
+                    warm.iter().filter(|w| w.0.is_finite()).collect();
+                let slope = match own[..] {
+                    [.., a, b] => state_slope((a.0, &a.1), (b.0, &b.1)),
+                    _ => hint_state_slope.clone(),
+                };
+                match slope {
+                    Some(slope) if xn.is_finite() => shifted(w.clone(), x - xn, &slope),
+                    _ => w.clone(),
+                }
+            });
         let o = evaluate_from(
             source,
             variant,
@@ -231,6 +307,11 @@ fn run_target_on(
         )?;
         if warm_ok {
             warm.push((x, o.warm_start()));
+            if let [.., a, b] = &warm[..] {
+                if a.0.is_finite() {
+                    result.state_slope = state_slope((a.0, &a.1), (b.0, &b.1));
+                }
+            }
         }
         result.final_state = o.warm_start();
         result.warnings = o.warnings.clone();
@@ -400,4 +481,47 @@ fn run_target_on(
         ));
     }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{shifted, state_slope};
+    use crate::analysis::shooting::ReturnMap;
+    use crate::analysis::transient::WarmStart;
+    use std::sync::Arc;
+
+    fn cycle(state: Vec<f64>, unknowns: Vec<usize>) -> WarmStart {
+        WarmStart {
+            state,
+            return_map: Some(Arc::new(ReturnMap {
+                unknowns,
+                jacobian: faer::Mat::zeros(2, 2),
+                period: 0.01,
+                scale: vec![1.0, 1.0],
+            })),
+        }
+    }
+
+    /// A target's later run starts from the nearest cycle moved along the cycle's slope in the
+    /// parameter, in the Newton unknowns only (the section's angle, state 1, stays).
+    #[test]
+    fn a_targets_next_run_starts_from_the_nearest_cycle_moved_along_its_slope() {
+        let (a, b) = (
+            cycle(vec![1.0, 6.0, -2.0], vec![0, 2]),
+            cycle(vec![1.5, 12.0, -1.0], vec![0, 2]),
+        );
+        let slope = state_slope((2.0, &a), (2.5, &b)).expect("two cycles, one section");
+        assert_eq!(slope, vec![1.0, 12.0, 2.0]);
+        let next = shifted(b.clone(), 0.25, &slope);
+        assert_eq!(next.state, vec![1.75, 12.0, -0.5]);
+        // The same value twice, different unknowns, or no return map: no slope.
+        assert!(state_slope((2.0, &a), (2.0, &b)).is_none());
+        assert!(state_slope((2.0, &a), (2.5, &cycle(vec![1.5, 12.0, -1.0], vec![0]))).is_none());
+        let plain = WarmStart {
+            state: vec![1.0, 2.0, 3.0],
+            return_map: None,
+        };
+        assert!(state_slope((2.0, &a), (2.5, &plain)).is_none());
+        assert_eq!(shifted(plain.clone(), 1.0, &slope).state, plain.state);
+    }
 }

@@ -10,7 +10,7 @@
 
 use super::transient::{self, MeasureValue};
 use super::{
-    analysis_named, evaluate_from, parameter_dims, run_target_from, run_target_on, with_set,
+    analysis_named, evaluate_from, parameter_dims, run_target_from, run_target_on, with_set, Hint,
     TargetResult,
 };
 use crate::validate::{Analysis, SweepSpec, TargetSpec};
@@ -220,7 +220,7 @@ pub fn run_sweep_shard<'a>(
         .par_iter()
         .flat_map_iter(|chain| {
             let mut out = Vec::new();
-            let mut previous: Option<(f64, transient::WarmStart, Option<f64>)> = None;
+            let mut previous: Option<Hint> = None;
             // The chain's last two answers of a target, with their points' parameters.
             let mut answers: Vec<(&[(String, f64)], f64)> = Vec::new();
             // The chain's last two cycles, with their points' parameters.
@@ -248,13 +248,14 @@ pub fn run_sweep_shard<'a>(
                             .unwrap_or_else(|| t.clone());
                         // The neighbour's answer is always a good first guess for the
                         // parameter; its final state is a start only under continuation.
-                        let hint = previous.take().map(|(x, state, slope)| {
-                            let state = if warm_ok {
-                                predicted(&cycles, params).unwrap_or(state)
+                        let hint = previous.take().map(|h| Hint {
+                            value: extrapolated(&answers, params).unwrap_or(h.value),
+                            state: if warm_ok {
+                                predicted(&cycles, params).unwrap_or(h.state)
                             } else {
                                 Default::default()
-                            };
-                            (extrapolated(&answers, params).unwrap_or(x), state, slope)
+                            },
+                            ..h
                         });
                         let tr = run_target_on(
                             source,
@@ -271,7 +272,12 @@ pub fn run_sweep_shard<'a>(
                                 let d = (b.measure - a.measure) / (b.parameter - a.parameter);
                                 d.is_finite().then_some(d)
                             });
-                            previous = Some((tr.value, tr.final_state.clone(), slope));
+                            previous = Some(Hint {
+                                value: tr.value,
+                                state: tr.final_state.clone(),
+                                slope,
+                                state_slope: tr.state_slope.clone(),
+                            });
                             answers.push((&params[..], tr.value));
                             keep_last_two(&mut cycles, (&params[..], tr.final_state.clone()));
                         } else {
@@ -291,7 +297,7 @@ pub fn run_sweep_shard<'a>(
                     None => {
                         let warm = previous
                             .take()
-                            .map(|p| predicted(&cycles, params).unwrap_or(p.1))
+                            .map(|p| predicted(&cycles, params).unwrap_or(p.state))
                             .filter(|_| warm_ok);
                         match evaluate_from(
                             source,
@@ -302,7 +308,10 @@ pub fn run_sweep_shard<'a>(
                             needed.as_deref(),
                         ) {
                             Ok(o) => {
-                                previous = Some((0.0, o.warm_start(), None));
+                                previous = Some(Hint {
+                                    state: o.warm_start(),
+                                    ..Hint::default()
+                                });
                                 keep_last_two(&mut cycles, (&params[..], o.warm_start()));
                                 SweepRow {
                                     variant: variant.clone(),
