@@ -480,3 +480,33 @@ fn reference_sets(c: &serde_json::Value) -> Vec<(String, String)> {
         .map(|(k, v)| (k.clone(), format!("{:e}", v.as_f64().unwrap())))
         .collect()
 }
+
+/// A run's measures do not depend on whether it keeps its samples: the samples' projections
+/// never reach the run's path (its restarts at every friction reversal), so the clipper's
+/// steady state at 5 V, shot and reported with and without its output rows, is the same to the
+/// last digit (a sweep's point is the single run).
+#[test]
+fn a_runs_measures_do_not_depend_on_keeping_its_samples() {
+    let text = std::fs::read_to_string("models/clipper/ch5.json").unwrap();
+    let c = bondsim::analysis::compiled::CompiledAnalysis::new(
+        text,
+        Some("models/clipper".into()),
+        Default::default(),
+        Some("springs"),
+        &[],
+        "steady",
+    )
+    .unwrap_or_else(|r| panic!("{}", r.render("ch5.json", "")));
+    let sets = [("V".to_string(), "5 V".to_string())];
+    let full = c.run(&sets, true).unwrap();
+    let quick = c.run(&sets, false).unwrap();
+    assert!(!full.rows.is_empty() && quick.rows.is_empty());
+    let values = |o: &bondsim::analysis::transient::Outcome| -> Vec<(String, f64)> {
+        o.measures
+            .iter()
+            .map(|m| (m.name.clone(), m.value))
+            .collect()
+    };
+    assert_eq!(values(&full), values(&quick));
+    assert_eq!(full.measures.len(), 6);
+}

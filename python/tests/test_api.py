@@ -214,8 +214,10 @@ def test_response_equals_the_cli_and_the_physics(bondsim_cli):
 
 
 def test_ctrl_c_stops_a_long_study_and_the_next_call_runs_in_full(clipper):
-    """SIGINT during a sweep (it takes seconds; the signal comes after 0.3 s) stops the sweep at
-    its next landing and raises KeyboardInterrupt; the stop request is then withdrawn."""
+    """SIGINT during a study (the Monte Carlo one, 100 runs from rest: over a second; the signal
+    comes after 0.3 s) stops it at its next landing and raises KeyboardInterrupt; the stop
+    request is then withdrawn. (`sweep_frequency` took seconds when this test was written, and
+    0.2 s by 2026-12-25: the study must stay long whatever the engine's speed.)"""
     import os
     import signal
     import threading
@@ -225,7 +227,7 @@ def test_ctrl_c_stops_a_long_study_and_the_next_call_runs_in_full(clipper):
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            clipper.sweep("sweep_frequency")
+            clipper.sweep("tolerance")
     finally:
         timer.cancel()
     assert clipper.run("steady", variant="springs").measures == before

@@ -42,6 +42,9 @@ pub struct CompiledDae {
     /// First non-finite residual: (time, row).
     pub nonfinite: Option<(f64, usize)>,
     projection: ProjectionBuffers,
+    /// The output samples' own: a run's path (its starts and restarts, which use `projection`)
+    /// must not depend on whether, or which, samples were projected.
+    sample_projection: ProjectionBuffers,
     /// The projection's factorization: None by size ([`SPARSE_PROJECTION_FROM`]), or as set.
     sparse_projection: Option<bool>,
     /// The projection stops when the step it predicts next, relative to each unknown, is
@@ -183,6 +186,7 @@ impl CompiledDae {
             events,
             nonfinite: None,
             projection: ProjectionBuffers::default(),
+            sample_projection: ProjectionBuffers::default(),
             sparse_projection: None,
             projection_tolerance: PROJECTION_TOLERANCE_FLOOR,
         })
@@ -404,6 +408,15 @@ impl CompiledDae {
         self.newton(t, y, yp, false)
     }
 
+    /// [`CompiledDae::project`] for an output sample, with the samples' own factorization:
+    /// what it leaves behind never reaches the run's starts and restarts.
+    pub fn project_sample(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
+        std::mem::swap(&mut self.projection, &mut self.sample_projection);
+        let result = self.project(t, y, yp);
+        std::mem::swap(&mut self.projection, &mut self.sample_projection);
+        result
+    }
+
     /// [`CompiledDae::project`], failing also when the equations are singular or nearly so at
     /// the point (a pivot below 1e-10 of the largest): a stuck friction whose holding force
     /// the network does not determine (a guard at the Scotch-yoke's dead centre).
@@ -429,6 +442,7 @@ impl CompiledDae {
     pub fn set_sparse_projection(&mut self, sparse: Option<bool>) {
         self.sparse_projection = sparse;
         self.projection = ProjectionBuffers::default();
+        self.sample_projection = ProjectionBuffers::default();
     }
 
     /// How close the projection takes its unknowns to the consistent point: a step below

@@ -484,7 +484,7 @@ pub fn run_request(
         yps.extend_from_slice(ida.yp());
         if n <= PROJECT_LIMIT && !states_suffice {
             let (y0, yp0) = (ys.clone(), yps.clone());
-            if ida.system().project(t, ys, yps).is_none() {
+            if ida.system().project_sample(t, ys, yps).is_none() {
                 *ys = y0;
                 *yps = yp0;
                 *unrefined += 1;
