@@ -85,6 +85,13 @@ pub struct Tape {
     ops: Vec<Inst>,
     outputs: Vec<u32>,
     regs: Vec<f64>,
+    /// The first `invariant` operations read only constants and modes (a friction's
+    /// `1 - mode^2`, a supply's voltage): between events they are the same at every
+    /// evaluation, a fifth of the clipper's residual and Jacobian, so they are evaluated again
+    /// only when the modes change ([`hoist_invariant`]).
+    invariant: usize,
+    /// The modes (their bits) the invariant registers hold values for; None: not yet evaluated.
+    invariant_modes: Option<Vec<u64>>,
 }
 
 /// One straight-line operation: 32-bit register numbers, 16 bytes an instruction, because
@@ -246,6 +253,47 @@ fn lower(ops: &[Inst], outputs: &[u32]) -> (Vec<Inst>, Vec<u32>) {
     }
     let outs = outputs.iter().map(|&o| index[at(o)]).collect();
     (insts, outs)
+}
+
+/// Moves the operations that read only constants and modes (and the results of such
+/// operations) to the front, in their order, and renumbers the registers: the tape's order is
+/// a topological one and so is the new one, as an invariant operation reads only invariant
+/// ones. Returns the number of invariant operations. Evaluation gives the same bits either way.
+fn hoist_invariant(ops: Vec<Inst>, outputs: Vec<u32>) -> (Vec<Inst>, Vec<u32>, usize) {
+    let mut invariant = vec![false; ops.len()];
+    for (k, op) in ops.iter().enumerate() {
+        invariant[k] = match *op {
+            Inst::Const(_) | Inst::Locked(Func::Mode, ..) => true,
+            Inst::Y(_)
+            | Inst::Yp(_)
+            | Inst::Time
+            | Inst::MulCY(..)
+            | Inst::MulCYp(..)
+            | Inst::SubYY(..)
+            | Inst::AddRY(..)
+            | Inst::SubRY(..) => false,
+            // A locked function reads its mode and, on a mode of 0, its arguments.
+            _ => op.registers().all(|r| invariant[r as usize]),
+        };
+    }
+    let count = invariant.iter().filter(|&&i| i).count();
+    if count == 0 || count == ops.len() {
+        return (ops, outputs, count);
+    }
+    let order: Vec<usize> = (0..ops.len())
+        .filter(|&k| invariant[k])
+        .chain((0..ops.len()).filter(|&k| !invariant[k]))
+        .collect();
+    let mut index = vec![0u32; ops.len()];
+    for (new, &old) in order.iter().enumerate() {
+        index[old] = new as u32;
+    }
+    let moved = order
+        .iter()
+        .map(|&old| ops[old].map_registers(|r| index[r as usize]))
+        .collect();
+    let outputs = outputs.iter().map(|&o| index[o as usize]).collect();
+    (moved, outputs, count)
 }
 
 struct Compiler<'a> {
@@ -612,8 +660,15 @@ impl Tape {
             ));
         }
         let (ops, outputs) = lower(&c.ops, &outputs);
+        let (ops, outputs, invariant) = hoist_invariant(ops, outputs);
         let regs = vec![0.0; ops.len()];
-        Ok(Tape { ops, outputs, regs })
+        Ok(Tape {
+            ops,
+            outputs,
+            regs,
+            invariant,
+            invariant_modes: None,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -658,10 +713,29 @@ impl Tape {
     /// Evaluates with the locked functions on the branches `modes` gives (+1 or -1 each; a mode
     /// that is 0, or out of range, evaluates the function as written).
     pub fn eval_in_modes(&mut self, t: f64, y: &[f64], yp: &[f64], modes: &[f64], out: &mut [f64]) {
+        // The invariant operations only when the modes changed since they were evaluated.
+        let same = |held: &[u64]| {
+            held.len() == modes.len() && held.iter().zip(modes).all(|(h, m)| *h == m.to_bits())
+        };
+        let start = match &mut self.invariant_modes {
+            Some(held) if same(held) => self.invariant,
+            held => {
+                let bits = modes.iter().map(|m| m.to_bits());
+                match held {
+                    Some(h) => {
+                        h.clear();
+                        h.extend(bits);
+                    }
+                    None => *held = Some(bits.collect()),
+                }
+                0
+            }
+        };
         // Each operation writes its own register and reads earlier ones: the writes go through
         // the zip (no index to check), the reads through cells.
         let r = std::cell::Cell::from_mut(&mut self.regs[..]).as_slice_of_cells();
-        for (op, slot) in self.ops.iter().zip(r) {
+        let todo = self.ops.get(start..).unwrap_or_default();
+        for (op, slot) in todo.iter().zip(r.get(start..).unwrap_or_default()) {
             let g = |a: u32| r[a as usize].get();
             let v = match *op {
                 Inst::Const(v) => v,
@@ -825,6 +899,40 @@ mod tests {
         // Free modes (0) evaluate as written.
         tape.eval_in_modes(0.0, &[-2.0], &[], &[0.0, 0.0], &mut out);
         assert_eq!(out[0], 2.0 + 1.0);
+    }
+
+    /// A friction's law as the components write it, `(1 - m^2)*stuck + m^2*sliding`: the
+    /// operations of the mode alone are evaluated again exactly when the modes change, so the
+    /// value always follows the modes of this evaluation.
+    #[test]
+    fn operations_of_the_modes_alone_follow_every_change_of_mode() {
+        let m = sym::call(Func::Mode, vec![sym::num(0.0)]);
+        let m2 = sym::mul(m.clone(), m.clone());
+        let e = sym::add(
+            sym::mul(sym::sub(sym::num(1.0), m2.clone()), Expr::Var(0)),
+            sym::mul(m2, sym::mul(sym::num(3.0), Expr::Var(1))),
+        );
+        let mut table = ModeTable::default();
+        let mut tape = Tape::compile_locked(&[e], &|k| Slot::Y(k), &mut table).unwrap();
+        assert!(
+            tape.invariant >= 3,
+            "1, the mode, its square and 1 - m^2 come first"
+        );
+        let mut out = [0.0];
+        for (mode, y, want) in [
+            (1.0, [2.0, 5.0], 15.0),
+            (1.0, [7.0, 1.0], 3.0),
+            (0.0, [7.0, 1.0], 7.0),
+            (0.0, [4.0, 1.0], 4.0),
+            (-1.0, [4.0, 2.0], 6.0),
+            (1.0, [4.0, 2.0], 6.0),
+        ] {
+            tape.eval_in_modes(0.0, &y, &[], &[mode], &mut out);
+            assert_eq!(out[0], want, "mode {mode}, y {y:?}");
+        }
+        // Without modes the mode reads as NaN, and so does the value.
+        tape.eval_in_modes(0.0, &[1.0, 1.0], &[], &[], &mut out);
+        assert!(out[0].is_nan());
     }
 
     #[test]
