@@ -1,7 +1,10 @@
 //! Reading `definitions` and library files (`import`): the user definitions as written.
 //! Shape only, like the rest of `model`; `crate::definitions` checks and flattens them.
 
+use super::read::{join, parse_options, range, Reader};
 use super::*;
+use crate::diagnostics::{Code, Diagnostic, Report};
+use jsonc_parser::ast::Value;
 
 /// A user definition as written: a component kind given by its equations, a subsystem given by
 /// its parts, or both.

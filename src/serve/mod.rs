@@ -3,7 +3,7 @@
 //!
 //! Contract: the server listens on the address it is given (the command line's default is
 //! loopback) and serves the page compiled into the binary (`assets.rs`), a JSON API over the
-//! library's own functions (`api.rs`: what a page shows is what the CLI prints), and the files
+//! library's own functions (`api/`: what a page shows is what the CLI prints), and the files
 //! of the one folder it was started on. It answers a request only when its `Host` names the
 //! address listened on (or `localhost`), so that a page of another site cannot reach it by DNS
 //! rebinding, and a POST only with `Content-Type: application/json` and no foreign `Origin`:

@@ -1,4 +1,4 @@
-// The workbench's server (src/serve/api.rs). Every POST is JSON: the server refuses others,
+// The workbench's server (src/serve/api/). Every POST is JSON: the server refuses others,
 // so that no page of another site can post to it.
 
 async function answer(res) {

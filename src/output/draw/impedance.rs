@@ -19,8 +19,9 @@
 //! where a two-port's lower terminal ends on one (windings in series cannot all sit on the
 //! reference). Source polarities follow the branch's direction in the decomposition.
 
+use super::elements::analog_value;
 use super::svg::{Svg, FAINT};
-use super::{analog_value, inverse, pretty, value, Elem, NodeInfo, Scene, Symbol, Term};
+use super::{inverse, pretty, value, Elem, NodeInfo, Scene, Symbol, Term};
 use crate::components::Domain;
 use crate::validate::Component;
 
