@@ -126,7 +126,35 @@ pub fn evaluate_from<'a>(
     warm: Option<&transient::WarmStart>,
     only: Option<&[String]>,
 ) -> Result<Outcome, String> {
-    let source: crate::ModelText = source.into();
+    evaluate_to(source.into(), variant, sets, analysis, warm, only, None)
+}
+
+/// [`evaluate_from`], a periodic analysis's measures asked to `accuracy` (a relative error)
+/// only, when that is looser than its `periodic.rtol`: its periodic rtol becomes `accuracy`,
+/// and the solver's tolerances loosen by the same factor (no looser than the accuracy rule
+/// gives for it). For a sweep's checks from rest, which compare measures at 100 times
+/// `periodic.rtol`: the whole run is spent on the question which cycle rest reaches.
+pub(super) fn evaluate_at_accuracy(
+    source: crate::ModelText<'_>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+    warm: Option<&transient::WarmStart>,
+    only: Option<&[String]>,
+    accuracy: f64,
+) -> Result<Outcome, String> {
+    evaluate_to(source, variant, sets, analysis, warm, only, Some(accuracy))
+}
+
+fn evaluate_to(
+    source: crate::ModelText<'_>,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    analysis: &str,
+    warm: Option<&transient::WarmStart>,
+    only: Option<&[String]>,
+    accuracy: Option<f64>,
+) -> Result<Outcome, String> {
     let c = crate::compile_source(source, variant, sets);
     let Some(p) = c.prepared else {
         let first = c
@@ -144,17 +172,34 @@ pub fn evaluate_from<'a>(
         .iter()
         .find(|a| a.name == analysis)
         .ok_or_else(|| format!("no analysis `{analysis}`"))?;
-    let s = Settings::of(a);
+    let mut s = Settings::of(a);
     // A study computes only the measures it reports: each mean is one more integrated state.
     let mut a = a.clone();
     if let Some(keep) = only {
         a.measures.retain(|m| keep.contains(&m.name));
+    }
+    if let (Some(want), Some(per)) = (accuracy, a.periodic.as_mut()) {
+        loosen(&mut s, per, want);
     }
     let o = transient::run_analysis_warm(&p, &a, &s, false, warm, &mut |_| {})?;
     if let Some(f) = &o.failure {
         return Err(format!("the run of `{analysis}` failed: {f}"));
     }
     Ok(o)
+}
+
+/// A periodic analysis's tolerances for measures right to `want` only, when that is looser
+/// than its `periodic.rtol`: that rtol becomes `want`, and the solver's rtol and atol grow by
+/// the same factor, up to what the accuracy rule gives for `want` (a solver already looser
+/// is left alone).
+fn loosen(s: &mut Settings, per: &mut crate::validate::Periodic, want: f64) {
+    if want > per.rtol {
+        let rule = want / transient::PERIODIC_TOLERANCE_RATIO;
+        let factor = (rule / s.rtol).clamp(1.0, want / per.rtol);
+        s.rtol *= factor;
+        s.atol *= factor;
+        per.rtol = want;
+    }
 }
 
 /// The dimension of each top-level parameter, to write swept values back in their units.
@@ -485,7 +530,7 @@ fn run_target_on(
 
 #[cfg(test)]
 mod tests {
-    use super::{shifted, state_slope};
+    use super::{loosen, shifted, state_slope};
     use crate::analysis::shooting::ReturnMap;
     use crate::analysis::transient::WarmStart;
     use std::sync::Arc;
@@ -523,5 +568,44 @@ mod tests {
         };
         assert!(state_slope((2.0, &a), (2.5, &plain)).is_none());
         assert_eq!(shifted(plain.clone(), 1.0, &slope).state, plain.state);
+    }
+
+    /// The clipper's steady analysis (periodic.rtol 1e-5, solver 1e-8 and 1e-11) asked for
+    /// 1e-4: ten times looser throughout; a solver already at the rule's tolerance, or an
+    /// accuracy tighter than asked already, changes nothing.
+    #[test]
+    fn a_check_loosens_the_tolerances_with_the_accuracy_it_asks() {
+        use crate::analysis::transient::Settings;
+        let settings = |rtol: f64, atol: f64| Settings {
+            start: 0.0,
+            stop: 1.0,
+            step: 1e-3,
+            rtol,
+            atol,
+            max_step: None,
+            error_test_all: false,
+            sparse: None,
+            vector_threads: None,
+        };
+        let periodic = |rtol: f64| crate::validate::Periodic {
+            angle_text: "yoke.angle".into(),
+            angle: crate::expr::Expr::Time,
+            rtol,
+            periods: 5,
+        };
+        let (mut s, mut per) = (settings(1e-8, 1e-11), periodic(1e-5));
+        loosen(&mut s, &mut per, 1e-4);
+        assert!((s.rtol / 1e-7 - 1.0).abs() < 1e-12 && (s.atol / 1e-10 - 1.0).abs() < 1e-12);
+        assert_eq!(per.rtol, 1e-4);
+        let (mut s, mut per) = (settings(1e-7, 1e-10), periodic(1e-5));
+        loosen(&mut s, &mut per, 1e-4);
+        assert!((s.rtol / 1e-7 - 1.0).abs() < 1e-12 && (s.atol / 1e-10 - 1.0).abs() < 1e-12);
+        assert_eq!(per.rtol, 1e-4);
+        let (mut s, mut per) = (settings(1e-6, 1e-9), periodic(1e-5));
+        loosen(&mut s, &mut per, 1e-4);
+        assert_eq!((s.rtol, s.atol, per.rtol), (1e-6, 1e-9, 1e-4));
+        let (mut s, mut per) = (settings(1e-8, 1e-11), periodic(1e-5));
+        loosen(&mut s, &mut per, 1e-6);
+        assert_eq!((s.rtol, s.atol, per.rtol), (1e-8, 1e-11, 1e-5));
     }
 }

@@ -10,8 +10,8 @@
 
 use super::transient::{self, MeasureValue};
 use super::{
-    analysis_named, evaluate_from, parameter_dims, run_target_from, run_target_on, with_set, Hint,
-    TargetResult,
+    analysis_named, evaluate_at_accuracy, evaluate_from, parameter_dims, run_target_from,
+    run_target_on, with_set, Hint, TargetResult,
 };
 use crate::validate::{Analysis, SweepSpec, TargetSpec};
 use rayon::prelude::*;
@@ -576,13 +576,15 @@ fn check_from_rest(
                             state: Vec::new(),
                             return_map: tr.final_state.return_map.clone(),
                         };
-                        let here_from_rest = evaluate_from(
+                        // Its measures are compared at `spread`: asked to a tenth of that.
+                        let here_from_rest = evaluate_at_accuracy(
                             source,
                             variant.as_deref(),
                             &at,
                             &here.analysis,
                             Some(&jacobian),
                             needed,
+                            0.1 * spread,
                         );
                         if let Ok(o) = here_from_rest {
                             let same = o.measures.iter().all(|m| {
@@ -604,9 +606,17 @@ fn check_from_rest(
                     let tr = run_target_from(source, &s, &cold, variant.as_deref(), None, needed);
                     tr.converged.then_some((Some(tr.value), tr.measures))
                 }
-                None => evaluate_from(source, variant.as_deref(), &s, &inner.name, None, needed)
-                    .ok()
-                    .map(|o| (None, o.measures)),
+                None => evaluate_at_accuracy(
+                    source,
+                    variant.as_deref(),
+                    &s,
+                    &inner.name,
+                    None,
+                    needed,
+                    0.1 * spread,
+                )
+                .ok()
+                .map(|o| (None, o.measures)),
             };
             (i, answer)
         })
