@@ -38,6 +38,10 @@ pub struct ModelText<'a> {
     pub text: &'a str,
     pub dir: Option<&'a std::path::Path>,
     pub edits: Option<&'a model::edits::ModelEdits>,
+    /// The model [`read_model`] makes of this text, folder and edits, when it was read
+    /// already without a diagnostic: a study compiles the model once a run, and reading the
+    /// file was 29 % of each compile ([`read_once`]).
+    pub read: Option<&'a model::Model>,
 }
 
 impl<'a, T: AsRef<str> + ?Sized> From<&'a T> for ModelText<'a> {
@@ -108,6 +112,9 @@ pub fn select_variant(
 
 /// Reads a model and the definitions of the libraries it imports.
 pub fn read_model(source: ModelText, report: &mut Report) -> Option<model::Model> {
+    if let Some(m) = source.read {
+        return Some(m.clone());
+    }
     let mut m = model::read(source.text, report)?;
     if !m.imports.is_empty() {
         definitions::import(&mut m, source.dir, report);
@@ -117,6 +124,23 @@ pub fn read_model(source: ModelText, report: &mut Report) -> Option<model::Model
         model::edits::apply(&mut m, e, report);
     }
     Some(m)
+}
+
+/// Runs `f` on the source with its model read once ([`ModelText::read`]), when reading it
+/// finds nothing to say; otherwise on the source as it is, so that every compile reports the
+/// file's mistakes as before.
+pub fn read_once<R>(source: ModelText, f: impl FnOnce(ModelText) -> R) -> R {
+    if source.read.is_some() {
+        return f(source);
+    }
+    let mut report = Report::default();
+    match read_model(source, &mut report) {
+        Some(m) if report.items.is_empty() => f(ModelText {
+            read: Some(&m),
+            ..source
+        }),
+        _ => f(source),
+    }
 }
 
 /// What checking one model file found: all diagnostics, the base model and each variant when valid.

@@ -22,6 +22,7 @@ fn compile(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> Prepared
         text: &source,
         dir: Path::new(path).parent(),
         edits: None,
+        read: None,
     };
     let c = bondsim::compile_source(text, variant, &sets);
     assert!(

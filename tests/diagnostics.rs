@@ -89,6 +89,7 @@ fn every_bad_definition_reports_its_own_code_first() {
             text: &source,
             dir: path.parent(),
             edits: None,
+            read: None,
         });
         let name = format!(
             "tests/bad/definitions/{}",

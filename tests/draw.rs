@@ -18,6 +18,7 @@ fn prepared(
             text: &source,
             dir: std::path::Path::new(&path).parent(),
             edits: None,
+            read: None,
         },
         variant,
         &[],

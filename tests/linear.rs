@@ -19,6 +19,7 @@ fn file(path: &str) -> bondsim::analysis::Prepared {
             text: &source,
             dir: std::path::Path::new(path).parent(),
             edits: None,
+            read: None,
         },
         None,
         &[],

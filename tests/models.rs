@@ -34,6 +34,7 @@ fn every_shipped_model_is_valid_without_warnings() {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
             edits: None,
+            read: None,
         });
         let text = outcome.report.render(&path.display().to_string(), &source);
         assert!(!outcome.report.has_errors(), "{}:\n{text}", path.display());

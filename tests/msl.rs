@@ -47,6 +47,7 @@ fn errors_against_reference(model: &Path, reference: &Path) -> Vec<(String, f64)
         text: &source,
         dir: model.parent(),
         edits: None,
+        read: None,
     };
     let c = bondsim::compile_source(text, None, &[]);
     let shown = model.display().to_string();

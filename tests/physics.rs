@@ -21,6 +21,7 @@ fn prepare_variant(path: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> 
             text: &source,
             dir: std::path::Path::new(&path).parent(),
             edits: None,
+            read: None,
         },
         variant,
         &sets,
@@ -317,6 +318,7 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
                     text: &source,
                     dir: std::path::Path::new(&path).parent(),
                     edits: None,
+                    read: None,
                 })
                 .variants
                 .iter()

@@ -195,6 +195,7 @@ fn extreme_parameter_values_never_panic_a_run() {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
             edits: None,
+            read: None,
         })
         .base
         else {
@@ -208,6 +209,7 @@ fn extreme_parameter_values_never_panic_a_run() {
                         text: &source,
                         dir: std::path::Path::new(&path).parent(),
                         edits: None,
+                        read: None,
                     },
                     None,
                     &sets,

@@ -17,6 +17,7 @@ fn sparse_and_dense_solvers_agree_on_every_model() {
                 text: &source,
                 dir: std::path::Path::new(&path).parent(),
                 edits: None,
+                read: None,
             },
             None,
             &[],

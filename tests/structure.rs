@@ -15,6 +15,7 @@ fn every_model_before_and_after_index_reduction() {
             text: &source,
             dir: std::path::Path::new(&path).parent(),
             edits: None,
+            read: None,
         });
         let variants: Vec<Option<String>> = std::iter::once(None)
             .chain(checked.variants.iter().map(|v| v.variant.clone()))
@@ -26,6 +27,7 @@ fn every_model_before_and_after_index_reduction() {
                     text: &source,
                     dir: std::path::Path::new(&path).parent(),
                     edits: None,
+                    read: None,
                 },
                 v.as_deref(),
                 &[],

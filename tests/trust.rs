@@ -510,3 +510,45 @@ fn a_runs_measures_do_not_depend_on_keeping_its_samples() {
     assert_eq!(values(&full), values(&quick));
     assert_eq!(full.measures.len(), 6);
 }
+
+/// A study reads its model once and compiles every point from that reading: the same model
+/// as reading the file each time (the same report, the same equations, the same run to the
+/// last digit), and a file whose reading says anything is read again at every compile, so that
+/// each one reports it.
+#[test]
+fn a_model_read_once_compiles_as_the_file_does() {
+    let text = std::fs::read_to_string("models/clipper/ch5.json").unwrap();
+    let source = bondsim::ModelText::from(text.as_str());
+    let sets = [("V".to_string(), "5 V".to_string())];
+    let run = |s: bondsim::ModelText| {
+        let c = bondsim::compile_source(s, Some("springs"), &sets);
+        let p = c.prepared.expect("ch5 compiles");
+        let a = p
+            .model
+            .analyses
+            .iter()
+            .find(|a| a.name == "steady")
+            .unwrap();
+        let s = bondsim::analysis::transient::Settings::of(a);
+        let o = bondsim::analysis::transient::run_analysis(&p, a, &s, false, &mut |_| {}).unwrap();
+        let measures: Vec<(String, f64)> = o
+            .measures
+            .iter()
+            .map(|m| (m.name.clone(), m.value))
+            .collect();
+        (c.report.items.len(), p.reduced.residuals.len(), measures)
+    };
+    let fresh = run(source);
+    let cached = bondsim::read_once(source, |s| {
+        assert!(s.read.is_some(), "a clean file is read once");
+        run(s)
+    });
+    assert_eq!(fresh, cached);
+    // A reading with a mistake is not kept: every compile reports it.
+    let bad = text.replacen("\"nodes\"", "\"nodez\"", 1);
+    let reported = bondsim::read_once(bondsim::ModelText::from(bad.as_str()), |s| {
+        assert!(s.read.is_none());
+        bondsim::compile_source(s, None, &[]).report.items.len()
+    });
+    assert!(reported > 0);
+}

@@ -235,6 +235,7 @@ impl NativeModel {
             text: &self.text,
             dir: self.dir.as_deref(),
             edits: None,
+            read: None,
         }
     }
 

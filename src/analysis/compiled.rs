@@ -6,10 +6,10 @@
 //! the analysis is wrong. [`CompiledAnalysis::run`] runs the transient with further parameter
 //! values (`NAME = VALUE` as `--set` takes them, units allowed) and gives exactly what
 //! `bondsim run --set` gives for the same values: the same equations, the same steps, the same
-//! digits. Today each run still rebuilds the equations with its values folded in (about 1 ms
-//! for the clipper, against 5-20 ms of solving); keeping the parameters as runtime inputs of
-//! one compiled system is issue 16's remaining work, and it will change only this module's
-//! insides. This module does not print.
+//! digits. The model is read once; each run still validates it and rebuilds the equations with
+//! its values folded in (about 0.5 ms for the clipper, against 5-20 ms of solving); keeping the
+//! parameters as runtime inputs of one compiled system is issue 16's remaining work, and it
+//! will change only this module's insides. This module does not print.
 
 use super::transient::{self, Outcome, Settings};
 use crate::diagnostics::{Code, Diagnostic, Report};
@@ -28,6 +28,9 @@ pub struct CompiledAnalysis {
     base_sets: Vec<(String, String)>,
     /// Every top-level parameter with its dimension (None: not known), in the file's order.
     parameters: Vec<(String, Option<Dim>)>,
+    /// The model as read from the text, folder and edits (None: reading said something, and
+    /// every run reads it again to say it): each run compiles from it.
+    read: Option<crate::model::Model>,
 }
 
 impl CompiledAnalysis {
@@ -46,6 +49,7 @@ impl CompiledAnalysis {
                 text: &text,
                 dir: dir.as_deref(),
                 edits: Some(&edits),
+                read: None,
             },
             variant,
             base_sets,
@@ -84,6 +88,17 @@ impl CompiledAnalysis {
             .iter()
             .map(|x| (x.name.clone(), x.dim.known()))
             .collect();
+        let mut said = Report::default();
+        let read = crate::read_model(
+            ModelText {
+                text: &text,
+                dir: dir.as_deref(),
+                edits: Some(&edits),
+                read: None,
+            },
+            &mut said,
+        )
+        .filter(|_| said.items.is_empty());
         Ok(CompiledAnalysis {
             text,
             dir,
@@ -92,6 +107,7 @@ impl CompiledAnalysis {
             analysis: analysis.to_string(),
             base_sets: base_sets.to_vec(),
             parameters,
+            read,
         })
     }
 
@@ -138,6 +154,7 @@ impl CompiledAnalysis {
             text: &self.text,
             dir: self.dir.as_deref(),
             edits: Some(&self.edits),
+            read: self.read.as_ref(),
         };
         crate::compile_source(source, self.variant.as_deref(), &all)
     }

@@ -313,6 +313,7 @@ pub fn model_text<'a>(source: &'a str, path: &'a std::path::Path) -> bondsim::Mo
         text: source,
         dir: Some(dir),
         edits: None,
+        read: None,
     }
 }
 

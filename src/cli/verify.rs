@@ -71,6 +71,7 @@ pub fn verify(
                 text: &hybrid_source,
                 dir: source.dir,
                 edits: source.edits,
+                read: None,
             },
             variant,
             sets,

@@ -271,9 +271,11 @@ pub fn run_target_from<'a>(
     hint: Option<Hint>,
     only: Option<&[String]>,
 ) -> TargetResult {
-    let source: crate::ModelText = source.into();
-    let base = crate::compile_source(source, variant, sets).prepared;
-    run_target_on(source, sets, spec, variant, hint, only, base.as_ref())
+    // Every run compiles the model: the file is read once.
+    crate::read_once(source.into(), |source| {
+        let base = crate::compile_source(source, variant, sets).prepared;
+        run_target_on(source, sets, spec, variant, hint, only, base.as_ref())
+    })
 }
 
 /// [`run_target_from`] with the model already compiled at `sets` (`base`; None: it does not

@@ -204,7 +204,20 @@ pub fn run_sweep_shard<'a>(
     shard: Option<Shard>,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<SweepRow> {
-    let source: crate::ModelText = source.into();
+    // Every point compiles the model: the file is read once.
+    crate::read_once(source.into(), |source| {
+        sweep_points(source, sets, spec, inner, shard, progress)
+    })
+}
+
+fn sweep_points(
+    source: crate::ModelText<'_>,
+    sets: &[(String, String)],
+    spec: &SweepSpec,
+    inner: &Analysis,
+    shard: Option<Shard>,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRow> {
     let (points, chains) = study_points(spec, shard);
     let dims = parameter_dims(source, None, sets);
     // Whether a point starts from its predecessor's final state: the transient that each point

@@ -18,6 +18,7 @@ pub(super) fn check(state: &State, query: &BTreeMap<String, String>, text: &str)
         text,
         dir: Some(&dir),
         edits: None,
+        read: None,
     });
     let mut v = checked.report.to_json(file, text);
     if let (false, Some(base)) = (checked.report.has_errors(), &checked.base) {
@@ -80,6 +81,7 @@ fn compile(state: &State, query: &BTreeMap<String, String>, text: &str) -> Resul
             text,
             dir: Some(&dir),
             edits: None,
+            read: None,
         },
         variant,
         &[],

@@ -278,6 +278,7 @@ fn run_variant(
             text: &req.text,
             dir: Some(dir),
             edits: None,
+            read: None,
         },
         variant,
         sets,
