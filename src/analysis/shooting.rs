@@ -236,6 +236,7 @@ fn revolve(
         starts_on_section: start.is_some(),
         // The run-in also measures the states' sizes, which weigh Newton's residual and steps.
         sample_states: role != Role::Shot,
+        in_study: req.in_study,
     };
     let outcome = transient::run_request(p, &settings, &sub, progress)?;
     if let Some(f) = &outcome.failure {
@@ -571,9 +572,10 @@ fn shoot(
     // The reported run: the measures' periods on the cycle found. A study's point continued
     // from its neighbour (it came with the neighbour's return map) takes its default windows
     // over one revolution instead of `periods`: on a cycle found to 0.1 periodic.rtol the
-    // revolutions agree to that, and the four more were half the point's cost. A single run,
-    // and a chain's first point, report `periods` revolutions.
-    let continued = req.warm_return_map.is_some();
+    // revolutions agree to that, and the four more were half the point's cost. So does every
+    // run of a study (a chain's first point's first run reported five: 4 % of the clipper's
+    // sweeps). A single run reports `periods` revolutions.
+    let continued = req.warm_return_map.is_some() || req.in_study;
     let default_periods = if continued { 1 } else { per.periods };
     let per_report = crate::validate::Periodic {
         periods: default_periods,

@@ -106,6 +106,7 @@ pub fn time_point(p: &Prepared, name: &str, at: f64) -> Result<OperatingPoint, S
         revolutions: None,
         starts_on_section: false,
         sample_states: false,
+        in_study: false,
     };
     let o = crate::analysis::transient::run_request(p, &settings, &req, &mut |_| {})?;
     if let Some(f) = &o.failure {

@@ -181,7 +181,7 @@ fn evaluate_to(
     if let (Some(want), Some(per)) = (accuracy, a.periodic.as_mut()) {
         loosen(&mut s, per, want);
     }
-    let o = transient::run_analysis_warm(&p, &a, &s, false, warm, &mut |_| {})?;
+    let o = transient::run_study_analysis(&p, &a, &s, warm, &mut |_| {})?;
     if let Some(f) = &o.failure {
         return Err(format!("the run of `{analysis}` failed: {f}"));
     }

@@ -127,6 +127,10 @@ pub struct Request<'a> {
     /// Visit every `step` even without outputs, so that [`Outcome::state_scale`] sees the
     /// states' sizes over the whole revolution, not only at its ends.
     pub sample_states: bool,
+    /// A run of a study (a target's or a sweep's): a periodic analysis's measures take their
+    /// default windows over one revolution of the cycle found, as a continued point's do,
+    /// instead of `periods`.
+    pub in_study: bool,
 }
 
 /// A run that needs more IDA steps than this, over all its restarts, is stopped: a model with
@@ -192,6 +196,29 @@ pub fn run_analysis_warm(
     warm: Option<&WarmStart>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Outcome, String> {
+    run_analysis_as(p, a, s, keep_samples, warm, false, progress)
+}
+
+/// [`run_analysis_warm`] as one run of a study ([`Request::in_study`]).
+pub fn run_study_analysis(
+    p: &Prepared,
+    a: &Analysis,
+    s: &Settings,
+    warm: Option<&WarmStart>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
+    run_analysis_as(p, a, s, false, warm, true, progress)
+}
+
+fn run_analysis_as(
+    p: &Prepared,
+    a: &Analysis,
+    s: &Settings,
+    keep_samples: bool,
+    warm: Option<&WarmStart>,
+    in_study: bool,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Outcome, String> {
     // A return map alone (a check from rest that borrows a neighbour's Jacobian) is no state.
     let warm_start = warm.map(|w| &w.state[..]).filter(|s| !s.is_empty());
     let warm_return_map = warm.and_then(|w| w.return_map.as_deref());
@@ -207,6 +234,7 @@ pub fn run_analysis_warm(
         revolutions: None,
         starts_on_section: false,
         sample_states: false,
+        in_study,
     };
     if a.periodic.is_some() {
         return super::shooting::run(p, s, &req, progress);
