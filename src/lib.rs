@@ -246,57 +246,16 @@ pub fn compile_source<'a>(
     let source = source.into();
     let mut report = Report::default();
     let mut timings: Vec<(&'static str, std::time::Duration)> = Vec::new();
-    let mut clock = std::time::Instant::now();
-    let mut lap = |name: &'static str, timings: &mut Vec<(&'static str, std::time::Duration)>| {
-        let now = std::time::Instant::now();
-        timings.push((name, now - clock));
-        clock = now;
-    };
     let done = |report: Report| Compiled {
         report,
         prepared: None,
         timings: Vec::new(),
     };
-    let Some(model) = read_model(source, &mut report) else {
+    let Some((mut checked, declared)) = validated(source, variant, sets, &mut report, &mut timings)
+    else {
         return done(report);
     };
-    lap("read (JSON, spans)", &mut timings);
-    let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
-    let Some(mut m) = select_variant(
-        model,
-        variant,
-        source.edits.map_or(&[][..], |e| &e.removals),
-        &mut report,
-    ) else {
-        return done(report);
-    };
-    for (name, value) in sets {
-        if !validate::set_parameter(&mut m, name, value) {
-            let known: Vec<String> = m
-                .parameters
-                .iter()
-                .map(|p| format!("`{}`", p.name.value))
-                .collect();
-            report.push(
-                diagnostics::Diagnostic::error(
-                    diagnostics::Code::UnknownName,
-                    format!("--set {name}: the model has no top-level parameter `{name}`"),
-                )
-                .help(format!("its parameters: {}", known.join(", "))),
-            );
-        }
-    }
-    if report.has_errors() {
-        return done(report);
-    }
-    let variant = variant.filter(|v| *v != model::BASE_VARIANT);
-    let Some(mut checked) = validate::validate(&m, variant, &mut report) else {
-        return done(report);
-    };
-    // The model as written is not needed past validation: free it before the equations are
-    // built (at 10^5 masses it is hundreds of MB).
-    drop(m);
-    lap("validate", &mut timings);
+    let mut lap = Lap::start();
     let net = network::Network::build(&checked);
     network::check(&checked, &net, &declared, &mut report);
     drop(net);
@@ -304,7 +263,7 @@ pub fn compile_source<'a>(
     if report.has_errors() {
         return done(report);
     }
-    lap("network checks", &mut timings);
+    lap.done("network checks", &mut timings);
     match analysis::prepare_timed(checked, &mut timings) {
         Ok(p) => {
             let start = std::time::Instant::now();
@@ -325,4 +284,80 @@ pub fn compile_source<'a>(
             done(report)
         }
     }
+}
+
+/// The wall time of each stage in turn (`bondsim run --timings`).
+struct Lap(std::time::Instant);
+
+impl Lap {
+    fn start() -> Lap {
+        Lap(std::time::Instant::now())
+    }
+    /// The stage `name` ends now: its time since the last one ended.
+    fn done(&mut self, name: &'static str, timings: &mut Vec<(&'static str, std::time::Duration)>) {
+        let now = std::time::Instant::now();
+        timings.push((name, now - self.0));
+        self.0 = now;
+    }
+}
+
+/// The front of [`compile_source`]: the model read, its variant and overrides applied, and
+/// validated (with the names of its declared nodes, which the network checks need). None when
+/// the report has errors. Adds the stages' times to `timings`.
+fn validated(
+    source: ModelText,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+    report: &mut Report,
+    timings: &mut Vec<(&'static str, std::time::Duration)>,
+) -> Option<(validate::Checked, Vec<String>)> {
+    let mut lap = Lap::start();
+    let model = read_model(source, report)?;
+    lap.done("read (JSON, spans)", timings);
+    let declared: Vec<String> = model.nodes.iter().map(|n| n.name.value.clone()).collect();
+    let mut m = select_variant(
+        model,
+        variant,
+        source.edits.map_or(&[][..], |e| &e.removals),
+        report,
+    )?;
+    for (name, value) in sets {
+        if !validate::set_parameter(&mut m, name, value) {
+            let known: Vec<String> = m
+                .parameters
+                .iter()
+                .map(|p| format!("`{}`", p.name.value))
+                .collect();
+            report.push(
+                diagnostics::Diagnostic::error(
+                    diagnostics::Code::UnknownName,
+                    format!("--set {name}: the model has no top-level parameter `{name}`"),
+                )
+                .help(format!("its parameters: {}", known.join(", "))),
+            );
+        }
+    }
+    if report.has_errors() {
+        return None;
+    }
+    let variant = variant.filter(|v| *v != model::BASE_VARIANT);
+    let checked = validate::validate(&m, variant, report)?;
+    // The model as written is not needed past validation: free it before the equations are
+    // built (at 10^5 masses it is hundreds of MB).
+    drop(m);
+    lap.done("validate", timings);
+    Some((checked, declared))
+}
+
+/// The model validated with a variant and parameter overrides, as [`compile_source`] validates
+/// it, without its network checks and equations: for what a study reads of a point (its
+/// parameters' dimensions, a target's settings), at a third of a compile's cost. None when it
+/// does not validate (the compile would say why).
+pub fn validate_source(
+    source: ModelText,
+    variant: Option<&str>,
+    sets: &[(String, String)],
+) -> Option<validate::Checked> {
+    let mut report = Report::default();
+    validated(source, variant, sets, &mut report, &mut Vec::new()).map(|v| v.0)
 }

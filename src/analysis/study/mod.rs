@@ -12,7 +12,6 @@
 mod sweep;
 
 use super::transient::{self, MeasureValue, Outcome, Settings};
-use super::Prepared;
 use crate::validate::{Analysis, TargetSpec};
 pub use sweep::{
     grid, reported_measures, row_value, run_sweep, run_sweep_shard, study_points, study_size,
@@ -208,31 +207,28 @@ fn parameter_dims(
     variant: Option<&str>,
     sets: &[(String, String)],
 ) -> Vec<(String, Option<crate::units::Dim>)> {
-    crate::compile_source(source, variant, sets)
-        .prepared
+    crate::validate_source(source, variant, sets)
         .as_ref()
         .map(dims_of)
         .unwrap_or_default()
 }
 
-fn dims_of(p: &Prepared) -> Vec<(String, Option<crate::units::Dim>)> {
-    p.model
-        .parameters
+fn dims_of(m: &crate::validate::Checked) -> Vec<(String, Option<crate::units::Dim>)> {
+    m.parameters
         .iter()
         .map(|x| (x.name.clone(), x.dim.known()))
         .collect()
 }
 
-/// An analysis of the model as compiled with a variant and parameter values.
+/// An analysis of the model as validated with a variant and parameter values.
 fn analysis_named(
     source: crate::ModelText<'_>,
     variant: Option<&str>,
     sets: &[(String, String)],
     name: &str,
 ) -> Option<Analysis> {
-    crate::compile_source(source, variant, sets)
-        .prepared
-        .and_then(|p| p.model.analyses.iter().find(|a| a.name == name).cloned())
+    crate::validate_source(source, variant, sets)
+        .and_then(|m| m.analyses.into_iter().find(|a| a.name == name))
 }
 
 fn with_set(
@@ -273,14 +269,14 @@ pub fn run_target_from<'a>(
 ) -> TargetResult {
     // Every run compiles the model: the file is read once.
     crate::read_once(source.into(), |source| {
-        let base = crate::compile_source(source, variant, sets).prepared;
+        let base = crate::validate_source(source, variant, sets);
         run_target_on(source, sets, spec, variant, hint, only, base.as_ref())
     })
 }
 
-/// [`run_target_from`] with the model already compiled at `sets` (`base`; None: it does not
-/// compile there), from which the parameters' dimensions, the inner analysis and the
-/// parameter's own value are read: one compile per target instead of one per question.
+/// [`run_target_from`] with the model already validated at `sets` (`base`; None: it does not
+/// validate there), from which the parameters' dimensions, the inner analysis and the
+/// parameter's own value are read: one validation per target instead of one per question.
 fn run_target_on(
     source: crate::ModelText<'_>,
     sets: &[(String, String)],
@@ -288,7 +284,7 @@ fn run_target_on(
     variant: Option<&str>,
     hint: Option<Hint>,
     only: Option<&[String]>,
-    base: Option<&Prepared>,
+    base: Option<&crate::validate::Checked>,
 ) -> TargetResult {
     let mut result = TargetResult {
         variant: variant.map(str::to_string),
@@ -312,7 +308,7 @@ fn run_target_on(
     // periodic state moves little with the parameter, so the transient to steady state is
     // short). A plain transient: every run from the model's initial values, as `bondsim run`.
     let warm_ok = base
-        .and_then(|p| p.model.analyses.iter().find(|a| a.name == spec.analysis))
+        .and_then(|m| m.analyses.iter().find(|a| a.name == spec.analysis))
         .is_some_and(|inner| crate::validate::warm_starts(spec.continuation, inner));
     // The neighbour's state starts the first run only: its parameter value is not the first
     // guess's (a chain extrapolates that), so it is keyed by NaN, which sorts after every
@@ -382,9 +378,8 @@ fn run_target_on(
     let (lo, hi) = spec.bracket;
     // First the secant method from the model's own value of the parameter: near the answer,
     // warm-started runs are short. The bracket catches what it cannot do.
-    let own = base.and_then(|p| {
-        p.model
-            .parameters
+    let own = base.and_then(|m| {
+        m.parameters
             .iter()
             .find(|x| x.name == spec.parameter)
             .map(|x| x.value)

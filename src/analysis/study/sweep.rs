@@ -250,12 +250,11 @@ fn sweep_points(
                     Some(t) => {
                         // The target's own settings may depend on the swept parameters
                         // (`"value": "f_drive"`): read them from the model as set for this point.
-                        let base = crate::compile_source(source, variant.as_deref(), &s).prepared;
+                        let base = crate::validate_source(source, variant.as_deref(), &s);
                         let here = base
                             .as_ref()
-                            .and_then(|p| {
-                                p.model
-                                    .analyses
+                            .and_then(|m| {
+                                m.analyses
                                     .iter()
                                     .find(|a| a.name == inner.name)
                                     .and_then(|a| a.target.clone())
