@@ -472,8 +472,19 @@ fn predicted(
     cycles: &[(&[(String, f64)], transient::WarmStart)],
     next: &[(String, f64)],
 ) -> Option<transient::WarmStart> {
+    // The parabola through three comparable cycles, else the line through the last two.
+    [3, 2]
+        .into_iter()
+        .find_map(|at_most| predicted_from(cycles, next, at_most))
+}
+
+fn predicted_from(
+    cycles: &[(&[(String, f64)], transient::WarmStart)],
+    next: &[(String, f64)],
+    at_most: usize,
+) -> Option<transient::WarmStart> {
     let points: Vec<&[(String, f64)]> = cycles.iter().map(|c| c.0).collect();
-    let w = weights(&points, next, 3)?;
+    let w = weights(&points, next, at_most)?;
     let used = &cycles[cycles.len() - w.len()..];
     let (_, last) = used.last()?;
     let map = last.return_map.as_ref()?;
@@ -485,7 +496,10 @@ fn predicted(
     }
     let mut state = last.state.clone();
     for &i in &map.unknowns {
-        let v: f64 = w.iter().zip(used).map(|(w, (_, c))| w * c.state[i]).sum();
+        let mut v = 0.0;
+        for (w, (_, c)) in w.iter().zip(used) {
+            v += w * c.state.get(i)?;
+        }
         if !v.is_finite() {
             return None;
         }
@@ -750,6 +764,28 @@ mod tests {
         let next = predicted(&three, &point(&[1.0, 0.3])).expect("a parabola through three");
         assert!((next.state[0] - 5.5).abs() < 1e-12 && (next.state[2] - 0.0).abs() < 1e-12);
         assert_eq!(next.state[1], 12.0);
+        // The oldest of three not comparable (another return map): the line through the two.
+        let mixed = [
+            (
+                &p0[..],
+                WarmStart {
+                    state: vec![1.0, 3.0, -3.0],
+                    return_map: map(vec![0]),
+                },
+            ),
+            (&p1[..], cycle(vec![1.5, 6.0, -2.0])),
+            (&p2[..], cycle(vec![3.0, 12.0, -1.0])),
+        ];
+        let next = predicted(&mixed, &point(&[1.0, 0.3])).expect("the line through two");
+        let want = [4.5, 12.0, 0.0];
+        assert!(
+            next.state
+                .iter()
+                .zip(want)
+                .all(|(a, b)| (a - b).abs() < 1e-12),
+            "{:?}",
+            next.state
+        );
         assert!(next.return_map.is_some());
         // One cycle, another parameter changed, or return maps over different unknowns: none.
         assert!(predicted(&cycles[1..], &point(&[1.0, 0.3])).is_none());
