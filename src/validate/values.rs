@@ -527,6 +527,9 @@ impl Validator<'_> {
         };
         let mut ok = true;
         let mut values: BTreeMap<&str, f64> = BTreeMap::new();
+        // Fields written, valid or not: one whose value was wrong has had its error, and is
+        // not missing as well.
+        let mut given: Vec<&str> = Vec::new();
         for (name, v) in &w.fields {
             let Some(fd) = def.fields.iter().find(|f| f.name == name.value) else {
                 let fnames: Vec<&str> = def.fields.iter().map(|f| f.name).collect();
@@ -550,6 +553,7 @@ impl Validator<'_> {
                 ok = false;
                 continue;
             };
+            given.push(fd.name);
             let fwhat = format!("{what} ({} `{}`)", def.name, fd.name);
             match self.field_value(v, dim_of(fd.kind), &fwhat) {
                 Some(x) => {
@@ -559,7 +563,7 @@ impl Validator<'_> {
             }
         }
         for fd in def.fields {
-            if !values.contains_key(fd.name) {
+            if !given.contains(&fd.name) {
                 match fd.default {
                     Some(x) => {
                         values.insert(fd.name, x);
