@@ -93,7 +93,11 @@ impl Validator<'_> {
         for f in &b.fields {
             let what = format!("`periodic.{}` of analysis `{analysis}`", f.name.value);
             match f.name.value.as_str() {
-                "angle" => angle = self.angle_ref(&f.value, comps, &what),
+                "angle" => {
+                    angle = self.angle_ref(&f.value, comps, &what);
+                    // A wrong angle has had its error; it is not missing as well.
+                    ok &= angle.is_some();
+                }
                 "rtol" => match self.field_value(&f.value, Some(Dim::NONE), &what) {
                     Some(x) if x > 0.0 && x < 1.0 => rtol = x,
                     Some(x) => {
@@ -919,6 +923,10 @@ impl Validator<'_> {
             }
             let mut outputs = Vec::new();
             for o in &a.outputs {
+                if self.refers_to_failed_component(&o.value) {
+                    ok = false;
+                    continue;
+                }
                 match resolve_ref(&o.value, comps) {
                     Ok((ci, _)) => outputs.push((
                         o.value.clone(),

@@ -740,6 +740,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
         params: BTreeMap::new(),
         failed: Default::default(),
         user_kinds,
+        failed_components: Default::default(),
     };
     let parameters = v.parameters(&m.parameters, &m.replaced);
     let (nodes, node_index) = v.declared_nodes(m);
@@ -784,6 +785,9 @@ struct Validator<'r> {
     failed: std::collections::BTreeSet<String>,
     /// The kinds the model's `definitions` give by equations.
     user_kinds: Vec<&'static ComponentKind>,
+    /// Components left out for a mistake already reported (an unknown type): references to
+    /// their variables are not reported again as references to no component.
+    failed_components: std::collections::BTreeSet<String>,
 }
 
 /// A component before its parameters are checked.
@@ -802,6 +806,12 @@ fn inner_span(loc: &Location, r: &std::ops::Range<usize>) -> std::ops::Range<usi
 impl Validator<'_> {
     fn push(&mut self, d: Diagnostic) {
         self.report.push(d);
+    }
+
+    /// `component.variable` where the component was left out for a mistake already reported.
+    fn refers_to_failed_component(&self, r: &str) -> bool {
+        split_ref(r, |n| self.failed_components.contains(n))
+            .is_some_and(|(c, _)| self.failed_components.contains(c))
     }
 }
 

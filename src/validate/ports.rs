@@ -130,6 +130,7 @@ impl Validator<'_> {
                 .copied()
                 .find(|k| k.type_name == c.type_name.value);
             let Some(kind) = user.or_else(|| components::lookup(&c.type_name.value)) else {
+                self.failed_components.insert(name.to_string());
                 let shipped = crate::definitions::shipped::names();
                 let mut types: Vec<&str> = components::REGISTRY
                     .iter()
@@ -182,6 +183,9 @@ impl Validator<'_> {
             };
             // Exactly sized: a list grown by pushing holds 4, and a network's ports are many.
             let mut ports = Vec::with_capacity(kind.ports.len());
+            // A port written under a wrong name: the port it meant is then unconnected, one
+            // mistake, reported once (as the wrong name, which suggests the right one).
+            let mut misnamed = false;
             for (port, node) in &c.ports {
                 let Some(def) = kind.port(&port.value) else {
                     let pnames: Vec<&str> = kind.ports.iter().map(|p| p.name).collect();
@@ -195,6 +199,7 @@ impl Validator<'_> {
                         None => format!("{} ports: {}", kind.type_name, list(&pnames)),
                     });
                     self.push(d);
+                    misnamed = true;
                     continue;
                 };
                 let node_ref = if node.value == GROUND {
@@ -253,6 +258,7 @@ impl Validator<'_> {
                             loc: None,
                         });
                     }
+                    None if misnamed => {}
                     None => {
                         let loc = c.ports_loc.clone().unwrap_or_else(|| c.loc.clone());
                         self.push(

@@ -669,6 +669,10 @@ impl Validator<'_> {
         let mut dims = BTreeMap::new();
         let mut ok = true;
         for r in refs {
+            if self.refers_to_failed_component(&r) {
+                ok = false;
+                continue;
+            }
             match resolve_ref(&r, comps) {
                 Ok((_, d)) => {
                     dims.insert(r, d);
