@@ -374,6 +374,32 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
     }
 }
 
+/// Required: 1e-13 of r*w. The cutter's speed is algebraic (the yoke ties it to the crank), and
+/// its samples are read off the states through that equation's solution rather than solved
+/// for: the constraint holds to rounding, where IDA's own point holds it to its corrector's
+/// tolerance (6e-6 m/s here, unprojected).
+#[test]
+fn the_clippers_sampled_cutter_speed_keeps_the_yoke_kinematics_to_rounding() {
+    let p = prepare("models/clipper.json");
+    let s = Settings::of(&p.model.analyses[0]);
+    let o = run(&p, &["cutter.v", "yoke.angle", "motor.w"], s.rtol, s.atol);
+    let (v, angle, w) = (
+        column(&o, "cutter.v"),
+        column(&o, "yoke.angle"),
+        column(&o, "motor.w"),
+    );
+    let r = 2e-3;
+    let scale = w.iter().fold(0.0f64, |m, w| m.max((r * w).abs()));
+    let worst = (0..v.len())
+        .map(|i| (v[i] - r * angle[i].cos() * w[i]).abs())
+        .fold(0.0f64, f64::max);
+    assert!(scale > 1.0, "the crank turns: r*w up to {scale} m/s");
+    assert!(
+        worst < 1e-13 * scale,
+        "v - r*cos(angle)*w up to {worst:e} m/s"
+    );
+}
+
 #[test]
 fn the_clipper_and_its_analog_circuit_twin_run_the_same_trajectory() {
     let (rtol, atol) = (1e-10, 1e-13);

@@ -257,6 +257,36 @@ const SHARE_FROM: usize = 16;
 
 /// `e` held as a shared subtree, unless it is a number or a leaf (which are copied) or shared
 /// already.
+pub fn share(e: Expr) -> Expr {
+    shared(e)
+}
+
+/// Whether `e` has a kink: a function whose branch a residual tape locks to a mode (`abs`,
+/// `sign`, `step`, `min`, `max`, a hybrid element's `mode`), or `floor`.
+pub fn has_kink(e: &Expr) -> bool {
+    fn go(e: &Expr, seen: &mut FxHashSet<usize>) -> bool {
+        match e {
+            Expr::Call(f, args) => {
+                matches!(
+                    f,
+                    Func::Abs
+                        | Func::Sign
+                        | Func::Step
+                        | Func::Min
+                        | Func::Max
+                        | Func::Mode
+                        | Func::Floor
+                ) || args.iter().any(|a| go(a, seen))
+            }
+            Expr::Neg(a) => go(a, seen),
+            Expr::Bin(_, ab) => ab.iter().any(|a| go(a, seen)),
+            Expr::Shared(s) => seen.insert(s.key()) && go(s, seen),
+            _ => false,
+        }
+    }
+    go(e, &mut FxHashSet::default())
+}
+
 fn shared(e: Expr) -> Expr {
     match e {
         Expr::Neg(_) | Expr::Bin(..) | Expr::Call(..) => Expr::Shared(Shared::new(e)),

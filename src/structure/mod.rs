@@ -146,6 +146,88 @@ impl Reduced {
             _ => Expr::Var(k),
         })
     }
+    /// `exprs` rewritten over the states and time alone, or None when one needs more. An
+    /// unknown that a block of one equation determines (an algebraic unknown, or a state's
+    /// derivative), the equation affine in it with a constant coefficient `c`, is replaced by
+    /// its solution `-F(u = 0)/c`, through the blocks before it; any other unknown, or a
+    /// solution through a kink (`abs`, `min`, a friction's mode: the residual locks its branch,
+    /// a plain evaluation would not), gives None. The values are those of the consistent point
+    /// at the same states, to rounding, without solving for it. Sized for systems a run
+    /// projects (a long chain of solutions is shared, never copied).
+    pub fn over_states(&self, exprs: &[Expr]) -> Option<Vec<Expr>> {
+        let n = self.y_vars.len();
+        let entry: BTreeMap<(u32, u32), &JacEntry> =
+            self.jacobian.iter().map(|e| ((e.row, e.col), e)).collect();
+        // Per column: the solution of its unknown (y for an algebraic one, y' for a state).
+        let mut solution: Vec<Option<Expr>> = vec![None; n];
+        for (rows, cols) in self.blocks.iter() {
+            let (&[row], &[col]) = (rows, cols) else {
+                continue;
+            };
+            let (row, col) = (row as usize, col as usize);
+            let (Some(f), Some(e), Some(&differential)) = (
+                self.residuals.get(row),
+                entry.get(&(row as u32, col as u32)),
+                self.differential.get(col),
+            ) else {
+                continue;
+            };
+            let c = match if differential { &e.dyp } else { &e.dy } {
+                Some(Partial::Const(c)) if *c != 0.0 && c.is_finite() => *c,
+                _ => continue,
+            };
+            let unknown = if differential {
+                Slot::Yp(col)
+            } else {
+                Slot::Y(col)
+            };
+            let Some(at_zero) = self.in_solutions(f, &solution, Some(unknown)) else {
+                continue;
+            };
+            let u = sym::neg(sym::div(at_zero, sym::num(c)));
+            if !sym::has_kink(&u) {
+                solution[col] = Some(sym::share(u));
+            }
+        }
+        exprs
+            .iter()
+            .map(|e| self.in_solutions(&self.substitute_aliases(e), &solution, None))
+            .collect()
+    }
+
+    /// `e` with each unknown replaced by its solution and `zero` by 0; None when an unknown
+    /// has none.
+    fn in_solutions(
+        &self,
+        e: &Expr,
+        solution: &[Option<Expr>],
+        zero: Option<Slot>,
+    ) -> Option<Expr> {
+        let mut complete = true;
+        let out = sym::map_vars(e, &mut |k| {
+            let slot = self.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
+            if Some(slot) == zero {
+                return sym::num(0.0);
+            }
+            match slot {
+                Slot::Const(_) => Expr::Var(k),
+                Slot::Y(j) if self.differential.get(j) == Some(&true) => Expr::Var(k),
+                Slot::Y(j) | Slot::Yp(j) => {
+                    let of_state = self.differential.get(j) == Some(&true);
+                    match solution.get(j) {
+                        // y' of an algebraic unknown does not occur; y of a state is read.
+                        Some(Some(s)) if of_state == matches!(slot, Slot::Yp(_)) => s.clone(),
+                        _ => {
+                            complete = false;
+                            sym::num(0.0)
+                        }
+                    }
+                }
+            }
+        });
+        complete.then_some(out)
+    }
+
     /// A copy with one more state per integrand: `der(q_k) = integrands[k]` (each measure's
     /// running integral, integrated by IDA under its error control). The integrands are over
     /// this system's variables; the new rows depend on nothing that depends on them.

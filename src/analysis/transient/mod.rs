@@ -230,10 +230,30 @@ pub fn run_request(
         .map(|o| p.expr_of(o))
         .collect::<Result<Vec<_>, _>>()?;
     let slot = |k: usize| r.slots.get(k).copied().unwrap_or(Slot::Const(f64::NAN));
-    let mut out_tape = Tape::compile(&exprs, &slot)?;
     let angle_exprs: Vec<Expr> = angles.iter().map(|a| r.substitute_aliases(a)).collect();
-    let mut angle_tape = Tape::compile(&angle_exprs, &slot)?;
     let point_exprs: Vec<Expr> = points.iter().map(|a| r.substitute_aliases(a)).collect();
+    // What a sample records, read off the states when the unknowns it needs are explicit
+    // functions of them (the clipper's: the supply's voltage, the cutter's velocity through
+    // the yoke): the consistent point's values without solving for it (the projection was
+    // 28 % of the clipper's 0.6 s run).
+    let recorded: Vec<Expr> = [&exprs, &angle_exprs, &point_exprs]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect();
+    let over_states = (r.y_vars.len() <= PROJECT_LIMIT)
+        .then(|| r.over_states(&recorded))
+        .flatten();
+    let (exprs, angle_exprs, point_exprs) = match &over_states {
+        Some(all) => {
+            let (a, rest) = all.split_at(exprs.len());
+            let (b, c) = rest.split_at(angle_exprs.len());
+            (a.to_vec(), b.to_vec(), c.to_vec())
+        }
+        None => (exprs, angle_exprs, point_exprs),
+    };
+    let mut out_tape = Tape::compile(&exprs, &slot)?;
+    let mut angle_tape = Tape::compile(&angle_exprs, &slot)?;
     let mut point_tape = Tape::compile(&point_exprs, &slot)?;
     // Revolutions: sin(angle/2) crosses zero at every multiple of 2*pi.
     let mut events: Vec<Expr> = req.events.to_vec();
@@ -398,10 +418,9 @@ pub fn run_request(
     // Into buffers kept for the whole run: a fresh copy of y per sample was 3 MB of new memory
     // per sample at 10^5 masses.
     //
-    // When every quantity a sample records is a function of the states and time alone (the
-    // clipper's outputs: the supply's power is its voltage times the winding's current), the
-    // projection, which holds the states, cannot change them: the sample is IDA's point as
-    // it is. It was 28 % of the clipper's 0.6 s run.
+    // When every quantity a sample records is a function of the states and time alone (as
+    // written, or through the explicit solutions above), the projection, which holds the
+    // states, cannot change them: the sample is IDA's point as it is.
     let states_suffice = [&out_tape, &angle_tape, &point_tape]
         .iter()
         .all(|tape| tape.reads_only(&r.differential));
