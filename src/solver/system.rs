@@ -419,11 +419,15 @@ impl CompiledDae {
 
     /// [`CompiledDae::project`], failing also when the equations are singular or nearly so at
     /// the point (a pivot below 1e-10 of the largest): a stuck friction whose holding force
-    /// the network does not determine (a guard at the Scotch-yoke's dead centre).
+    /// the network does not determine (a guard at the Scotch-yoke's dead centre). A fresh
+    /// factorization at the point, then the chord, Newton proper only when the chord stops
+    /// contracting fivefold; the pivots are the last factorization's. A fresh Jacobian at
+    /// every iteration cost the clipper's 0.6 s run 2 % more instructions (598 event-iteration
+    /// solves) for the same samples.
     pub fn project_regular(&mut self, t: f64, y: &mut [f64], yp: &mut [f64]) -> Option<f64> {
         self.resize_projection();
         self.projection.invalidate();
-        let norm = self.newton(t, y, yp, true)?;
+        let norm = self.newton(t, y, yp, false)?;
         let (lo, hi) = match &self.projection.sparse {
             Some(s) => s.pivot_range(),
             None => {

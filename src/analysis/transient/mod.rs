@@ -433,13 +433,16 @@ pub fn run_request(
         ys.extend_from_slice(ida.y());
         yps.clear();
         yps.extend_from_slice(ida.yp());
-        if n <= PROJECT_LIMIT && !states_suffice {
-            let (y0, yp0) = (ys.clone(), yps.clone());
-            if ida.system().project_sample(t, ys, yps).is_none() {
-                *ys = y0;
-                *yps = yp0;
-                *unrefined += 1;
-            }
+        if n <= PROJECT_LIMIT
+            && !states_suffice
+            && ida.system().project_sample(t, ys, yps).is_none()
+        {
+            // IDA's point as it is, counted.
+            ys.clear();
+            ys.extend_from_slice(ida.y());
+            yps.clear();
+            yps.extend_from_slice(ida.yp());
+            *unrefined += 1;
         }
     };
     let (mut sample_y, mut sample_yp) = (Vec::new(), Vec::new());
