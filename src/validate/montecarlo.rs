@@ -52,6 +52,10 @@ impl Validator<'_> {
             let what = format!("the distribution of `{pname}` in `{name}`");
             let Some((own, dim)) = self.params.get(pname).map(|p| (p.0, p.1.known())) else {
                 ok = false;
+                if self.failed.contains(pname) {
+                    // Its value's mistake is reported; it is a top-level parameter.
+                    continue;
+                }
                 self.push(
                     Diagnostic::error(
                         Code::UnknownName,

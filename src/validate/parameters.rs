@@ -90,8 +90,12 @@ impl Validator<'_> {
                 );
                 continue;
             }
-            if let Some(e) = self.parse_value(&p.value, &format!("parameter `{name}`")) {
-                parsed.push((p, e));
+            match self.parse_value(&p.value, &format!("parameter `{name}`")) {
+                Some(e) => parsed.push((p, e)),
+                // Reported: the parameters that read it are not reported again.
+                None => {
+                    self.failed.insert(name.to_string());
+                }
             }
         }
         // Dependency order, with cycles named.

@@ -122,7 +122,11 @@ impl Validator<'_> {
                             );
                         }
                     }
-                } else if complete.len() != 1 || !partial.is_empty() {
+                } else if (complete.len() != 1 || !partial.is_empty())
+                    && !completed_by_suggestions(kind.one_of, &|n| {
+                        is_given(n) || suggested.contains(&n)
+                    })
+                {
                     let msg = if complete.len() > 1 {
                         format!(
                             "`{cname}` ({}) gives both {}",
@@ -739,4 +743,16 @@ impl Validator<'_> {
             Ok(DimOf::Free) => {}
         }
     }
+}
+
+/// Whether, with the misspelt parameters read as the ones they suggest, exactly one of the
+/// alternatives is given, whole, and no other in part: the typo is then the one mistake, and
+/// it has been reported.
+fn completed_by_suggestions(one_of: &[&[&str]], given: &dyn Fn(&str) -> bool) -> bool {
+    let whole = one_of.iter().filter(|g| g.iter().all(|n| given(n))).count();
+    let part = one_of
+        .iter()
+        .filter(|g| g.iter().any(|n| given(n)) && !g.iter().all(|n| given(n)))
+        .count();
+    whole == 1 && part == 0
 }
