@@ -305,6 +305,11 @@ pub fn did_you_mean<'a>(
     typo: &str,
     candidates: impl IntoIterator<Item = &'a str>,
 ) -> Option<String> {
+    closest(typo, candidates).map(|c| format!("did you mean `{c}`?"))
+}
+
+/// The candidate [`did_you_mean`] suggests.
+pub fn closest<'a>(typo: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     let mut best: Option<(usize, &str)> = None;
     for c in candidates {
         let d = edit_distance(&typo.to_lowercase(), &c.to_lowercase());
@@ -313,7 +318,7 @@ pub fn did_you_mean<'a>(
             best = Some((d, c));
         }
     }
-    best.map(|(_, c)| format!("did you mean `{c}`?"))
+    best.map(|(_, c)| c)
 }
 
 /// Edits (insert, delete, replace, or swap two neighbours: `angel` is one from `angle`)
@@ -353,9 +358,42 @@ impl Report {
 
     pub fn push(&mut self, d: Diagnostic) {
         // The same finding reached along two routes (a variant repeating the base) prints once.
-        if !self.items.contains(&d) {
+        if !self.items.contains(&d) && !self.follows_a_misspelt_key(&d) {
             self.items.push(d);
         }
+    }
+
+    /// Whether `d` says an object "has no `K`" where a key of that object was reported unknown
+    /// with the suggestion `K`: one mistake, reported once, as the misspelling (whose help
+    /// names the key).
+    fn follows_a_misspelt_key(&self, d: &Diagnostic) -> bool {
+        if d.code != Code::MissingKey {
+            return false;
+        }
+        let Some(missing) = d
+            .message
+            .split_once("has no `")
+            .and_then(|(_, rest)| rest.split_once('`'))
+            .map(|(key, _)| key)
+        else {
+            return false;
+        };
+        // `d` is located at the object, or at a key of it (an analysis's `name`).
+        let at = d.location.as_ref().map(|l| l.path.as_str()).unwrap_or("");
+        let suggestion = format!("did you mean `{missing}`?");
+        self.items.iter().any(|e| {
+            let object = e
+                .location
+                .as_ref()
+                .map(|l| l.path.rsplit_once('.').map(|(o, _)| o).unwrap_or(""));
+            e.code == Code::UnknownKey
+                && e.help
+                    .as_deref()
+                    .is_some_and(|h| h.starts_with(&suggestion))
+                && object.is_some_and(|o| {
+                    at == o || at.rsplit_once('.').map(|(o2, _)| o2).unwrap_or("") == o
+                })
+        })
     }
     pub fn has_errors(&self) -> bool {
         self.items.iter().any(Diagnostic::is_error)

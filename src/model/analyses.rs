@@ -4,9 +4,9 @@
 //! Contract: shape only, like the rest of `model`: each type takes the keys [`ANALYSIS_TYPES`]
 //! lists; `validate` checks the values.
 
-use super::read::{join, key_range, range, Reader};
+use super::read::{is_block, join, key_range, range, Reader};
 use super::*;
-use crate::diagnostics::{did_you_mean, Code, Diagnostic};
+use crate::diagnostics::{closest, did_you_mean, Code, Diagnostic};
 use jsonc_parser::ast::Value;
 
 impl Reader<'_> {
@@ -29,14 +29,51 @@ impl Reader<'_> {
                 kind = self.string(&p.value, &join(path, "type"));
             }
         }
+        // `type` misspelt (reported below, with the other misspelt keys): read, so that the
+        // analysis is not lost and what runs it not reported as well.
+        if kind.is_none() {
+            let every_key = ANALYSIS_TYPES
+                .iter()
+                .flat_map(|(_, keys)| keys.iter().copied());
+            let candidates: Vec<&str> = ["name", "type"].into_iter().chain(every_key).collect();
+            if let Some(p) = props
+                .iter()
+                .find(|p| closest(p.name.as_str(), candidates.iter().copied()) == Some("type"))
+            {
+                kind = self.string(&p.value, &join(path, p.name.as_str()));
+            }
+        }
         let allowed: &[&str] = kind
             .as_ref()
             .and_then(|k| ANALYSIS_TYPES.iter().find(|(t, _)| *t == k.value))
             .map(|(_, keys)| *keys)
             .unwrap_or(&[]);
-        for p in props {
-            let key = p.name.as_str();
-            let kpath = join(path, key);
+        let known: Vec<&str> = ["name", "type"].iter().chain(allowed).copied().collect();
+        for &p in &props {
+            let written = p.name.as_str();
+            let kpath = join(path, written);
+            // A misspelt key is reported, then read as the key it suggests when the analysis
+            // does not give that one too: what reads it (a measure a sweep names, a `stop`)
+            // is then not reported as missing as well.
+            let key = if allowed.is_empty() || known.contains(&written) {
+                written
+            } else {
+                let kind_name = kind.as_ref().map(|k| k.value.as_str()).unwrap_or("");
+                self.unknown_key(p, path, &known, &format!("{kind_name} analysis"));
+                // Only a block for a block, and a name (what the analysis is known by): a
+                // scalar setting misspelt is missing once, as the misspelling
+                // (`Report::push`), and a stray key near one is not read as it.
+                match closest(written, known.iter().copied()) {
+                    Some(k)
+                        if (STRUCTURED_KEYS.contains(&k) && is_block(&p.value)
+                            || k == "name" && matches!(p.value, Value::StringLit(_)))
+                            && !props.iter().any(|q| q.name.as_str() == k) =>
+                    {
+                        k
+                    }
+                    _ => continue,
+                }
+            };
             match key {
                 "name" => name = self.string(&p.value, &kpath),
                 "type" => {}
@@ -177,19 +214,7 @@ impl Reader<'_> {
                         settings.push(Param { name: pname, value });
                     }
                 }
-                _ if kind.is_some() && !allowed.is_empty() => {
-                    let mut known = vec!["name", "type"];
-                    known.extend_from_slice(allowed);
-                    self.unknown_key(
-                        p,
-                        path,
-                        &known,
-                        &format!(
-                            "{} analysis",
-                            kind.as_ref().map(|k| k.value.as_str()).unwrap_or("")
-                        ),
-                    );
-                }
+                // Reported above.
                 _ => {}
             }
         }

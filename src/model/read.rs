@@ -7,7 +7,7 @@
 //! [`read`]: fn@read
 
 use super::*;
-use crate::diagnostics::{did_you_mean, Code, Diagnostic, Report};
+use crate::diagnostics::{closest, did_you_mean, Code, Diagnostic, Report};
 use jsonc_parser::ast::{Object, ObjectProp, Value};
 use std::ops::Range;
 
@@ -296,9 +296,33 @@ impl Reader<'_> {
         let Some(o) = self.object(&root, "") else {
             return m;
         };
-        for p in self.props(o, "") {
+        let props = self.props(o, "");
+        for &p in &props {
+            // As written: the paths of what is read under it.
             let key = p.name.as_str();
-            match key {
+            // A misspelt key is reported, then read as the key it suggests when the model does
+            // not give that one too: `"parameter": {...}` is one mistake, not also an unknown
+            // name wherever a parameter is used.
+            let meant = if TOP_KEYS.contains(&key) {
+                key
+            } else {
+                self.unknown_key(p, "", TOP_KEYS, "model");
+                // Only a block for a block (a list or an object): a stray scalar near a key
+                // (`"notes"` near `nodes`) is the unknown key only; a scalar key misspelt is
+                // missing once, as the misspelling (`Report::push`).
+                let scalar = ["format", "name", "description"];
+                match closest(key, TOP_KEYS.iter().copied()) {
+                    Some(k)
+                        if !scalar.contains(&k)
+                            && is_block(&p.value)
+                            && !props.iter().any(|q| q.name.as_str() == k) =>
+                    {
+                        k
+                    }
+                    _ => continue,
+                }
+            };
+            match meant {
                 "format" => m.format = self.string(&p.value, key),
                 "name" => m.name = self.string(&p.value, key),
                 "description" => m.description = self.string(&p.value, key),
@@ -351,7 +375,8 @@ impl Reader<'_> {
                 }
                 "definitions" => m.definitions = self.definitions(&p.value, key),
                 "import" => m.imports = self.string_array(&p.value, key, "an array of file names"),
-                _ => self.unknown_key(p, "", TOP_KEYS, "model"),
+                // Reported above.
+                _ => {}
             }
         }
         match &m.format {
@@ -610,4 +635,9 @@ impl Reader<'_> {
         }
         out
     }
+}
+
+/// A list or an object: what a structured key takes.
+pub(super) fn is_block(v: &Value) -> bool {
+    matches!(v, Value::Array(_) | Value::Object(_))
 }

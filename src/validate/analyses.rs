@@ -418,10 +418,18 @@ impl Validator<'_> {
                     };
                     let (from, to) = (get(self, "from"), get(self, "to"));
                     let (step, count) = (get(self, "step"), get(self, "count"));
+                    // A field whose value or key has had its error: the range is not judged
+                    // whole as well.
+                    let given = |key: &str| r.fields.iter().any(|f| f.name.value == key);
+                    let mut reported =
+                        [(from, "from"), (to, "to"), (step, "step"), (count, "count")]
+                            .iter()
+                            .any(|(value, key)| value.is_none() && given(key));
                     for f in &r.fields {
                         let range_keys = ["from", "to", "step", "count"];
                         if !range_keys.contains(&f.name.value.as_str()) {
                             ok = false;
+                            reported = true;
                             let keys = "a range takes `from`, `to`, and `step` or `count`";
                             self.push(
                                 Diagnostic::error(
@@ -458,6 +466,7 @@ impl Validator<'_> {
                                 }
                             }));
                         }
+                        _ if reported => ok = false,
                         _ => {
                             ok = false;
                             self.push(

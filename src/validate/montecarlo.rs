@@ -11,7 +11,7 @@ use super::{
     suggest, value_text, Analysis, Distribution, MonteCarloSpec, SweepSpec, Validator,
     MAX_MONTE_CARLO_SAMPLES,
 };
-use crate::diagnostics::{did_you_mean, Code, Diagnostic};
+use crate::diagnostics::{closest, did_you_mean, Code, Diagnostic};
 use crate::model::{list, AnalysisDecl, Model};
 use crate::units::Dim;
 
@@ -76,8 +76,30 @@ impl Validator<'_> {
                 continue;
             };
             let kinds: Vec<&str> = DISTRIBUTIONS.iter().map(|d| d.0).collect();
-            let Some(kind_field) = block.fields.iter().find(|f| f.name.value == "distribution")
-            else {
+            // `distribution` misspelt: reported as the misspelling, and read.
+            let misspelt = block.fields.iter().find(|f| {
+                f.name.value != "distribution"
+                    && closest(&f.name.value, ["distribution"]).is_some()
+                    && !DISTRIBUTIONS
+                        .iter()
+                        .any(|d| d.1.contains(&f.name.value.as_str()))
+            });
+            let written = block.fields.iter().find(|f| f.name.value == "distribution");
+            if let (None, Some(f)) = (written, misspelt) {
+                ok = false;
+                self.push(
+                    Diagnostic::error(
+                        Code::UnknownKey,
+                        format!("unknown key `{}` in {what}", f.name.value),
+                    )
+                    .at_loc(&f.name.loc)
+                    .help(format!(
+                        "did you mean `distribution`? (distributions: {})",
+                        list(&kinds)
+                    )),
+                );
+            }
+            let Some(kind_field) = written.or(misspelt) else {
                 ok = false;
                 self.push(
                     Diagnostic::error(Code::MissingKey, format!("{what} has no `distribution`"))
@@ -107,7 +129,7 @@ impl Validator<'_> {
             for f in block
                 .fields
                 .iter()
-                .filter(|f| f.name.value != "distribution")
+                .filter(|f| f.name.value != kind_field.name.value)
             {
                 if !keys.contains(&f.name.value.as_str()) {
                     fine = false;
