@@ -131,6 +131,7 @@ impl Flattener<'_, '_> {
         self.apply_overrides(&iname, &mut inst.params, &|p| ps.iter().any(|x| x == p));
         // Parameters: given, or the definition's default read in the definition's own scope.
         let mut scope: BTreeMap<String, Spanned<ValueSrc>> = BTreeMap::new();
+        let given = |n: &str| inst.params.iter().any(|p| p.name.value == n);
         for p in &inst.params {
             if def.parameters.iter().any(|d| d.name.value == p.name.value) {
                 scope.insert(p.name.value.clone(), p.value.clone());
@@ -154,6 +155,14 @@ impl Flattener<'_, '_> {
                     None => format!("{dname} parameters: {}", model::list(&names)),
                 });
                 self.report.push(d);
+                // Read as the parameter it suggests, when that one is not given too: the
+                // misspelling is the one mistake, not also a missing parameter and an unknown
+                // name wherever the definition reads it.
+                if let Some(meant) = closest(&p.name.value, names.iter().copied()) {
+                    if !given(meant) {
+                        scope.insert(meant.to_string(), p.value.clone());
+                    }
+                }
             }
         }
         let mut pending: Vec<&DefQuantityDecl> = def

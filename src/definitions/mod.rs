@@ -22,7 +22,7 @@ use crate::components::{
     self, Absent, Accepts, Analogy, ComponentKind, DimSpec, Domain, Family, ParamDef, PortDef,
     PortDomain, VarDef,
 };
-use crate::diagnostics::{did_you_mean, Code, Diagnostic, Location, Report, SourceFile};
+use crate::diagnostics::{closest, did_you_mean, Code, Diagnostic, Location, Report, SourceFile};
 use crate::expr::{self, DimOf, Expr};
 use crate::model::{
     self, ComponentDecl, DefQuantityDecl, DefinitionDecl, Model, NodeDecl, Param, Spanned, ValueSrc,
@@ -235,10 +235,20 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
     for c in &m.components {
         f.instance(c.clone(), 0);
     }
+    // A part of a component whose type is unknown (reported when it is validated): what sets
+    // or removes its parts is not reported as well.
+    let of_unknown_type = |path: &str| {
+        let instance = path.split('.').next().unwrap_or("");
+        m.components.iter().any(|c| {
+            c.name.value == instance
+                && !defs.contains_key(c.type_name.value.as_str())
+                && crate::components::lookup(&c.type_name.value).is_none()
+        })
+    };
     let unused: Vec<&Param> = f
         .overrides
         .iter()
-        .filter(|(_, used)| !used)
+        .filter(|(o, used)| !used && !of_unknown_type(&o.name.value))
         .map(|(o, _)| *o)
         .collect();
     for o in unused {
@@ -258,7 +268,7 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
     let missing: Vec<&Spanned<String>> = f
         .removals
         .iter()
-        .filter(|(_, used)| !used)
+        .filter(|(r, used)| !used && !of_unknown_type(&r.value))
         .map(|(r, _)| *r)
         .collect();
     for r in missing {

@@ -597,6 +597,7 @@ impl Validator<'_> {
             );
         }
         let mut points = Vec::new();
+        let reported_before = self.report.items.len();
         for (t, y) in &w.points {
             let tv = self.field_value(
                 t,
@@ -613,6 +614,7 @@ impl Validator<'_> {
                 _ => ok = false,
             }
         }
+        self.once_per_table(reported_before);
         if !ok {
             return None;
         }
@@ -625,6 +627,33 @@ impl Validator<'_> {
                 );
                 None
             }
+        }
+    }
+
+    /// The same mistake in many points of a table (a parameter misspelt in every value) is
+    /// reported at its first point, with how many more have it.
+    fn once_per_table(&mut self, from: usize) {
+        let Some(items) = self.report.items.get(from..) else {
+            return;
+        };
+        let mut kept: Vec<(Diagnostic, usize)> = Vec::new();
+        for d in items {
+            match kept
+                .iter_mut()
+                .find(|(k, _)| k.code == d.code && k.message == d.message)
+            {
+                Some((_, more)) => *more += 1,
+                None => kept.push((d.clone(), 0)),
+            }
+        }
+        self.report.items.truncate(from);
+        for (mut d, more) in kept {
+            if more > 0 {
+                let s = if more == 1 { "" } else { "s" };
+                d.notes
+                    .push(format!("the same in {more} more point{s} of the table"));
+            }
+            self.report.items.push(d);
         }
     }
 
