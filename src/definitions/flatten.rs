@@ -18,6 +18,8 @@ pub(super) struct Flattener<'a, 'r> {
     pub(super) removals: Vec<(&'a Spanned<String>, bool)>,
     /// (node, domain, where): a subsystem's port of a fixed domain, connected to `node`.
     pub(super) port_domains: Vec<(String, Domain, Location)>,
+    /// The instances' values of bounded subsystem parameters, for validation.
+    pub(super) bounded: Vec<model::BoundedValue>,
 }
 
 /// The text of a value, to be substituted into an expression.
@@ -212,6 +214,33 @@ impl Flattener<'_, '_> {
                 }
             }
             pending = rest;
+        }
+        for p in &def.parameters {
+            // A unit the subsystem's parts cannot check for it: an unknown one is a mistake
+            // of the definition (reported once, however many instances).
+            if let Some(u) = &p.unit {
+                if let Err(msg) = super::kinds::unit_dim(u) {
+                    self.report.push(
+                        Diagnostic::error(
+                            Code::BadDefinition,
+                            format!("parameter `{}` of `{dname}`: {msg}", p.name.value),
+                        )
+                        .at_loc(&u.loc)
+                        .help("a unit such as \"N/m\", \"kg*m^2\" or \"1\" (a pure number)"),
+                    );
+                }
+            }
+            if p.min.is_some() || p.positive {
+                if let Some(value) = scope.get(&p.name.value) {
+                    self.bounded.push(model::BoundedValue {
+                        name: format!("{iname}.{}", p.name.value),
+                        subsystem: dname.clone(),
+                        value: value.clone(),
+                        min: p.min.as_ref().map(|m| m.value),
+                        positive: p.positive,
+                    });
+                }
+            }
         }
         for p in pending {
             self.report.push(

@@ -231,6 +231,7 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
         too_many: false,
         removals: m.removals.iter().map(|r| (r, false)).collect(),
         port_domains: Vec::new(),
+        bounded: Vec::new(),
     };
     for c in &m.components {
         f.instance(c.clone(), 0);
@@ -282,6 +283,7 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
         );
     }
     let components = std::mem::take(&mut f.components);
+    let bounded = std::mem::take(&mut f.bounded);
     let mut nodes = std::mem::take(&mut f.nodes);
     // A subsystem's port of a fixed domain fixes its node's domain: a declared node must agree,
     // an undeclared one is declared with it (after the model's own nodes).
@@ -388,6 +390,7 @@ pub fn flatten(m: &Model, report: &mut Report) -> Option<(Model, Vec<&'static Co
         imports: Vec::new(),
         overrides: Vec::new(),
         removals: Vec::new(),
+        bounded,
         replaced: m.replaced.clone(),
     };
     out.nodes.extend(nodes);

@@ -164,6 +164,9 @@ pub struct Model {
     /// Parts of subsystem instances a variant removes (`cutter.springs`), applied when the
     /// model is flattened.
     pub removals: Vec<Spanned<String>>,
+    /// Bounds a subsystem declares on its parameters (`"min": 0`, `"positive": true`), with
+    /// each instance's value: set when the model is flattened, checked in validation.
+    pub bounded: Vec<BoundedValue>,
     /// The file's own value of each top-level parameter `--set` replaced: an override must
     /// keep the parameter's dimension, and is told so at the flag.
     pub replaced: Vec<Param>,
@@ -260,4 +263,18 @@ pub fn list(items: &[&str]) -> String {
         .map(|s| format!("`{s}`"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// An instance's value of a subsystem parameter the subsystem bounds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundedValue {
+    /// `t1.L`
+    pub name: String,
+    /// The subsystem (`tank`).
+    pub subsystem: String,
+    pub value: Spanned<ValueSrc>,
+    /// Inclusive.
+    pub min: Option<f64>,
+    /// Above zero.
+    pub positive: bool,
 }

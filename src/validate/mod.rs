@@ -741,8 +741,10 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
         failed: Default::default(),
         user_kinds,
         failed_components: Default::default(),
+        bounds_reported: Default::default(),
     };
     let parameters = v.parameters(&m.parameters, &m.replaced);
+    v.subsystem_bounds(&m.bounded);
     let (nodes, node_index) = v.declared_nodes(m);
     let mut comps = v.components(m, &node_index);
     let nodes = v.infer_domains(m, nodes, &mut comps);
@@ -788,6 +790,9 @@ struct Validator<'r> {
     /// Components left out for a mistake already reported (an unknown type): references to
     /// their variables are not reported again as references to no component.
     failed_components: std::collections::BTreeSet<String>,
+    /// Values a subsystem's bound rejected (where they are written): a part that reads one
+    /// and bounds it too does not report it again.
+    bounds_reported: std::collections::BTreeSet<(String, usize, usize)>,
 }
 
 /// A component before its parameters are checked.

@@ -370,6 +370,11 @@ impl Validator<'_> {
                 } else {
                     value <= min
                 };
+                let at = (src.loc.path.clone(), src.loc.span.start, src.loc.span.end);
+                if bad && self.bounds_reported.contains(&at) {
+                    // The subsystem's own bound has reported this value.
+                    return None;
+                }
                 if bad {
                     let bound = if def.min_inclusive {
                         "zero or more"
@@ -627,6 +632,55 @@ impl Validator<'_> {
                 );
                 None
             }
+        }
+    }
+
+    /// The bounds subsystems declare on their parameters (`"min": 0`, `"positive": true`),
+    /// checked on each instance's value. Its other mistakes (a name, a unit) are reported
+    /// where the subsystem's parts read it, so they are not repeated here.
+    pub(super) fn subsystem_bounds(&mut self, bounded: &[crate::model::BoundedValue]) {
+        for b in bounded {
+            let what = format!("`{}`", b.name);
+            let before = self.report.items.len();
+            let value = self
+                .parse_value(&b.value, &what)
+                .and_then(|e| self.constant(&e, &b.value, &what));
+            self.report.items.truncate(before);
+            let Some((x, dim)) = value else {
+                continue;
+            };
+            let bound = if b.positive && x.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                "more than zero".to_string()
+            } else {
+                match b.min {
+                    Some(min) if x.partial_cmp(&min).is_none_or(|o| o.is_lt()) => {
+                        if min == 0.0 {
+                            "zero or more".to_string()
+                        } else {
+                            format!("at least {}", crate::expr::format_number(min))
+                        }
+                    }
+                    _ => continue,
+                }
+            };
+            let unit = dim.known().map(|d| d.unit()).unwrap_or_default();
+            let at = &b.value.loc;
+            self.bounds_reported
+                .insert((at.path.clone(), at.span.start, at.span.end));
+            self.push(
+                Diagnostic::error(
+                    Code::OutOfBounds,
+                    format!(
+                        "{what} must be {bound}, but it is {}",
+                        crate::output::format_si(x, &unit)
+                    ),
+                )
+                .at_loc(&b.value.loc)
+                .help(format!(
+                    "`{}` declares the bound on its parameter",
+                    b.subsystem
+                )),
+            );
         }
     }
 
