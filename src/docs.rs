@@ -143,7 +143,7 @@ pub fn errors_md() -> String {
          `E` codes are errors (the model is invalid, exit code 1), `W` warnings, `N` notes. \
          `tests/bad/` holds one model per kind of mistake; its rendered message is in `tests/snapshots/`. \
          Every mistake in a file is reported, each once: what depends on a mistake already reported (a parameter that does not parse, \
-         a component of unknown type (nor what sets or removes its parts), a port under a wrong name, a misspelt parameter of a component or a subsystem, read as the one it suggests, a misspelt key, whose block (`parameters`, `measures`) is read as the key it suggests and whose setting is not missing as well, a waveform field or a range whose value is wrong) is not reported again \
+         a component of unknown type (nor what sets or removes its parts), a port under a wrong name, a misspelt parameter of a component or a subsystem, read as the one it suggests, a misspelt key, whose block (`parameters`, `measures`, a component's `ports`) or name (an analysis's or a component's `name` and `type`) is read as the key it suggests and whose setting is not missing as well, a waveform field or a range whose value is wrong) is not reported again \
          (`tests/bad/*-no-cascade*.json`), and the same mistake in many points of a table is reported at its first, with how many more have it.\n\n\
          | code | meaning |\n| --- | --- |\n",
     );

@@ -490,9 +490,37 @@ impl Reader<'_> {
         );
         let mut description = None;
         let mut unreadable = Vec::new();
-        for p in props {
-            let key = p.name.as_str();
-            let kpath = join(path, key);
+        for &p in &props {
+            let written = p.name.as_str();
+            let kpath = join(path, written);
+            // `name`, `type` or `ports` misspelt, when the component lacks it: reported, then
+            // read as it, so that the component is not lost and what refers to it, or its
+            // unconnected ports, are not reported as well. Only a string for a name or a type,
+            // and an object of node names that is not a waveform for the ports.
+            let misspelt = (!fixed.contains(&written))
+                .then(|| closest(written, ["name", "type", "ports"]))
+                .flatten()
+                .filter(|k| !props.iter().any(|q| q.name.as_str() == *k))
+                .filter(|k| match (*k, &p.value) {
+                    ("ports", Value::Object(po)) => po.properties.iter().all(|q| {
+                        q.name.as_str() != "waveform" && matches!(q.value, Value::StringLit(_))
+                    }),
+                    ("ports", _) => false,
+                    (_, v) => matches!(v, Value::StringLit(_)),
+                });
+            if let Some(meant) = misspelt {
+                self.err(
+                    Diagnostic::error(
+                        Code::UnknownKey,
+                        format!("unknown key `{written}` in the component `{path}`"),
+                    )
+                    .at_loc(&self.loc(kpath.clone(), key_range(p)))
+                    .help(format!(
+                        "did you mean `{meant}`? (a component has `name`, `type`, `ports`, `description` and its kind's parameters)"
+                    )),
+                );
+            }
+            let key = misspelt.unwrap_or(written);
             match key {
                 "name" => name = self.string(&p.value, &kpath),
                 "type" => type_name = self.string(&p.value, &kpath),
