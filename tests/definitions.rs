@@ -410,6 +410,22 @@ fn a_ball_on_a_user_defined_floor_bounces_to_the_analytic_heights() {
         impact = to;
     }
     assert!(o.resets >= 6, "only {} bounces", o.resets);
+    // Every sample is there, and each one of the first fall is on its parabola: IDA's steps
+    // there are long, and a bounce found at the end of a step must not swallow the samples
+    // inside it.
+    let step = 1e-4;
+    let samples = (t.last().copied().unwrap_or(0.0) / step).round() as usize;
+    let sampled = |k: usize| t.iter().any(|x| (x - k as f64 * step).abs() < 1e-9);
+    let gaps: Vec<usize> = (0..=samples).filter(|&k| !sampled(k)).collect();
+    assert!(gaps.is_empty(), "no samples at steps {gaps:?}");
+    let first_impact = (2.0 * h0 / g).sqrt();
+    for (t, h) in t.iter().zip(&h).filter(|(t, _)| **t < first_impact) {
+        let exact = h0 - g * t * t / 2.0;
+        assert!(
+            (h - exact).abs() < 1e-6,
+            "at {t} s: {h} m, falling freely {exact} m"
+        );
+    }
     // Between bounces the ball never sinks below the floor by more than one sample's fall.
     let lowest = h.iter().fold(f64::INFINITY, |m, x| m.min(*x));
     assert!(lowest > -1e-9, "the ball went {lowest} m into the floor");

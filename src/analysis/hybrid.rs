@@ -179,16 +179,15 @@ fn direction(force: f64, velocity: f64) -> f64 {
 
 /// Elements whose switching function is below zero by more than `tolerance(k)`: crossings the
 /// root finder missed (a function that started negative, or a step that jumped over a root).
+/// `values` are [`CompiledDae::hybrid_values`] at the point, in the current modes.
 pub fn missed(
-    sys: &mut CompiledDae,
-    t: f64,
-    y: &[f64],
-    yp: &[f64],
+    sys: &CompiledDae,
+    values: &[[f64; 3]],
     tolerance: &dyn Fn(usize, [f64; 3]) -> f64,
 ) -> Vec<usize> {
-    let values = sys.hybrid_values(t, y, yp);
     values
-        .into_iter()
+        .iter()
+        .copied()
         .enumerate()
         .filter(|&(k, v)| CompiledDae::switching_function(sys.hybrid_mode(k), v) < -tolerance(k, v))
         .map(|(k, _)| k)

@@ -342,6 +342,15 @@ pub struct Ida<S: Dae> {
     ls: sys::SUNLinearSolver,
     callback: Box<Callback<S>>,
     n: usize,
+    /// IDA's internal time when the last call returned the end of a step (every root up to it
+    /// located and returned); None after a root return, a restart or a failure. A landing at
+    /// or before it is interpolated without calling IDA (see [`Ida::solve_until`]).
+    step_end: Option<f64>,
+    /// A root IDA returned beyond the landing asked for, to be returned once a landing reaches
+    /// it (IDA's state and root information are still those of that root).
+    pending_root: Option<f64>,
+    /// At most this many steps between two landings (`Options::max_steps`).
+    max_steps: i64,
 }
 
 fn meaning(flag: c_int) -> &'static str {
@@ -383,6 +392,16 @@ fn flag_name(flag: c_int) -> String {
 
 extern "C" {
     fn free(p: *mut c_void);
+    /// IDA's interpolant at `t` within the last step, y into `yret` and y' into `ypret`: the
+    /// function IDA_NORMAL's own landings use (`ida.c`; external, though not in the public
+    /// header), so that a landing is the same bits whichever way it is reached. IDAGetDky
+    /// sums the same polynomial in another order.
+    fn IDAGetSolution(
+        ida_mem: *mut c_void,
+        t: f64,
+        yret: sys::N_Vector,
+        ypret: sys::N_Vector,
+    ) -> c_int;
 }
 
 extern "C" fn residual_cb<S: Dae>(
@@ -539,6 +558,9 @@ impl<S: Dae> Ida<S> {
             ls: std::ptr::null_mut(),
             callback,
             n,
+            step_end: None,
+            pending_root: None,
+            max_steps: opts.max_steps,
         };
         let setup = |what: &str| IdaError::Setup(what.to_string());
         // SAFETY: each handle is created here, checked for NULL, and stored in `ida` at once, so
@@ -754,6 +776,8 @@ impl<S: Dae> Ida<S> {
             std::slice::from_raw_parts_mut(sys::N_VGetArrayPointer(self.yp), n).copy_from_slice(yp);
             sys::IDAReInit(self.mem, t, self.y, self.yp)
         };
+        self.step_end = None;
+        self.pending_root = None;
         if rc != 0 {
             return Err(IdaError::Setup(format!(
                 "IDAReInit failed: {}",
@@ -798,31 +822,93 @@ impl<S: Dae> Ida<S> {
     }
 
     /// Like [`Ida::solve_to`], and says whether it stopped at a root of the event functions.
+    ///
+    /// What IDA_NORMAL returns, step by step in IDA_ONE_STEP: IDA_NORMAL searches for roots
+    /// up to each landing inside a step and then again from it to the step's end, which took
+    /// an interpolation and an evaluation of the event functions more per landing (the
+    /// clipper's 6000 samples in 9500 steps: 15 % of its run). Here each step is searched
+    /// once, when taken, and a landing inside a step already searched is IDA's interpolant
+    /// there (`IDAGetSolution`, as IDA_NORMAL's own). A root is returned where IDA finds it
+    /// (the search's bracket is the whole step, so its last bits can differ from IDA_NORMAL's);
+    /// a stop time and the step limit (`Options::max_steps` between two landings, reported
+    /// as IDA_TOO_MUCH_WORK) act as in IDA_NORMAL.
     pub fn solve_until(&mut self, tout: f64) -> Result<Reached, IdaError> {
         let _flush = FlushSubnormals::new();
-        let mut tret = 0.0;
-        // SAFETY: valid handles; `tret` is a valid out-pointer.
-        let rc =
-            unsafe { sys::IDASolve(self.mem, tout, &mut tret, self.y, self.yp, sys::IDA_NORMAL) };
-        self.resume_panic();
-        if rc < 0 {
-            let (mut t, mut h) = (tret, 0.0);
-            // SAFETY: valid handle and out-pointers.
-            unsafe {
-                sys::IDAGetCurrentTime(self.mem, &mut t);
-                sys::IDAGetLastStep(self.mem, &mut h);
+        let mut steps = 0i64;
+        loop {
+            let root = self.pending_root.filter(|&tr| tr <= tout);
+            let known = self.pending_root.or(self.step_end);
+            if let Some(tn) = root.or(known.filter(|&tn| tout <= tn)) {
+                // Also at the step's end or at the root: y and y' may hold an earlier
+                // landing's values.
+                // SAFETY: valid handles; `tn` lies in the last step IDA took (after the last
+                // landing, which is at or after that step's start).
+                let rc = unsafe { IDAGetSolution(self.mem, tn.min(tout), self.y, self.yp) };
+                if rc < 0 {
+                    return Err(self.failure(rc, tout));
+                }
+                self.pending_root = self.pending_root.filter(|_| root.is_none());
+                return Ok(Reached {
+                    t: tn.min(tout),
+                    root: root.is_some(),
+                });
             }
-            return Err(IdaError::Failed {
-                flag: flag_name(rc),
-                meaning: meaning(rc),
-                t,
-                h,
-            });
+            if steps >= self.max_steps {
+                return Err(self.failure(sys::IDA_TOO_MUCH_WORK, tout));
+            }
+            steps += 1;
+            let mut tret = 0.0;
+            // SAFETY: valid handles; `tret` is a valid out-pointer.
+            let rc = unsafe {
+                sys::IDASolve(
+                    self.mem,
+                    tout,
+                    &mut tret,
+                    self.y,
+                    self.yp,
+                    sys::IDA_ONE_STEP,
+                )
+            };
+            self.resume_panic();
+            self.step_end = None;
+            if rc < 0 {
+                return Err(self.failure(rc, tret));
+            }
+            if rc == sys::IDA_ROOT_RETURN as c_int {
+                if tret > tout {
+                    // Beyond the landing: the landing first, the root at a later call.
+                    self.pending_root = Some(tret);
+                    continue;
+                }
+                return Ok(Reached {
+                    t: tret,
+                    root: true,
+                });
+            }
+            self.step_end = Some(tret);
+            if rc == sys::IDA_TSTOP_RETURN as c_int {
+                return Ok(Reached {
+                    t: tret,
+                    root: false,
+                });
+            }
         }
-        Ok(Reached {
-            t: tret,
-            root: rc == sys::IDA_ROOT_RETURN as c_int,
-        })
+    }
+
+    /// IDA's failure `rc` with the time and step it failed at (`t` when IDA has none).
+    fn failure(&self, rc: c_int, t: f64) -> IdaError {
+        let (mut t, mut h) = (t, 0.0);
+        // SAFETY: valid handle and out-pointers.
+        unsafe {
+            sys::IDAGetCurrentTime(self.mem, &mut t);
+            sys::IDAGetLastStep(self.mem, &mut h);
+        }
+        IdaError::Failed {
+            flag: flag_name(rc),
+            meaning: meaning(rc),
+            t,
+            h,
+        }
     }
 
     /// The unknown with the largest weighted local error estimate of the last step: after an

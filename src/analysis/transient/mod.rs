@@ -643,7 +643,7 @@ pub fn run_request(
                 }
             }
             if !reached.root && stop_at.is_none() {
-                // IDA_NORMAL returns at tout unless a stop or a root came first.
+                // `solve_until` returns at tout unless a stop or a root came first.
                 t = t.max(tout);
             }
             if reached.root {
@@ -837,7 +837,7 @@ pub fn run_request(
                 let (rtol, atol) = (s.rtol, s.atol);
                 let scales = &hybrid_scale;
                 let tolerance = |k: usize, _: [f64; 3]| 10.0 * (atol + rtol * scales[k]);
-                let missed = super::hybrid::missed(ida.system(), t, &y, &yp, &tolerance);
+                let missed = super::hybrid::missed(ida.system(), &values, &tolerance);
                 if !missed.is_empty() {
                     let switches = super::hybrid::settle(ida.system(), t, &y, &yp, &missed);
                     outcome.hybrid_switches += switches.changed.len();
