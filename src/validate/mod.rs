@@ -26,6 +26,7 @@ mod analyses;
 mod montecarlo;
 mod parameters;
 mod ports;
+mod studies;
 mod values;
 
 use crate::components::{ComponentKind, Domain, Instance, PortDomain};
