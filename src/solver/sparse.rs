@@ -7,7 +7,7 @@
 //! factors, with the pivots inverted once per factorization: in a chain each column's
 //! unknown waits on the previous one, and a division in that chain was most of the solve.
 //!
-//! Contract: safe code only (the C glue lives in `ida.rs`). A numerically singular matrix is
+//! Contract: safe code only (the C glue lives in `ida/linear_solver.rs`). A numerically singular matrix is
 //! reported as `Err`/`false` (IDA treats it as recoverable and cuts the step): a zero or
 //! non-finite pivot fails the factorization, and solutions are checked for non-finite entries.
 
