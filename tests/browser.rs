@@ -5,6 +5,8 @@
 //! change, switch variants, save; every view is screenshot to target/browser-artifacts/ and
 //! checked for content.
 
+mod common;
+use common::Scratch;
 use resvg::tiny_skia::Pixmap;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -55,14 +57,14 @@ struct Page {
     ws: tungstenite::WebSocket<TcpStream>,
     next: u64,
     _browser: Killed,
-    _profile: PathBuf,
+    /// Dropped after the browser that writes in it (fields are dropped in order).
+    _profile: Scratch,
 }
 
 impl Page {
     fn open() -> Page {
-        let profile =
-            std::env::temp_dir().join(format!("bondsim-browser-{}-profile", std::process::id()));
-        let _ = std::fs::remove_dir_all(&profile);
+        let profile = Scratch::new("browser-profile");
+        let user_data = profile.join("profile");
         let mut child = Command::new(chromium())
             .args([
                 "--headless",
@@ -77,7 +79,7 @@ impl Page {
                 "--window-size=1600,1000",
                 "--remote-debugging-port=0",
                 "--remote-allow-origins=*",
-                &format!("--user-data-dir={}", profile.display()),
+                &format!("--user-data-dir={}", user_data.display()),
                 "about:blank",
             ])
             .stdout(Stdio::null())
@@ -314,9 +316,8 @@ fn cli_p(args: &[&str]) -> f64 {
 
 #[test]
 fn the_workbench_edits_checks_runs_slides_and_saves_the_clipper() {
-    let dir = std::env::temp_dir().join(format!("bondsim-browser-{}-clipper", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    // Declared before the server and the page, so it outlives them.
+    let dir = Scratch::new("browser-clipper");
     for e in std::fs::read_dir("models/clipper").unwrap() {
         let p = e.unwrap().path();
         std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
@@ -508,5 +509,4 @@ fn the_workbench_edits_checks_runs_slides_and_saves_the_clipper() {
     let errors = page.eval("window.workbenchErrors");
     assert_eq!(errors, json!([]), "the page threw");
     drop(page);
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,7 +1,7 @@
 //! The command line as a user meets it: exit codes, where output goes, and what it says.
 
 mod common;
-use common::bondsim;
+use common::{bondsim, Scratch, ScratchFile};
 
 #[test]
 fn check_exits_0_for_valid_1_for_invalid_2_for_usage() {
@@ -64,8 +64,7 @@ fn schema_is_json_and_docs_are_markdown() {
 
 #[test]
 fn run_prints_a_table_writes_csv_and_reports_json_with_measures() {
-    let dir = std::env::temp_dir().join(format!("bondsim-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("cli");
     let csv = dir.join("rc.csv");
     let (code, stdout, stderr) =
         bondsim(&["run", "models/rc.json", "--csv", csv.to_str().unwrap()]);
@@ -296,8 +295,7 @@ fn explain_reads_every_model_three_ways() {
 
 #[test]
 fn draw_writes_each_view_and_refuses_a_model_too_big_to_read() {
-    let dir = std::env::temp_dir().join(format!("bondsim-draw-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("draw");
     for view in ["circuit", "impedance", "bondgraph", "mechanical"] {
         let file = dir.join(format!("{view}.svg"));
         let (code, _, stderr) = bondsim(&[
@@ -348,7 +346,6 @@ fn draw_writes_each_view_and_refuses_a_model_too_big_to_read() {
     let (code, _, stderr) = bondsim(&["draw", big.to_str().unwrap(), "--svg", "-"]);
     assert_eq!(code, 1);
     assert!(stderr.contains("readable pictures"), "{stderr}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A node with 10^5 branches sums their currents in an expression 10^5 deep, more than the
@@ -370,23 +367,21 @@ fn a_node_with_a_hundred_thousand_branches_runs() {
         r#"{{"format":"bondsim/1","name":"star","components":[{}],"analyses":[{{"name":"run","type":"transient","stop":"1 ms","step":"1 ms","outputs":["Rs.i"]}}]}}"#,
         components.join(",")
     );
-    let dir = std::env::temp_dir().join(format!("bondsim-star-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("star");
     let path = dir.join("star.json");
     std::fs::write(&path, model).unwrap();
     let (code, stdout, stderr) = bondsim(&["run", path.to_str().unwrap(), "--json"]);
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(dir);
     assert_eq!(code, 0, "{stderr}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let current = v["outputs"]["Rs.i"]["final"].as_f64().unwrap();
     assert!((current - 1.0 / 1.01).abs() < 1e-9, "{current}");
 }
 
-/// Writes `text` as a model file of its own in the temporary folder, for one test.
-fn temp_model(name: &str, text: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("bondsim-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.json"));
+/// Writes `text` as a model file of its own in the temporary folder, for one test: it is
+/// removed when the returned file is dropped, so the caller keeps it while it is used.
+fn temp_model(name: &str, text: &str) -> ScratchFile {
+    let path = ScratchFile::new(&format!("cli-{name}"), &format!("{name}.json"));
     std::fs::write(&path, text).unwrap();
     path
 }

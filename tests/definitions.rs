@@ -316,7 +316,7 @@ fn one_library_serves_two_models_and_its_mistakes_point_into_it() {
         run(&p, &[]);
     }
     // A mistake inside an imported library is shown in the library's file, at its line.
-    let dir = std::env::temp_dir().join(format!("bondsim-import-{}", std::process::id()));
+    let dir = common::Scratch::new("import");
     std::fs::create_dir_all(dir.join("lib")).unwrap();
     let lib = std::fs::read_to_string("models/lib/mechanics.json")
         .unwrap()
@@ -341,7 +341,6 @@ fn one_library_serves_two_models_and_its_mistakes_point_into_it() {
         err.contains("E604") && err.contains("lib/mechanics.json"),
         "{err}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]

@@ -3,16 +3,18 @@
 //! drawings are rendered to PNG and looked at for their marks.
 
 mod common;
-use common::bondsim;
+use common::{bondsim, Scratch};
 use std::path::PathBuf;
 
 const CLIPPER: &str = "models/clipper/ch5.json";
 const STIFF: &str = "tests/data/clipper-stiff-spring.json";
 
-fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bondsim-diff-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+/// A folder for `--out` that does not exist yet (`diff` makes it), in a scratch folder that
+/// goes with it when dropped: (the scratch folder, the `--out` folder).
+fn out_dir(name: &str) -> (Scratch, PathBuf) {
+    let scratch = Scratch::new(&format!("diff-{name}"));
+    let d = scratch.join("out");
+    (scratch, d)
 }
 
 #[test]
@@ -146,7 +148,7 @@ fn pixels_of(png: &[u8], hex: &str) -> usize {
 
 #[test]
 fn drawings_mark_what_differs_and_render() {
-    let dir = out_dir("variant");
+    let (_scratch, dir) = out_dir("variant");
     let (code, _, stderr) = bondsim(&[
         "diff",
         CLIPPER,
@@ -179,7 +181,7 @@ fn drawings_mark_what_differs_and_render() {
         .unwrap()
         .contains("## results of `steady`"));
 
-    let dir = out_dir("files");
+    let (_scratch, dir) = out_dir("files");
     let (code, _, stderr) = bondsim(&[
         "diff",
         CLIPPER,

@@ -83,7 +83,7 @@ fn the_smoothed_law_is_either_as_good_or_flagged_by_verify() {
             .filter(|(_, w)| *w >= 1e-3)
             .map(|(s, _)| s)
             .collect();
-        let file = std::env::temp_dir().join(format!("bondsim-smoothed-{name}.json"));
+        let file = common::ScratchFile::new(&format!("smoothed-{name}"), &format!("{name}.json"));
         std::fs::write(&file, &src).unwrap();
         let (code, out, err) = common::bondsim(&["run", file.to_str().unwrap(), "--verify"]);
         assert_eq!(code, 0, "{err}");
@@ -134,7 +134,7 @@ fn a_setting_word_that_is_not_allowed_and_a_smoothing_velocity_without_the_smoot
 {
     let src = std::fs::read_to_string("models/friction/brake.json").unwrap();
     let bad = src.replace("\"Tc\": \"Tc\",", "\"Tc\": \"Tc\", \"law\": \"tanh\", ");
-    let file = std::env::temp_dir().join("bondsim-bad-law.json");
+    let file = common::ScratchFile::new("bad-law", "bad-law.json");
     std::fs::write(&file, &bad).unwrap();
     let (code, _, err) = common::bondsim(&["check", file.to_str().unwrap()]);
     assert_eq!(code, 1);

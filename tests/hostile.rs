@@ -4,15 +4,13 @@
 //! work thread has the stack the recursive passes need (`src/main.rs`).
 
 mod common;
-use common::bondsim;
-use std::path::{Path, PathBuf};
+use common::{bondsim, Scratch};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("bondsim-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh folder of its own for one test, removed when dropped (kept if the test fails).
+fn scratch(name: &str) -> Scratch {
+    Scratch::new(&format!("hostile-{name}"))
 }
 
 /// A source driving a capacitor directly (so its value is differentiated by the index
@@ -93,7 +91,6 @@ fn values_too_deep_or_too_large_are_errors_not_stack_overflows() {
         assert!(first.contains(limit), "{name}: {first}");
         assert!(stderr.contains("(parameters.R0)"), "{name}");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Values at the limits compile, run and print: every pass over them (dimensions, index
@@ -141,7 +138,6 @@ fn values_at_the_limits_compile_and_run() {
             );
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `check /dev/zero` read until memory ran out; a model file is read up to 512 MiB.
@@ -166,7 +162,6 @@ fn model_files_are_read_up_to_a_limit() {
         stderr.contains("big.json is 536870913 bytes, more than the 512 MiB"),
         "{stderr}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn to_dev_full(args: &[&str], which: &str) -> (i32, String) {
@@ -285,7 +280,6 @@ fn control_characters_from_the_model_are_shown_escaped() {
         stderr.contains("no\\u{1b}[2J.json") && !stderr.contains('\u{1b}'),
         "{stderr}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A sweep named `../../x` wrote its table outside `--out`; analysis, measure and variant names
@@ -327,7 +321,6 @@ fn names_that_would_leave_the_output_folder_are_refused() {
         stderr.contains("--out must be a directory, and /dev/null is not one"),
         "{stderr}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A write cut off midway (here by the file size limit, whose signal kills the process as a
@@ -364,7 +357,6 @@ fn a_write_cut_off_midway_leaves_the_previous_file_whole() {
         assert!(!status.success(), "{cut}");
         assert!(std::fs::read(file).unwrap() == before, "{file} was changed");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A variant that removes a component twice is told so, not offered the same name as a
@@ -641,7 +633,6 @@ fn a_deeply_nested_ratio_of_a_state_compiles_in_bounded_memory() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(0), "{command}: {err}");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Found by the fuzzer: a free shaft between a spring and an inertia, behind a friction that
@@ -777,5 +768,4 @@ fn hostile_definitions_end_in_errors_within_bounded_memory() {
     let f = write(&dir, "import-cycle.json", &importing("a.json"));
     let (code, _, err) = bondsim(&["check", &f]);
     assert_eq!(code, 0, "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,6 +1,8 @@
 //! Linear analysis against closed forms: modes, and frequency responses to 1e-9.
 
+mod common;
 use bondsim::analysis::linear;
+use common::Scratch;
 
 fn prepared(source: &str) -> bondsim::analysis::Prepared {
     let c = bondsim::compile_source(source, None, &[]);
@@ -190,8 +192,6 @@ fn sparse_and_dense_frequency_responses_agree_on_a_long_chain() {
 /// (or refused with a reason).
 #[test]
 fn every_model_has_modes_and_a_frequency_response() {
-    #[path = "common/mod.rs"]
-    mod common;
     for path in common::model_files() {
         let p = file(&path);
         let op = linear::start_point(&p).unwrap();
@@ -411,8 +411,7 @@ fn bondsim(args: &[&str]) -> (Option<i32>, String, String) {
 /// impulse files are written; wrong combinations are usage errors.
 #[test]
 fn response_and_linearize_from_the_command_line() {
-    let dir = std::env::temp_dir().join(format!("bondsim-freq-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("freq");
     let model = dir.join("msd.json");
     std::fs::write(&model, DRIVEN_MSD).unwrap();
     let m = model.to_str().unwrap();
@@ -565,7 +564,6 @@ fn response_and_linearize_from_the_command_line() {
     ]);
     assert_eq!(code, Some(0));
     assert!(out.contains("\"t\": 0.2"), "{out}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The model `bondsim generate chain --n N` writes.
@@ -816,8 +814,7 @@ fn the_sparse_path_finds_a_free_bodys_zero_mode() {
 /// line shows at most 12 amplitudes and counts the rest; bad flags are usage errors.
 #[test]
 fn modes_from_the_command_line_say_which_modes_they_show() {
-    let dir = std::env::temp_dir().join(format!("bondsim-modes-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("modes");
     let model = dir.join("chain.json");
     let m = model.to_str().unwrap();
     let (code, _, err) = bondsim(&["generate", "chain", "--n", "1001", "--out", m]);
@@ -856,7 +853,6 @@ fn modes_from_the_command_line_say_which_modes_they_show() {
         out.starts_with("mass-spring-damper: modes about the start point (2 states)\n"),
         "{out}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A motor stores energy in its rotor (J w^2/2): the clipper's modes are scaled to 1 J of

@@ -2,6 +2,7 @@
 //! model"). Bytes are counted by this binary's allocator, so the figure is the heap `check`
 //! holds at its peak, the same on every machine (RSS adds the allocator's own slack).
 
+mod common;
 use peakmem_alloc::{PeakMemAlloc, PeakMemAllocTrait, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
 
@@ -14,8 +15,7 @@ static ALLOCATOR: &PeakMemAlloc<System> = &INSTRUMENTED_SYSTEM;
 /// after. Each stage still holds 10 to 13 bytes a byte of model (docs/robustness.md).
 #[test]
 fn check_of_a_large_chain_holds_less_than_thirty_times_the_file() {
-    let dir = std::env::temp_dir().join(format!("bondsim-memory-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("memory");
     let file = dir.join("chain.json");
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_bondsim"))
         .args(["generate", "chain", "--n", "10000", "--out"])
@@ -24,7 +24,8 @@ fn check_of_a_large_chain_holds_less_than_thirty_times_the_file() {
         .unwrap();
     assert!(status.success());
     let text = std::fs::read_to_string(&file).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    // Removed here, before the count: nothing of it is allocated in the measured region.
+    drop(dir);
     // Counted from here: everything allocated before (the text among it) is the caller's.
     ALLOCATOR.reset_peak_memory();
     let outcome = bondsim::check_source(&text);

@@ -3,16 +3,14 @@
 //! make one whole.
 
 mod common;
-use common::bondsim;
-use std::path::{Path, PathBuf};
+use common::{bondsim, Scratch};
+use std::path::Path;
 
 const MODEL: &str = "models/msd-tolerance.json";
 
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bondsim-mc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh folder of its own for one test, removed when dropped (kept if the test fails).
+fn fresh_dir(name: &str) -> Scratch {
+    Scratch::new(&format!("mc-{name}"))
 }
 
 fn ok(args: &[&str]) -> String {
@@ -83,7 +81,6 @@ fn every_sample_is_the_run_with_its_values_and_obeys_the_physics() {
     let at = header.iter().position(|h| *h == "q50").unwrap();
     assert!((cells[at].parse::<f64>().unwrap() - median).abs() <= 1e-15 * median);
     assert!(dir.join("spread_f_peak_histogram.svg").exists());
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Every file a whole run writes, read for comparison.
@@ -145,8 +142,6 @@ fn a_sharded_monte_carlo_study_merges_into_the_whole_run_byte_for_byte() {
             x.0
         );
     }
-    let _ = std::fs::remove_dir_all(&whole);
-    let _ = std::fs::remove_dir_all(&parts);
 }
 
 #[test]
@@ -194,8 +189,6 @@ fn a_sharded_warm_started_sweep_merges_into_the_whole_table() {
         7,
         "a header and 6 points"
     );
-    let _ = std::fs::remove_dir_all(&whole);
-    let _ = std::fs::remove_dir_all(&parts);
 }
 
 #[test]
@@ -264,7 +257,6 @@ fn merge_refuses_parts_that_do_not_make_one_whole() {
     let (code, _, stderr) = bondsim(&["merge", p]);
     assert_eq!(code, 2);
     assert!(stderr.contains("the part is cut short"), "{stderr}");
-    let _ = std::fs::remove_dir_all(&parts);
 }
 
 #[test]

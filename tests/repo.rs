@@ -1,6 +1,7 @@
 //! The project's own files as a new user meets them: every relative path the docs point to
 //! exists, and `make`'s dependency step leaves a machine that has the packages alone.
 
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -9,8 +10,7 @@ use std::process::Command;
 /// must exit 0 without calling any of them and print nothing.
 #[test]
 fn deps_script_installs_nothing_when_the_packages_are_present() {
-    let shims = std::env::temp_dir().join(format!("bondsim-deps-shims-{}", std::process::id()));
-    std::fs::create_dir_all(&shims).unwrap();
+    let shims = common::Scratch::new("deps-shims");
     let calls = shims.join("calls");
     std::fs::write(&calls, "").unwrap();
     for tool in ["sudo", "apt-get", "apt-cache"] {
@@ -37,7 +37,7 @@ fn deps_script_installs_nothing_when_the_packages_are_present() {
         .output()
         .unwrap();
     let recorded = std::fs::read_to_string(&calls).unwrap();
-    let _ = std::fs::remove_dir_all(&shims);
+    drop(shims);
     assert!(
         out.status.success() && recorded.is_empty() && out.stdout.is_empty(),
         "exit {:?}, called: {recorded:?}\nstdout: {}\nstderr: {}",

@@ -2,7 +2,7 @@
 //! answer does not depend on its size where it should not.
 
 mod common;
-use common::{bondsim, model_files};
+use common::{bondsim, model_files, Scratch};
 
 use bondsim::analysis::transient::{self, Settings};
 
@@ -115,8 +115,7 @@ fn one_and_two_vector_threads_agree() {
 
 #[test]
 fn generated_models_are_valid_and_run() {
-    let dir = std::env::temp_dir().join(format!("bondsim-gen-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("gen");
     for kind in ["chain", "ladder"] {
         for n in ["1", "10", "300"] {
             let file = dir.join(format!("{kind}{n}.json"));
@@ -144,8 +143,7 @@ fn generated_models_are_valid_and_run() {
 /// the thread setting allows two: by default only on an idle machine, so asked for here).
 #[test]
 fn timings_name_every_stage_and_the_threads() {
-    let dir = std::env::temp_dir().join(format!("bondsim-timings-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("timings");
     for (n, threaded) in [("10", false), ("5000", true)] {
         let file = dir.join(format!("chain{n}.json"));
         let f = file.to_str().unwrap();
@@ -253,8 +251,7 @@ fn the_thread_setting_is_honoured_and_checked() {
         assert!(out.contains(message), "{out}");
     }
     // 12 002 unknowns: large enough for two vector threads, but the budget is one.
-    let dir = std::env::temp_dir().join(format!("bondsim-threads-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("threads");
     let model = dir.join("chain.json");
     let (code, source, err) = bondsim(&["generate", "chain", "--n", "6000"]);
     assert_eq!(code, 0, "{err}");
@@ -276,7 +273,6 @@ fn the_thread_setting_is_honoured_and_checked() {
         out.contains("integrate (IDA, vector operations on 1 thread: the thread budget is 1)"),
         "{out}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A gear train of K inertias joined by transformers whose ratios follow their angles (index 2,

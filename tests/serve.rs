@@ -3,10 +3,11 @@
 //! and the same answers as the command line's.
 
 mod common;
+use common::Scratch;
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
@@ -128,15 +129,20 @@ fn json(s: &str) -> serde_json::Value {
     serde_json::from_str(s).unwrap_or_else(|e| panic!("not JSON ({e}): {s}"))
 }
 
-/// A copy of `models/clipper/` in a fresh temporary folder: saves never touch the repository.
-fn clipper_copy(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bondsim-serve-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+/// Copies `models/clipper/` into `dir`, made for it.
+fn copy_clipper(dir: &Path) {
+    std::fs::create_dir_all(dir).unwrap();
     for e in std::fs::read_dir("models/clipper").unwrap() {
         let p = e.unwrap().path();
         std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
     }
+}
+
+/// A copy of `models/clipper/` in a fresh temporary folder: saves never touch the repository.
+/// The folder goes when the returned value is dropped: declare it before the server on it.
+fn clipper_copy(name: &str) -> Scratch {
+    let dir = Scratch::new(&format!("serve-{name}"));
+    copy_clipper(&dir);
     dir
 }
 
@@ -197,7 +203,10 @@ fn measure(result: &serde_json::Value, variant: usize, name: &str) -> f64 {
 
 #[test]
 fn files_come_only_from_the_folder_it_was_started_on() {
-    let dir = clipper_copy("files");
+    // The copy and a file beside it, outside the folder served, both in one scratch folder.
+    let scratch = Scratch::new("serve-files");
+    let dir = scratch.join("clipper");
+    copy_clipper(&dir);
     let outside = dir.with_extension("secret");
     std::fs::write(&outside, "not for the page").unwrap();
     #[cfg(unix)]
@@ -237,8 +246,6 @@ fn files_come_only_from_the_folder_it_was_started_on() {
         std::fs::read_to_string(&outside).unwrap(),
         "not for the page"
     );
-    let _ = std::fs::remove_file(&outside);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -371,8 +378,7 @@ fn concurrent_runs_agree_with_the_command_line_and_with_each_other() {
 
 #[test]
 fn a_run_is_cancelled_mid_way_and_keeps_what_it_computed() {
-    let dir = std::env::temp_dir().join(format!("bondsim-serve-{}-cancel", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("serve-cancel");
     // A kilohertz sine resolved over 1000 s: minutes of work, stopped after its first progress.
     let text = std::fs::read_to_string("models/rlc.json")
         .unwrap()
@@ -444,7 +450,6 @@ fn a_run_is_cancelled_mid_way_and_keeps_what_it_computed() {
     let quick = serde_json::json!({ "text": std::fs::read_to_string("models/rlc.json").unwrap(), "analysis": "step" });
     let (_, done) = run_to_end(port, &quick, &mut |_| {});
     assert_eq!(done["state"], "done");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -475,7 +480,6 @@ fn saving_is_atomic_and_keeps_a_backup() {
         .filter(|n| n.ends_with(".tmp"))
         .collect();
     assert!(names.is_empty(), "{names:?}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -3,9 +3,9 @@
 //! CSV headers with units, the `.meta.json` beside every table and `--png`; each through the CLI.
 
 mod common;
-use common::bondsim;
+use common::{bondsim, Scratch};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A mass on a spring and damper with measures, two variants and a target.
 const OSC: &str = r#"{
@@ -41,12 +41,9 @@ fn osc_without_damp_sweep() -> String {
     format!("{}{}", &OSC[..at], &OSC[end..])
 }
 
-/// A fresh folder of its own for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bondsim-topo-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh folder of its own for one test, removed when dropped (kept if the test fails).
+fn scratch(name: &str) -> Scratch {
+    Scratch::new(&format!("topo-{name}"))
 }
 
 /// Writes a model into `dir` and returns its path as the CLI takes it.

@@ -2,7 +2,7 @@
 //! a measure that is not a number says so, and JSON tells "not a number" from "no value".
 
 mod common;
-use common::bondsim;
+use common::{bondsim, Scratch, ScratchFile};
 
 use bondsim::analysis::study;
 
@@ -122,8 +122,7 @@ fn a_nan_sample_makes_min_max_and_peak_to_peak_nan_with_a_warning() {
           "hi": { "max": "sqrt(load.v/(1 V))" }, "lo": { "min": "sqrt(load.v/(1 V))" },
           "pp": { "peak_to_peak": "sqrt(load.v/(1 V))" }, "ok": { "max": "load.v" } } } ]
     }"#;
-    let dir = std::env::temp_dir().join(format!("bondsim-nan-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("nan");
     let file = dir.join("nan.json");
     std::fs::write(&file, src).unwrap();
     let (code, out, err) = bondsim(&["run", file.to_str().unwrap(), "--json"]);
@@ -144,8 +143,7 @@ fn json_keeps_null_for_a_window_that_never_completed() {
         r#""p": { "mean": "damper.power" }"#,
         r#""p": { "mean": "damper.power", "from": "0.15 s", "to": "0.3 s" }"#,
     );
-    let dir = std::env::temp_dir().join(format!("bondsim-null-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = Scratch::new("null");
     let file = dir.join("null.json");
     std::fs::write(&file, &src).unwrap();
     let (code, out, err) = bondsim(&[
@@ -353,7 +351,7 @@ fn an_audited_run_at_a_tiny_atol_runs_as_the_plain_one_does() {
             a["atol"] = 1e-30.into();
         }
     }
-    let file = std::env::temp_dir().join("bondsim-tiny-atol.json");
+    let file = ScratchFile::new("tiny-atol", "tiny-atol.json");
     std::fs::write(&file, v.to_string()).unwrap();
     let f = file.to_str().unwrap();
     let (code, _, err) =
@@ -457,7 +455,7 @@ fn error_test_failures_piling_up_are_a_warning_that_names_the_unknown() {
         serde_json::from_str(&std::fs::read_to_string("models/rc.json").unwrap()).unwrap();
     v["components"][0]["V"] = "1 V*sign(sin(2*pi*3 kHz*t + 0.1))".into();
     v["analyses"][0]["stop"] = "20 ms".into();
-    let file = std::env::temp_dir().join("bondsim-square.json");
+    let file = ScratchFile::new("square", "square.json");
     std::fs::write(&file, v.to_string()).unwrap();
     let (code, _, err) = bondsim(&["run", file.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
