@@ -490,6 +490,11 @@ impl Reader<'_> {
         );
         let mut description = None;
         let mut unreadable = Vec::new();
+        // Only a component that lacks one of them can have it misspelt (a suggestion of a key
+        // it has is no suggestion): the usual component asks for no edit distances at all.
+        let lacks_a_fixed_key = ["name", "type", "ports"]
+            .iter()
+            .any(|k| !props.iter().any(|q| q.name.as_str() == *k));
         for &p in &props {
             let written = p.name.as_str();
             let kpath = join(path, written);
@@ -497,7 +502,7 @@ impl Reader<'_> {
             // read as it, so that the component is not lost and what refers to it, or its
             // unconnected ports, are not reported as well. Only a string for a name or a type,
             // and an object of node names that is not a waveform for the ports.
-            let misspelt = (!fixed.contains(&written))
+            let misspelt = (lacks_a_fixed_key && !fixed.contains(&written))
                 .then(|| closest(written, ["name", "type", "ports"]))
                 .flatten()
                 .filter(|k| !props.iter().any(|q| q.name.as_str() == *k))
