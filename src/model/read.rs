@@ -86,11 +86,36 @@ pub(super) fn key_range(p: &ObjectProp) -> Range<usize> {
 }
 
 pub(super) fn join(path: &str, key: &str) -> String {
-    if path.is_empty() {
-        key.to_string()
-    } else {
-        format!("{path}.{key}")
+    // By hand, not `format!`: a path is made for every key of every component, and the
+    // formatting machinery made reading a 3000-mass chain's file 9 % of its whole run.
+    let mut joined = String::with_capacity(path.len() + 1 + key.len());
+    if !path.is_empty() {
+        joined.push_str(path);
+        joined.push('.');
     }
+    joined.push_str(key);
+    joined
+}
+
+/// `path[i]`, by hand as [`join`].
+pub(super) fn index(path: &str, i: usize) -> String {
+    let mut digits = [0u8; 20];
+    let mut at = digits.len();
+    let mut rest = i;
+    loop {
+        at -= 1;
+        digits[at] = b'0' + (rest % 10) as u8;
+        rest /= 10;
+        if rest == 0 {
+            break;
+        }
+    }
+    let mut indexed = String::with_capacity(path.len() + 2 + digits.len() - at);
+    indexed.push_str(path);
+    indexed.push('[');
+    indexed.extend(digits[at..].iter().map(|&d| d as char));
+    indexed.push(']');
+    indexed
 }
 
 impl Reader<'_> {
@@ -230,11 +255,11 @@ impl Reader<'_> {
                         continue;
                     };
                     for (i, e) in a.elements.iter().enumerate() {
-                        let epath = format!("{kpath}[{i}]");
+                        let epath = index(&kpath, i);
                         match e {
                             Value::Array(pair) if pair.elements.len() == 2 => {
-                                let t = self.value_src(&pair.elements[0], &format!("{epath}[0]"));
-                                let y = self.value_src(&pair.elements[1], &format!("{epath}[1]"));
+                                let t = self.value_src(&pair.elements[0], &index(&epath, 0));
+                                let y = self.value_src(&pair.elements[1], &index(&epath, 1));
                                 if let (Some(t), Some(y)) = (t, y) {
                                     points.push((t, y));
                                 }
@@ -346,7 +371,7 @@ impl Reader<'_> {
                 "analyses" => match &p.value {
                     Value::Array(a) => {
                         for (i, e) in a.elements.iter().enumerate() {
-                            if let Some(an) = self.analysis(e, &format!("analyses[{i}]")) {
+                            if let Some(an) = self.analysis(e, &index("analyses", i)) {
                                 m.analyses.push(an);
                             }
                         }
@@ -360,7 +385,7 @@ impl Reader<'_> {
                             match (q.name.as_str(), &q.value) {
                                 ("order", Value::Array(a)) => {
                                     for (i, e) in a.elements.iter().enumerate() {
-                                        if let Some(n) = self.string(e, &format!("{path}[{i}]")) {
+                                        if let Some(n) = self.string(e, &index(&path, i)) {
                                             m.layout_order.push(n);
                                         }
                                     }
@@ -448,7 +473,7 @@ impl Reader<'_> {
         // copied 10^5 of them over and over.
         let mut out = Vec::with_capacity(elements.len());
         for (i, c) in elements.enumerate() {
-            if let Some(c) = self.component(c.borrow(), &format!("{key}[{i}]")) {
+            if let Some(c) = self.component(c.borrow(), &index(key, i)) {
                 out.push(c);
             }
         }
@@ -624,7 +649,7 @@ impl Reader<'_> {
                 "remove" => match &p.value {
                     Value::Array(a) => {
                         for (i, e) in a.elements.iter().enumerate() {
-                            if let Some(s) = self.string(e, &format!("{kpath}[{i}]")) {
+                            if let Some(s) = self.string(e, &index(&kpath, i)) {
                                 v.remove.push(s);
                             }
                         }
@@ -634,7 +659,7 @@ impl Reader<'_> {
                 "add" => match &p.value {
                     Value::Array(a) => {
                         for (i, e) in a.elements.iter().enumerate() {
-                            if let Some(c) = self.component(e, &format!("{kpath}[{i}]")) {
+                            if let Some(c) = self.component(e, &index(&kpath, i)) {
                                 v.add.push(c);
                             }
                         }
@@ -659,7 +684,7 @@ impl Reader<'_> {
         match v {
             Value::Array(a) => {
                 for (i, e) in a.elements.iter().enumerate() {
-                    if let Some(s) = self.string(e, &format!("{path}[{i}]")) {
+                    if let Some(s) = self.string(e, &index(path, i)) {
                         out.push(s);
                     }
                 }
@@ -673,4 +698,20 @@ impl Reader<'_> {
 /// A list or an object: what a structured key takes.
 pub(super) fn is_block(v: &Value) -> bool {
     matches!(v, Value::Array(_) | Value::Object(_))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{index, join};
+
+    /// The paths made by hand are the ones `format!` made.
+    #[test]
+    fn paths_are_joined_and_indexed_as_format_would() {
+        assert_eq!(join("", "components"), "components");
+        assert_eq!(join("components[3]", "ports"), "components[3].ports");
+        for i in [0, 7, 10, 99, 100, 12345, usize::MAX] {
+            assert_eq!(index("components", i), format!("components[{i}]"));
+        }
+        assert_eq!(index("", 5), "[5]");
+    }
 }

@@ -246,7 +246,7 @@ impl Validator<'_> {
                     Some(Absent::Free) => {
                         // Named after the port it serves, which tells the network stage that
                         // its open end is meant.
-                        let own = format!("{name}.{}", def.name);
+                        let own = [name, ".", def.name].concat();
                         let next = node_index.len() + extra_nodes.len();
                         let i = *index.entry(own.clone()).or_insert_with(|| {
                             extra_nodes.push((own, None, c.loc.clone(), false));

@@ -203,7 +203,7 @@ impl Validator<'_> {
                 let dim = def
                     .dim
                     .resolve(|g| c.group_domains.get(g as usize).copied().flatten());
-                let what = format!("`{cname}.{}`", def.name);
+                let what = ["`", &cname, ".", def.name, "`"].concat();
                 match written {
                     Some(p) => {
                         if let Some(cp) = self.component_param(&c, def, &p.value, dim, &what, false)
