@@ -9,6 +9,7 @@
 use super::*;
 use crate::diagnostics::{closest, did_you_mean, Code, Diagnostic, Report};
 use jsonc_parser::ast::{Object, ObjectProp, Value};
+use std::collections::BTreeSet;
 use std::ops::Range;
 
 /// Strict JSON with comments: what a model file and a library file are read as.
@@ -161,10 +162,19 @@ impl Reader<'_> {
         o: &'a Object<'b>,
         path: &str,
     ) -> Vec<&'a ObjectProp<'b>> {
-        let mut seen: Vec<&'a ObjectProp<'b>> = Vec::new();
+        let mut seen: Vec<&'a ObjectProp<'b>> = Vec::with_capacity(o.properties.len());
+        // A set of the names for a large object (a model's parameters can number thousands:
+        // comparing each with all before it took 34 s for 10^5); a scan for the usual few.
+        let large = o.properties.len() > 16;
+        let mut names: BTreeSet<&str> = BTreeSet::new();
         for p in &o.properties {
             let name = p.name.as_str();
-            if seen.iter().any(|q| q.name.as_str() == name) {
+            let again = if large {
+                !names.insert(name)
+            } else {
+                seen.iter().any(|q| q.name.as_str() == name)
+            };
+            if again {
                 self.err(
                     Diagnostic::error(
                         Code::DuplicateKey,

@@ -337,9 +337,14 @@ impl Validator<'_> {
         );
     }
 
-    pub(super) fn variant_names(&mut self, m: &Model) {
+    /// The variants' names, or only the applied variant's when one is (the base model's
+    /// validation checks them all, and each variant's would check them all again: with
+    /// thousands of variants, `check` was quadratic in them).
+    pub(super) fn variant_names(&mut self, m: &Model, variant: Option<&str>) {
         for v in &m.variants {
-            self.check_file_name(&v.name, "a variant");
+            if variant.is_none_or(|applied| applied == v.name.value) {
+                self.check_file_name(&v.name, "a variant");
+            }
         }
     }
 

@@ -411,7 +411,57 @@ impl Checked {
 /// Applies a variant to the model's declarations: removes, then sets, then adds.
 pub fn apply_variant(m: &Model, name: &str, report: &mut Report) -> Option<Model> {
     let v = m.variants.iter().find(|v| v.name.value == name)?;
-    let mut out = m.clone();
+    // The other variants only by name, and only when a study lists variants (it reads their
+    // names): with thousands of variants, copying every one for each variant made `check`
+    // quadratic in them.
+    let listed = m
+        .analyses
+        .iter()
+        .any(|a| a.lists.iter().any(|l| l.0.value == "variants"));
+    let Model {
+        format,
+        name: model_name,
+        description,
+        parameters,
+        nodes,
+        components,
+        variants,
+        analyses,
+        layout_order,
+        definitions,
+        imports,
+        overrides,
+        removals,
+        bounded,
+        replaced,
+    } = m;
+    let mut out = Model {
+        format: format.clone(),
+        name: model_name.clone(),
+        description: description.clone(),
+        parameters: parameters.clone(),
+        nodes: nodes.clone(),
+        components: components.clone(),
+        variants: variants
+            .iter()
+            .filter(|x| listed || x.name.value == name)
+            .map(|x| crate::model::Variant {
+                name: x.name.clone(),
+                remove: Vec::new(),
+                add: Vec::new(),
+                set: Vec::new(),
+                description: x.description.clone(),
+            })
+            .collect(),
+        analyses: analyses.clone(),
+        layout_order: layout_order.clone(),
+        definitions: definitions.clone(),
+        imports: imports.clone(),
+        overrides: overrides.clone(),
+        removals: removals.clone(),
+        bounded: bounded.clone(),
+        replaced: replaced.clone(),
+    };
     for r in &v.remove {
         // A part of a subsystem instance: removed, and checked, when flattening.
         if r.value.contains('.') && !m.components.iter().any(|c| c.name.value == r.value) {
@@ -751,7 +801,7 @@ pub fn validate(m: &Model, variant: Option<&str>, report: &mut Report) -> Option
     let nodes = v.infer_domains(m, nodes, &mut comps);
     let (components, netlist) = v.component_params(comps, &nodes);
     let analyses = v.analyses(m, &components);
-    v.variant_names(m);
+    v.variant_names(m, variant);
     let layout_order = v.layout_order(m, &nodes);
     let checked = Checked {
         name: m

@@ -192,7 +192,7 @@ impl Validator<'_> {
             }
         }
         for p in decls {
-            if !parsed.iter().any(|(q, _)| q.name.value == p.name.value) {
+            if !index.contains_key(p.name.value.as_str()) {
                 self.failed.insert(p.name.value.clone());
             }
         }

@@ -26,6 +26,9 @@ impl Validator<'_> {
             );
             return None;
         };
+        // A set: a study may list thousands of variants.
+        let declared: std::collections::BTreeSet<&str> =
+            m.variants.iter().map(|x| x.name.value.as_str()).collect();
         let variants: Vec<Option<String>> = match a.lists.iter().find(|l| l.0.value == "variants") {
             Some((_, items)) => items
                 .iter()
@@ -33,7 +36,7 @@ impl Validator<'_> {
                     if v.value == crate::model::BASE_VARIANT {
                         return None;
                     }
-                    if !m.variants.iter().any(|x| x.name.value == v.value) {
+                    if !declared.contains(v.value.as_str()) {
                         ok = false;
                         let known: Vec<&str> = m.variants.iter().map(|x| x.name.value.as_str()).collect();
                         self.push(
