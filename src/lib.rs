@@ -143,11 +143,13 @@ pub fn read_once<R>(source: ModelText, f: impl FnOnce(ModelText) -> R) -> R {
     }
 }
 
-/// What checking one model file found: all diagnostics, the base model and each variant when valid.
+/// What checking one model file found: all diagnostics, the base model when valid, and the
+/// names of the variants that checked clean (each variant's model is freed once checked: a
+/// hundred variants of a large network held a hundred checked copies of it).
 pub struct Checked {
     pub report: Report,
     pub base: Option<validate::Checked>,
-    pub variants: Vec<validate::Checked>,
+    pub variants: Vec<String>,
 }
 
 /// Reads, validates and checks the network of the base model and of every variant, collecting
@@ -189,7 +191,9 @@ pub fn check_source<'a>(source: impl Into<ModelText<'a>>) -> Checked {
             network::check(&c, &net, &declared, &mut report);
             drop(net);
             c.netlist = Vec::new();
-            variants.extend(check_structure(c, &mut report));
+            if check_structure(c, &mut report).is_some() {
+                variants.push(v.name.value.clone());
+            }
         }
     }
     for n in notes {

@@ -331,11 +331,7 @@ fn every_clipper_model_answers_the_json_contract() {
                 "{m} declares `{name}`"
             );
         }
-        let variants: Vec<_> = checked
-            .variants
-            .iter()
-            .filter_map(|v| v.variant.clone())
-            .collect();
+        let variants = &checked.variants;
         assert!(
             variants.contains(&"springs".to_string())
                 && variants.contains(&"no_springs".to_string()),

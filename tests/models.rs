@@ -70,11 +70,13 @@ fn the_clipper_reads_as_the_thesis_describes_it() {
     assert!(domains.contains(&("slot".to_string(), "translational")));
     assert!(domains.contains(&("rotor".to_string(), "rotational")));
     assert!(domains.contains(&("a".to_string(), "electrical")));
-    let ns = bondsim::check_source(&source)
+    assert!(bondsim::check_source(&source)
         .variants
-        .into_iter()
-        .find(|v| v.variant.as_deref() == Some("no_springs"))
-        .unwrap();
+        .contains(&"no_springs".to_string()));
+    let ns = bondsim::compile_source(&source, Some("no_springs"), &[])
+        .prepared
+        .expect("the variant compiles")
+        .model;
     assert!(ns.component("springs").is_none());
     assert_eq!(ns.components.len(), base.components.len() - 1);
 }

@@ -322,7 +322,7 @@ fn power_balances_at_every_sample_for_every_model_and_variant() {
                 })
                 .variants
                 .iter()
-                .map(|v| v.variant.clone()),
+                .map(|v| Some(v.clone())),
             )
             .collect();
         for variant in variants {

@@ -18,7 +18,7 @@ fn every_model_before_and_after_index_reduction() {
             read: None,
         });
         let variants: Vec<Option<String>> = std::iter::once(None)
-            .chain(checked.variants.iter().map(|v| v.variant.clone()))
+            .chain(checked.variants.iter().map(|v| Some(v.clone())))
             .collect();
         let mut text = String::new();
         for v in variants {

@@ -56,7 +56,7 @@ fn s(n: usize) -> &'static str {
 
 /// The model in the analogy's words: each component's meaning and analog element, the nodes by
 /// domain, variants and analyses.
-pub fn summary(m: &Checked, variants: &[Checked]) -> String {
+pub fn summary(m: &Checked, variants: &[String]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -108,11 +108,7 @@ pub fn summary(m: &Checked, variants: &[Checked]) -> String {
     }
     let _ = writeln!(out, "  {:14} the reference of every domain (electrical ground, the inertial frame, the housing)", "ground:");
     if !variants.is_empty() {
-        let names: Vec<&str> = variants
-            .iter()
-            .filter_map(|v| v.variant.as_deref())
-            .collect();
-        let _ = writeln!(out, "\nvariants (checked): {}", names.join(", "));
+        let _ = writeln!(out, "\nvariants (checked): {}", variants.join(", "));
     }
     if !m.analyses.is_empty() {
         let _ = writeln!(out, "\nanalyses:");
