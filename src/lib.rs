@@ -85,6 +85,9 @@ pub fn select_variant(
     };
     if !removals.is_empty() {
         let name = format!("--remove {}", removals.join(","));
+        // Applying keeps only the variant applied (`apply_variant`): the model's own come back
+        // after, so that their names are checked and read as before.
+        let variants = m.variants.clone();
         m.variants.push(model::Variant {
             name: model::Spanned {
                 value: name.clone(),
@@ -102,7 +105,7 @@ pub fn select_variant(
             description: None,
         });
         m = validate::apply_variant(&m, &name, report)?;
-        m.variants.pop();
+        m.variants = variants;
     }
     if report.has_errors() {
         return None;
